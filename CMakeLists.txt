@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.20)
+project(soilbox VERSION 0.1.0 LANGUAGES CXX)
+
+option(SOILBOX_WERROR "Treat warnings as errors" OFF)
+option(SOILBOX_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+option(SOILBOX_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
+option(SOILBOX_BUILD_BENCHMARKS "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+# Shared compile flags. -ffp-contract=off keeps results bit-identical whatever the optimiser
+# fuses; determinism is a feature (same build, scene and replay -> same output).
+add_library(soilbox_flags INTERFACE)
+target_compile_options(soilbox_flags INTERFACE -Wall -Wextra -Wpedantic -ffp-contract=off)
+if(SOILBOX_WERROR)
+  target_compile_options(soilbox_flags INTERFACE -Werror)
+endif()
+if(SOILBOX_SANITIZE)
+  target_compile_options(soilbox_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
+  target_link_options(soilbox_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+find_package(PkgConfig REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+# Bullet's CMake config has broken relative paths on Debian; its pkg-config module is sound.
+pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet-float64)
+pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
+find_package(tomlplusplus REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 REQUIRED)
+
+add_subdirectory(soil)
+add_subdirectory(vehicle)
+add_subdirectory(src)
+
+if(SOILBOX_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SOILBOX_BUILD_BENCHMARKS)
+  add_subdirectory(tools/bench)
+endif()

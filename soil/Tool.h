@@ -1,0 +1,29 @@
+#pragma once
+// A soil-working tool (the blade, or any body flagged as a tool) as the soil module sees it: an
+// oriented box in world space with its rigid-body velocity. Tools are kinematic for the soil.
+#include <Eigen/Geometry>
+
+namespace soil {
+
+struct ToolShape {
+  /// World pose of the box centre. Local axes: +x the direction the tool pushes (out of its
+  /// working face), +y along the cutting edge, +z up the face. The cutting edge is the local
+  /// edge at (x = +halfExtents.x, z = -halfExtents.z).
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d halfExtents = Eigen::Vector3d(0.15, 1.65, 0.65);  ///< m
+  Eigen::Vector3d linearVelocity = Eigen::Vector3d::Zero();          ///< m/s, of the box centre
+  Eigen::Vector3d angularVelocity = Eigen::Vector3d::Zero();         ///< rad/s
+
+  /// Velocity (m/s) of the tool's material point at world position p.
+  Eigen::Vector3d velocityAt(const Eigen::Vector3d& p) const {
+    return linearVelocity + angularVelocity.cross(p - pose.translation());
+  }
+};
+
+/// Force and torque (about the tool box centre) that the soil exerts on a tool, world frame.
+struct ToolLoad {
+  Eigen::Vector3d force = Eigen::Vector3d::Zero();   ///< N
+  Eigen::Vector3d torque = Eigen::Vector3d::Zero();  ///< N m
+};
+
+}  // namespace soil

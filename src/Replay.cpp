@@ -1,0 +1,110 @@
+#include "src/Replay.h"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "src/InputError.h"
+
+namespace soilbox {
+
+namespace {
+
+bool parseKey(const std::string& word, Key& key) {
+  static const struct { const char* name; Key key; } kKeys[] = {
+      {"W", Key::W}, {"S", Key::S}, {"A", Key::A}, {"D", Key::D},
+      {"Q", Key::Q}, {"E", Key::E}, {"SPACE", Key::Space}};
+  for (const auto& k : kKeys)
+    if (word == k.name) {
+      key = k.key;
+      return true;
+    }
+  return false;
+}
+
+void apply(vehicle::KeyState& s, const KeyEvent& e) {
+  switch (e.key) {
+    case Key::W: s.forward = e.down; break;
+    case Key::S: s.backward = e.down; break;
+    case Key::A: s.left = e.down; break;
+    case Key::D: s.right = e.down; break;
+    case Key::Q: s.bladeUp = e.down; break;
+    case Key::E: s.bladeDown = e.down; break;
+    case Key::Space: s.brake = e.down; break;
+  }
+}
+
+}  // namespace
+
+Replay Replay::parse(const std::string& text, const std::string& file) {
+  std::vector<KeyEvent> events;
+  std::istringstream in(text);
+  std::string raw;
+  int lineNo = 0;
+  double lastTime = 0.0;
+  while (std::getline(in, raw)) {
+    ++lineNo;
+    const std::size_t hash = raw.find('#');
+    std::istringstream line(raw.substr(0, hash));
+    std::string timeWord, keyWord, stateWord, extra;
+    if (!(line >> timeWord)) continue;  // blank or comment-only line
+    if (!(line >> keyWord >> stateWord) || (line >> extra))
+      throw InputError(file, lineNo, "expected '<time_s> <KEY> <down|up>', got '" + raw + "'");
+    KeyEvent e;
+    e.line = lineNo;
+    std::size_t used = 0;
+    try {
+      e.time = std::stod(timeWord, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != timeWord.size() || !std::isfinite(e.time))
+      throw InputError(file, lineNo, "expected a finite time in seconds, got '" + timeWord + "'");
+    if (e.time < 0.0) throw InputError(file, lineNo, "time must be >= 0, got " + timeWord);
+    if (e.time < lastTime)
+      throw InputError(file, lineNo, "times must never decrease: " + timeWord + " s comes after " +
+                                         std::to_string(lastTime) + " s");
+    if (!parseKey(keyWord, e.key))
+      throw InputError(file, lineNo, "unknown key '" + keyWord + "' (expected W, S, A, D, Q, E or SPACE)");
+    if (stateWord == "down") e.down = true;
+    else if (stateWord == "up") e.down = false;
+    else throw InputError(file, lineNo, "expected 'down' or 'up', got '" + stateWord + "'");
+    lastTime = e.time;
+    events.push_back(e);
+  }
+  return Replay(std::move(events));
+}
+
+Replay Replay::load(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw InputError(path, 0, "cannot open the replay file");
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  return parse(ss.str(), path);
+}
+
+vehicle::KeyState Replay::stateAt(double t) const {
+  vehicle::KeyState s;
+  for (const KeyEvent& e : events_) {
+    if (e.time > t) break;
+    apply(s, e);
+  }
+  return s;
+}
+
+const char* builtinPushReplay() {
+  return R"(# The default push: lower the blade, drive into the soil, push a berm, lift, back off.
+0.0  W down
+1.0  E down
+1.8  E up
+9.0  Q down
+9.6  Q up
+10.0 W up
+10.5 SPACE down
+11.5 SPACE up
+12.0 S down
+15.0 S up
+)";
+}
+
+}  // namespace soilbox

@@ -1,0 +1,43 @@
+#pragma once
+// Keyboard replays (.keys): one event a line, `<time_s> <KEY> <down|up>`, '#' starts a comment,
+// times never decrease. Keys: W S A D Q E SPACE. See docs/replay-format.md.
+#include <string>
+#include <vector>
+
+#include "vehicle/Controls.h"
+
+namespace soilbox {
+
+enum class Key { W, S, A, D, Q, E, Space };
+
+struct KeyEvent {
+  double time = 0.0;  ///< s
+  Key key = Key::W;
+  bool down = true;
+  int line = 0;       ///< line in the source file
+};
+
+class Replay {
+ public:
+  Replay() = default;
+  explicit Replay(std::vector<KeyEvent> events) : events_(std::move(events)) {}
+
+  /// Parses replay text; `file` names it in error messages. Throws InputError.
+  static Replay parse(const std::string& text, const std::string& file);
+  /// Reads and parses a replay file. Throws InputError (missing file, bad line).
+  static Replay load(const std::string& path);
+
+  const std::vector<KeyEvent>& events() const { return events_; }
+  /// Keys held at time t: every event with time <= t applied in order.
+  vehicle::KeyState stateAt(double t) const;
+  /// Time of the last event (s), 0 for an empty replay.
+  double endTime() const { return events_.empty() ? 0.0 : events_.back().time; }
+
+ private:
+  std::vector<KeyEvent> events_;
+};
+
+/// The built-in push replay of the default scene (also in assets/replays/push.keys).
+const char* builtinPushReplay();
+
+}  // namespace soilbox

@@ -1,0 +1,59 @@
+#pragma once
+// Parameters of the tracked dozer. Defaults describe a mid-size crawler dozer of the 20 t class
+// with a 3.3 m semi-U blade (figures of the Caterpillar D6 / Komatsu D65 class from the makers'
+// published specification sheets: operating weight about 20 t, track gauge about 1.9 m, shoes
+// 0.56 m wide, about 2.7 m of track on the ground, net power about 160 kW, top forward speed
+// about 10 km/h). The scene file restates and cites them.
+#include <Eigen/Geometry>
+#include <string>
+
+namespace vehicle {
+
+struct DozerSettings {
+  // Masses (kg). Their sum is the operating weight.
+  double chassisMass = 15000.0;     ///< kg, frame, engine, cab
+  double trackMass = 1800.0;        ///< kg, each track assembly
+  double bladeMass = 1400.0;        ///< kg, blade with push arms
+
+  // Chassis box (m), centred above the tracks.
+  Eigen::Vector3d chassisHalfExtents{1.9, 0.9, 0.7};  ///< m
+  double chassisHeight = 1.25;      ///< m, chassis centre above the track bottom
+
+  // Tracks.
+  double trackLength = 2.7;         ///< m, length on the ground
+  double trackWidth = 0.56;         ///< m, shoe width b
+  double trackHeight = 0.9;         ///< m, height of the track frame box
+  double trackGauge = 1.9;          ///< m, centre-to-centre distance of the tracks
+
+  // Blade (box of the moldboard) and push arms.
+  double bladeWidth = 3.3;          ///< m
+  double bladeHeight = 1.3;         ///< m
+  double bladeThickness = 0.3;      ///< m
+  double bladeForwardOffset = 2.6;  ///< m, blade centre ahead of the chassis centre
+  double armPivotForwardOffset = 0.3;///< m, push-arm pivot ahead of the chassis centre
+  double armPivotHeight = 0.45;     ///< m, pivot above the track bottom
+  double bladeMinHeight = -0.4;     ///< m, lowest cutting-edge height below the track bottom
+  double bladeMaxHeight = 1.1;      ///< m, highest cutting-edge height above the track bottom
+  double bladeLiftSpeed = 0.35;     ///< m/s, hydraulic cutting-edge speed at full command
+  double bladeLiftAccel = 1.5;      ///< m/s^2, how fast the lift speed follows the command
+  double bladeLiftMaxTorque = 6e5;  ///< N m, lift cylinder limit about the arm pivot
+
+  // Driveline (per track).
+  double maxBeltSpeed = 2.9;        ///< m/s, top forward speed (about 10.5 km/h)
+  double maxReverseSpeed = 3.5;     ///< m/s
+  double enginePower = 160e3;       ///< W, net power shared by both tracks
+  double maxTractiveForce = 200e3;  ///< N, per-vehicle drawbar limit of the driveline
+  double beltInertiaMass = 1500.0;  ///< kg, drivetrain inertia seen at each belt
+  double throttleRate = 1.0;        ///< 1/s, throttle ramp (0 to full in 1 s)
+  double steerRate = 2.0;           ///< 1/s, steering ramp
+  double steerRatio = 0.6;          ///< -, belt speed difference at full steer, share of top speed
+
+  // Initial pose: position of the chassis centre projected to the track bottom, and heading.
+  Eigen::Vector3d startPosition{0.0, 0.0, 0.0};  ///< m, z is ignored: placed on the surface
+  double startHeadingDeg = 0.0;     ///< deg, about z, 0 = facing +x
+};
+
+/// Returns an empty string when the settings are usable, else what is wrong.
+std::string validate(const DozerSettings& s);
+
+}  // namespace vehicle
