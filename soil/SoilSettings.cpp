@@ -32,6 +32,13 @@ std::string validate(const SoilSettings& s) {
   if (!std::isfinite(b.damping) || b.damping < 0.0) return "bekker.damping must be a number >= 0 (Pa s/m)";
   if (!std::isfinite(s.avalancheFraction) || s.avalancheFraction <= 0.0 || s.avalancheFraction > 0.5)
     return "avalanche_fraction must be in (0, 0.5]";
+  const ExcavationSettings& e = s.excavation;
+  if (!std::isfinite(e.marginCells) || e.marginCells < 0.0 || e.marginCells > 2.0)
+    return "excavation.margin_cells must be in [0, 2] cells";
+  if (!std::isfinite(e.toolFrictionAngleDeg) || e.toolFrictionAngleDeg < 0.0 ||
+      e.toolFrictionAngleDeg >= 45.0)
+    return "excavation.tool_friction_angle_deg must be in [0, 45) degrees";
+  if (!positive(e.pushSpeedEps)) return "excavation.push_speed_eps must be a positive number (m/s)";
   return {};
 }
 

@@ -30,11 +30,25 @@ struct BekkerParams {
   double damping = 3e4;             ///< Pa s/m, normal damping per unit area
 };
 
+/// Grid-mode excavation by a tool (soil/Excavation.h).
+struct ExcavationSettings {
+  /// cells (multiples of the cell size), footprint margin along the push direction: half a cell
+  /// catches the cell centres that a box about as thin as a cell would straddle (numerical choice).
+  double marginCells = 0.5;
+  /// deg, soil-blade friction angle delta: 2/3 of the dry sand's phi = 28 deg, the usual design
+  /// value; Potyondy (1961, Geotechnique 11(4)) measured delta/phi = 0.54-0.76 for sand on steel.
+  double toolFrictionAngleDeg = 19.0;
+  /// m/s, push speed under which the soil's load on the tool is scaled down linearly to zero, so it
+  /// never chatters at rest: well under dozing speeds (0.5-1.5 m/s), above a resting body's jitter.
+  double pushSpeedEps = 0.05;
+};
+
 /// Everything the soil module reads.
 struct SoilSettings {
   SoilMaterial material;
   BekkerParams bekker;
   double avalancheFraction = 0.2;   ///< -, share of the excess slope relaxed per step (0, 0.5]
+  ExcavationSettings excavation;
 };
 
 /// Returns an empty string when the settings are usable, else what is wrong (for the loader).

@@ -1,9 +1,11 @@
 #include "src/Replay.h"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include "EmbeddedAssets.h"
 #include "src/InputError.h"
 
 namespace soilbox {
@@ -42,6 +44,7 @@ Replay Replay::parse(const std::string& text, const std::string& file) {
   std::string raw;
   int lineNo = 0;
   double lastTime = 0.0;
+  std::string lastTimeWord = "0";
   while (std::getline(in, raw)) {
     ++lineNo;
     const std::size_t hash = raw.find('#');
@@ -63,21 +66,26 @@ Replay Replay::parse(const std::string& text, const std::string& file) {
     if (e.time < 0.0) throw InputError(file, lineNo, "time must be >= 0, got " + timeWord);
     if (e.time < lastTime)
       throw InputError(file, lineNo, "times must never decrease: " + timeWord + " s comes after " +
-                                         std::to_string(lastTime) + " s");
+                                         lastTimeWord + " s");
     if (!parseKey(keyWord, e.key))
       throw InputError(file, lineNo, "unknown key '" + keyWord + "' (expected W, S, A, D, Q, E or SPACE)");
     if (stateWord == "down") e.down = true;
     else if (stateWord == "up") e.down = false;
     else throw InputError(file, lineNo, "expected 'down' or 'up', got '" + stateWord + "'");
     lastTime = e.time;
+    lastTimeWord = timeWord;
     events.push_back(e);
   }
   return Replay(std::move(events));
 }
 
 Replay Replay::load(const std::string& path) {
+  if (path == kBuiltinPushReplayPath) return parse(builtinPushReplay(), path);
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw InputError(path, 0, "is a folder; expected a .keys replay file");
   std::ifstream f(path, std::ios::binary);
-  if (!f) throw InputError(path, 0, "cannot open the replay file");
+  if (!f) throw InputError(path, 0, "cannot open the replay file (expected a .keys replay file)");
   std::ostringstream ss;
   ss << f.rdbuf();
   return parse(ss.str(), path);
@@ -92,19 +100,6 @@ vehicle::KeyState Replay::stateAt(double t) const {
   return s;
 }
 
-const char* builtinPushReplay() {
-  return R"(# The default push: lower the blade, drive into the soil, push a berm, lift, back off.
-0.0  W down
-1.0  E down
-1.8  E up
-9.0  Q down
-9.6  Q up
-10.0 W up
-10.5 SPACE down
-11.5 SPACE up
-12.0 S down
-15.0 S up
-)";
-}
+const char* builtinPushReplay() { return embedded::kPushReplay; }
 
 }  // namespace soilbox

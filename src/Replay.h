@@ -24,7 +24,8 @@ class Replay {
 
   /// Parses replay text; `file` names it in error messages. Throws InputError.
   static Replay parse(const std::string& text, const std::string& file);
-  /// Reads and parses a replay file. Throws InputError (missing file, bad line).
+  /// Reads and parses a replay file; kBuiltinPushReplayPath names the compiled-in push.
+  /// Throws InputError (missing file, bad line).
   static Replay load(const std::string& path);
 
   const std::vector<KeyEvent>& events() const { return events_; }
@@ -37,7 +38,11 @@ class Replay {
   std::vector<KeyEvent> events_;
 };
 
-/// The built-in push replay of the default scene (also in assets/replays/push.keys).
+/// Path under which the built-in default scene names its replay ("../replays/push.keys" resolved
+/// in the compiled-in assets); Replay::load reads builtinPushReplay() for it.
+inline constexpr const char* kBuiltinPushReplayPath = "<builtin>/replays/push.keys";
+
+/// The built-in push replay of the default scene: assets/replays/push.keys, compiled in.
 const char* builtinPushReplay();
 
 }  // namespace soilbox

@@ -11,7 +11,7 @@
 namespace soilbox {
 
 enum class Fidelity { Grid, Hybrid };
-enum class SurfaceKind { Flat, Sloped, Heightmap };
+enum class SurfaceKind { Flat, Sloped, Heightmap, Bank };
 enum class CameraMode { Follow, Fixed };
 
 struct SimulationSettings {
@@ -34,6 +34,9 @@ struct TerrainSettings {
   std::string heightmapPath;          ///< heightmap surface: 8- or 16-bit grey PNG, resolved against the scene file
   double heightmapMin = 0.0;          ///< m, height of a black pixel
   double heightmapMax = 2.0;          ///< m, height of a white pixel
+  double bankX = 6.0;                 ///< m, bank surface: x of the bank's toe (flat at base_height before it)
+  double bankHeight = 1.5;            ///< m, bank surface: rise from the toe to the plateau on top
+  double bankAngleDeg = 30.0;         ///< deg, bank surface: face angle, below the repose angle so it stands
   double soilDepth = 2.0;             ///< m, bedrock lies this far below the initial surface
   double density = 1800.0;            ///< kg/m^3, initial bulk density of every column
 };

@@ -1,1 +1,131 @@
-int main() { return 0; }
+// The soilbox command line: run, check, regress. Exit codes: 0 done, 1 internal error, 2 bad
+// input or usage, 3 the simulation diverged, 4 a regression case fell outside its tolerance.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include "src/InputError.h"
+#include "src/Regress.h"
+#include "src/Runner.h"
+#include "src/SceneLoader.h"
+#include "src/Simulation.h"
+#include "src/TerrainBuilder.h"
+
+using namespace soilbox;
+
+namespace {
+
+// The scene named on the command line, or the built-in default; and its replay.
+struct LoadedInput {
+  SceneConfig scene;
+  Replay replay;
+  std::string replayName;
+};
+
+LoadedInput loadInput(const std::string& scenePath, const std::string& replayPath) {
+  LoadedInput in{scenePath.empty() ? defaultScene() : loadScene(scenePath), Replay{}, {}};
+  in.replayName = !replayPath.empty() ? replayPath : in.scene.replayPath;
+  if (!in.replayName.empty()) {
+    in.replay = Replay::load(in.replayName);
+  } else if (scenePath.empty()) {
+    in.replayName = "<builtin push>";
+    in.replay = Replay::parse(builtinPushReplay(), in.replayName);
+  }
+  return in;
+}
+
+void parseSize(const std::string& size, RunOptions& o) {
+  int w = 0, h = 0;
+  char x = 0, extra = 0;
+  if (std::sscanf(size.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || (x != 'x' && x != 'X'))
+    throw InputError("--size", 0, "expected WxH in pixels (for example 1280x720), got '" + size + "'");
+  o.width = w;
+  o.height = h;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Soilbox: a tracked dozer cutting and pushing deformable soil, headless"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("soilbox ") + SOILBOX_VERSION);
+
+  std::string scenePath, replayPath, fidelity, size, casesPath, junit;
+  RunOptions options;
+  double duration = -1.0, fps = -1.0;
+  bool quiet = false, update = false;
+
+  CLI::App* run = app.add_subcommand("run", "Run a scene (the built-in default without one)");
+  run->add_option("scene", scenePath, "Scene TOML file");
+  run->add_option("--replay", replayPath, "Keyboard replay (.keys), overrides the scene's");
+  run->add_option("--duration", duration, "Simulated seconds, overrides the scene's");
+  run->add_option("--fidelity", fidelity, "grid or hybrid")->check(CLI::IsMember({"grid", "hybrid"}));
+  run->add_option("--frames", options.framesDir, "Write PNG frames into this folder");
+  run->add_option("--fps", fps, "Frames per simulated second (default 30)");
+  run->add_option("--size", size, "Frame size WxH (default 1280x720)");
+  run->add_option("--metrics", options.metricsPath, "Write one CSV row per step here");
+  run->add_option("--summary", options.summaryPath, "Write the summary JSON here");
+  run->add_option("--terrain-out", options.terrainOutPath, "Write the final grid as ESRI ASCII here");
+  run->add_flag("--quiet", quiet, "No progress lines");
+
+  CLI::App* check = app.add_subcommand("check", "Validate a scene and replay without running");
+  check->add_option("scene", scenePath, "Scene TOML file")->required();
+  check->add_option("--replay", replayPath, "Keyboard replay (.keys)");
+
+  CLI::App* regress = app.add_subcommand("regress", "Run regression cases and compare final volumes");
+  regress->add_option("cases", casesPath, "Cases TOML file")->required();
+  regress->add_flag("--update", update, "Rewrite the expected volumes with this build's results");
+  regress->add_option("--junit", junit, "Write JUnit XML here");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+
+  try {
+    if (*run) {
+      if (duration >= 0.0 || run->count("--duration")) options.duration = duration;
+      if (run->count("--fps")) options.fps = fps;
+      if (!fidelity.empty()) options.fidelity = fidelity == "hybrid" ? Fidelity::Hybrid : Fidelity::Grid;
+      if (!size.empty()) parseSize(size, options);
+      options.progress = !quiet;
+      LoadedInput in = loadInput(scenePath, replayPath);
+      const SceneConfig scene = applyOverrides(in.scene, options);
+      const nlohmann::json s = runScene(scene, in.replay, in.replayName, options, std::cerr);
+      std::printf("soilbox: %ld steps, %.3f s simulated in %.3f s (real-time factor %.2f), final "
+                  "terrain volume %.6f m^3, mass drift %.2e\n",
+                  s["steps"].get<long>(), s["sim_time_s"].get<double>(), s["wall_time_s"].get<double>(),
+                  s["real_time_factor"].get<double>(), s["final_terrain_volume_m3"].get<double>(),
+                  s["mass_drift_rel"].get<double>());
+      return 0;
+    }
+    if (*check) {
+      LoadedInput in = loadInput(scenePath, replayPath);
+      const soil::HeightGrid grid = buildGrid(in.scene);  // heightmaps and sizes are checked here
+      std::printf("%s: ok (%d x %d cells, %s, replay %s with %zu events)\n", scenePath.c_str(),
+                  grid.nx(), grid.ny(), in.scene.dozer ? "one dozer" : "no vehicle",
+                  in.replayName.empty() ? "none" : in.replayName.c_str(), in.replay.events().size());
+      return 0;
+    }
+    if (*regress) {
+      RegressOptions o;
+      o.update = update;
+      o.junitPath = junit;
+      return runRegress(casesPath, o, std::cout);
+    }
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "soilbox: error: %s\n", e.what());
+    return 2;
+  } catch (const DivergenceError& e) {
+    std::fprintf(stderr, "soilbox: %s\n", e.what());
+    return 3;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "soilbox: internal error: %s\n", e.what());
+    return 1;
+  }
+  return 1;
+}

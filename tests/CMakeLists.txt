@@ -5,7 +5,8 @@ file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src ${TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE soilbox_core GTest::gtest_main soilbox_flags)
+  target_link_libraries(${name} PRIVATE soilbox_core GTest::gtest_main soilbox_flags
+    nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
   target_include_directories(${name} PRIVATE /usr/include/stb)
   target_compile_definitions(${name} PRIVATE
     SOILBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SOILBOX_BINARY="$<TARGET_FILE:soilbox>")

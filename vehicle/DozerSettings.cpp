@@ -32,6 +32,8 @@ std::string validate(const DozerSettings& s) {
   if (!positive(s.throttleRate) || !positive(s.steerRate) || !std::isfinite(s.steerRatio) ||
       s.steerRatio < 0.0 || s.steerRatio > 2.0)
     return "vehicle throttle_rate and steer_rate must be positive, steer_ratio in [0, 2]";
+  if (!std::isfinite(s.comForwardOffset) || std::fabs(s.comForwardOffset) > 0.5 * s.trackLength)
+    return "vehicle.com_forward_offset must be a number within half the track length (m)";
   if (!s.startPosition.allFinite() || !std::isfinite(s.startHeadingDeg))
     return "vehicle.position and heading_deg must be finite";
   return {};

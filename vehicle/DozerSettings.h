@@ -18,6 +18,11 @@ struct DozerSettings {
   // Chassis box (m), centred above the tracks.
   Eigen::Vector3d chassisHalfExtents{1.9, 0.9, 0.7};  ///< m
   double chassisHeight = 1.25;      ///< m, chassis centre above the track bottom
+  /// m, the whole machine's centre of mass ahead of the tracks' centre (negative: behind). Dozers
+  /// are balanced against the blade by the ripper or a rear counterweight; a rigid track whose
+  /// load sits ahead of its centre digs its nose in while driving (the front row meets fresh soil
+  /// and the rows behind ride unloaded in its rut), so the default sits slightly behind.
+  double comForwardOffset = -0.1;
 
   // Tracks.
   double trackLength = 2.7;         ///< m, length on the ground

@@ -1,0 +1,154 @@
+#include "soil/Avalanche.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace soil {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+// The 8 neighbours, axis links first.
+constexpr int kDi[8] = {1, -1, 0, 0, 1, -1, 1, -1};
+constexpr int kDj[8] = {0, 0, 1, -1, 1, 1, -1, -1};
+
+// Sum of values in ascending order: the same bits whatever order they were produced in.
+double sortedSum(std::vector<double>& v) {
+  std::sort(v.begin(), v.end());
+  double s = 0.0;
+  for (double x : v) s += x;
+  return s;
+}
+}  // namespace
+
+Avalanche::Avalanche(const SoilSettings& s) : settings_(s) {}
+
+void Avalanche::resize(const HeightGrid& grid) {
+  const std::size_t n = static_cast<std::size_t>(grid.nx()) * static_cast<std::size_t>(grid.ny());
+  if (marked_.size() == n) return;
+  marked_.assign(n, 0);
+  inLinks_.assign(n, 0);
+  active_.clear();
+}
+
+void Avalanche::add(int k) {
+  if (marked_[static_cast<std::size_t>(k)]) return;
+  marked_[static_cast<std::size_t>(k)] = 1;
+  active_.push_back(k);
+}
+
+void Avalanche::activate(const HeightGrid& grid, const CellRect& cells) {
+  resize(grid);
+  if (cells.empty()) return;
+  const int i0 = std::max(0, cells.iMin), i1 = std::min(grid.nx() - 1, cells.iMax);
+  const int j0 = std::max(0, cells.jMin), j1 = std::min(grid.ny() - 1, cells.jMax);
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) add(grid.index(i, j));
+}
+
+int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is closed*/) {
+  resize(grid);
+  CellRect touched = grid.takeTouched();
+  if (!touched.empty()) {
+    touched.iMin -= 1;
+    touched.jMin -= 1;
+    touched.iMax += 1;
+    touched.jMax += 1;
+    activate(grid, touched);
+  }
+  if (active_.empty()) return 0;
+  std::sort(active_.begin(), active_.end());
+
+  const int nx = grid.nx();
+  const double dx = grid.dx();
+  const double area = grid.cellArea();
+  const double tanRepose = std::tan(settings_.material.reposeAngleDeg * kPi / 180.0);
+  const double rhoLoose = settings_.material.looseDensity;
+  const double f = settings_.avalancheFraction;
+
+  // Pass 1: the links that move, from the current state; their masses need the link counts.
+  struct Candidate {
+    int from, to;
+    double close, avail;  // kg
+  };
+  std::vector<Candidate> candidates;
+  std::vector<int> outLinks(active_.size(), 0);
+  for (std::size_t a = 0; a < active_.size(); ++a) {
+    const int c = active_[a];
+    const int i = c % nx, j = c / nx;
+    const double hc = grid.height(i, j);
+    const double floorC = grid.bedrock(i, j);
+    const double rhoC = grid.density(i, j);
+    for (int d = 0; d < 8; ++d) {
+      const int in = i + kDi[d], jn = j + kDj[d];
+      if (!grid.inside(in, jn)) continue;
+      const double len = d < 4 ? dx : dx * std::sqrt(2.0);
+      const double hn = grid.height(in, jn);
+      const double excess = hc - hn - tanRepose * len;
+      const double avail = hc - std::max(hn, floorC);
+      if (!(excess > kAvalancheSettleSlope * len) || !(avail > kAvalancheSettleSlope * len))
+        continue;
+      const int n = grid.index(in, jn);
+      candidates.push_back(
+          {c, n, excess * area / (1.0 / rhoC + 1.0 / rhoLoose), avail * rhoC * area});
+      ++outLinks[a];
+      ++inLinks_[static_cast<std::size_t>(n)];
+    }
+  }
+
+  // Pass 2: link masses, and each donor's outgoing total (its links are contiguous).
+  links_.clear();
+  std::vector<double> scratch;
+  std::vector<std::pair<int, double>> outTotals;
+  std::size_t next = 0;
+  for (std::size_t a = 0; a < active_.size(); ++a) {
+    if (outLinks[a] == 0) continue;
+    scratch.clear();
+    for (int l = 0; l < outLinks[a]; ++l, ++next) {
+      const Candidate& cd = candidates[next];
+      const int shared = std::max(outLinks[a], inLinks_[static_cast<std::size_t>(cd.to)]);
+      const double m = f * std::min(cd.close, cd.avail) / shared;
+      links_.push_back({cd.from, cd.to, m});
+      scratch.push_back(m);
+    }
+    outTotals.emplace_back(active_[a], sortedSum(scratch));
+  }
+  for (const Candidate& cd : candidates) inLinks_[static_cast<std::size_t>(cd.to)] = 0;
+
+  // Each receiver's incoming total, summed in sorted order.
+  std::sort(links_.begin(), links_.end(), [](const Link& x, const Link& y) {
+    return x.to != y.to ? x.to < y.to : x.mass < y.mass;
+  });
+  std::vector<std::pair<int, double>> inTotals;
+  for (std::size_t l = 0; l < links_.size();) {
+    scratch.clear();
+    const int to = links_[l].to;
+    for (; l < links_.size() && links_[l].to == to; ++l) scratch.push_back(links_[l].mass);
+    inTotals.emplace_back(to, sortedSum(scratch));
+  }
+
+  // Apply: every donor gives, then every receiver takes. The next active region is the
+  // neighbourhood of the cells that changed.
+  for (int c : active_) marked_[static_cast<std::size_t>(c)] = 0;
+  active_.clear();
+  std::vector<int> changed;
+  for (const auto& [c, kg] : outTotals) {
+    grid.removeMass(c % nx, c / nx, kg);
+    changed.push_back(c);
+  }
+  for (const auto& [c, kg] : inTotals) {
+    grid.addMass(c % nx, c / nx, kg, rhoLoose);
+    changed.push_back(c);
+  }
+  std::sort(changed.begin(), changed.end());
+  changed.erase(std::unique(changed.begin(), changed.end()), changed.end());
+  for (int c : changed) {
+    const int i = c % nx, j = c / nx;
+    add(c);
+    for (int d = 0; d < 8; ++d)
+      if (grid.inside(i + kDi[d], j + kDj[d])) add(grid.index(i + kDi[d], j + kDj[d]));
+  }
+  grid.takeTouched();  // our own moves: tracked above, cell by cell
+  return static_cast<int>(changed.size());
+}
+
+}  // namespace soil

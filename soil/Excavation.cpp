@@ -1,0 +1,354 @@
+#include "soil/Excavation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace soil {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+// The earthmoving equation's wedge needs a face that leans neither flat nor far over: below 20 deg
+// the "blade" is a sledge, above 110 deg the wedge above the face degenerates (D -> 0).
+constexpr double kMinRake = 20.0 * kDeg;
+constexpr double kMaxRake = 110.0 * kDeg;
+
+// Inclusive range of cell indices whose centres lie in [xMin, xMax] x [yMin, yMax], clamped to the
+// grid; empty when iMin > iMax (also for a non-finite box, which then cuts nothing).
+CellRect centresIn(const HeightGrid& grid, double xMin, double xMax, double yMin, double yMax) {
+  const GridSpec& s = grid.spec();
+  auto index = [](double f, int n) {
+    return static_cast<int>(std::clamp(f, -1.0, static_cast<double>(n)));
+  };
+  CellRect r;
+  if (!(std::isfinite(xMin) && std::isfinite(xMax) && std::isfinite(yMin) && std::isfinite(yMax)))
+    return r;
+  r.iMin = std::max(0, index(std::ceil((xMin - s.x0) / s.dx - 0.5), s.nx));
+  r.iMax = std::min(s.nx - 1, index(std::floor((xMax - s.x0) / s.dx - 0.5), s.nx));
+  r.jMin = std::max(0, index(std::ceil((yMin - s.y0) / s.dx - 0.5), s.ny));
+  r.jMax = std::min(s.ny - 1, index(std::floor((yMax - s.y0) / s.dx - 0.5), s.ny));
+  return r;
+}
+
+// Local x bounds of the widened box: the margin on both faces, plus the distance the box moved
+// along its x in the last step on its trailing side (the footprint covers what the box swept).
+struct XBounds {
+  double back, front;  // m, local x of the back and front of the widened box
+};
+
+XBounds widenedX(const ToolShape& tool, double margin, double h) {
+  const double vx = tool.pose.linear().col(0).dot(tool.linearVelocity) * h;
+  const double hx = tool.halfExtents.x();
+  return {-hx - margin - std::max(0.0, vx), hx + margin + std::max(0.0, -vx)};
+}
+
+bool bottomAt(const ToolShape& tool, const XBounds& xb, double x, double y, double& zBottom) {
+  const Eigen::Matrix3d& rot = tool.pose.linear();
+  const Eigen::Vector3d a =
+      rot.transpose() * (Eigen::Vector3d(x, y, 0.0) - tool.pose.translation());
+  const Eigen::Vector3d b = rot.row(2).transpose();  // world up in local coordinates
+  const Eigen::Vector3d lo(xb.back, -tool.halfExtents.y(), -tool.halfExtents.z());
+  const Eigen::Vector3d hi(xb.front, tool.halfExtents.y(), tool.halfExtents.z());
+  double tLo = -std::numeric_limits<double>::infinity();
+  double tHi = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 3; ++k) {
+    if (std::fabs(b[k]) < 1e-12) {
+      if (a[k] < lo[k] || a[k] > hi[k]) return false;
+      continue;
+    }
+    double t1 = (lo[k] - a[k]) / b[k], t2 = (hi[k] - a[k]) / b[k];
+    if (t1 > t2) std::swap(t1, t2);
+    tLo = std::max(tLo, t1);
+    tHi = std::min(tHi, t2);
+  }
+  if (tLo > tHi) return false;
+  zBottom = tLo;
+  return true;
+}
+
+PushFrame frameOf(const ToolShape& tool, const XBounds& xb) {
+  PushFrame f;
+  f.origin = tool.pose.translation().head<2>();
+  const Eigen::Vector2d ax = tool.pose.linear().col(0).head<2>();
+  // A tool whose push axis is vertical pushes nowhere in particular; world +x keeps it defined.
+  f.along = ax.norm() > 1e-9 ? Eigen::Vector2d(ax.normalized()) : Eigen::Vector2d::UnitX();
+  f.across = Eigen::Vector2d(-f.along.y(), f.along.x());
+  f.front = -std::numeric_limits<double>::infinity();
+  f.back = std::numeric_limits<double>::infinity();
+  const Eigen::Vector3d& e = tool.halfExtents;
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector3d local((c & 1) ? xb.front : xb.back, (c & 2) ? e.y() : -e.y(),
+                                (c & 4) ? e.z() : -e.z());
+    const double s = ((tool.pose * local).head<2>() - f.origin).dot(f.along);
+    f.front = std::max(f.front, s);
+    f.back = std::min(f.back, s);
+  }
+  return f;
+}
+
+DeformationZone zoneOf(const ToolShape& tool, const HeightGrid& grid, const XBounds& xb) {
+  DeformationZone z;
+  z.frame = frameOf(tool, xb);
+  Eigen::Vector2d lo = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector2d hi = -lo;
+  const Eigen::Vector3d& e = tool.halfExtents;
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector3d local((c & 1) ? xb.front : xb.back, (c & 2) ? e.y() : -e.y(),
+                                (c & 4) ? e.z() : -e.z());
+    const Eigen::Vector2d p = (tool.pose * local).head<2>();
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const CellRect r = centresIn(grid, lo.x(), hi.x(), lo.y(), hi.y());
+  for (int j = r.jMin; j <= r.jMax; ++j) {
+    for (int i = r.iMin; i <= r.iMax; ++i) {
+      const Eigen::Vector2d p = grid.cellCenter(i, j);
+      double zb = 0.0;
+      if (!bottomAt(tool, xb, p.x(), p.y(), zb)) continue;
+      const double floor = std::max(zb, grid.bedrock(i, j));
+      const double above = grid.height(i, j) - floor;
+      if (!(above > 0.0)) continue;
+      const double kg = std::min(grid.mass(i, j), above * grid.density(i, j) * grid.cellArea());
+      if (!(kg > 0.0)) continue;
+      z.cells.push_back({i, j, floor, kg});
+      z.mass += kg;
+    }
+  }
+  return z;
+}
+
+// Removes the component of f that points along the velocity v of its point of application: the
+// soil takes energy from the tool, it never gives any.
+Eigen::Vector3d passive(const Eigen::Vector3d& f, const Eigen::Vector3d& v) {
+  const double p = f.dot(v);
+  const double vv = v.squaredNorm();
+  if (p <= 0.0 || vv <= 0.0) return f;
+  return f - (p / vv) * v;
+}
+
+}  // namespace
+
+DeformationZone findDeformationZone(const ToolShape& tool, const HeightGrid& grid, double margin,
+                                    double h) {
+  return zoneOf(tool, grid, widenedX(tool, margin, h));
+}
+
+EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, double weightTerm,
+                                      double cohesionTerm) {
+  const double ad = rake + delta;
+  const bool weighted = weightTerm > 0.0 || cohesionTerm > 0.0;
+  // Factors at failure angle b; false where the wedge does not exist (D <= 0 or no area).
+  auto factors = [&](double b, EarthmovingFactors& f) {
+    const double cotBP = 1.0 / std::tan(b + phi);
+    const double d = std::cos(ad) + std::sin(ad) * cotBP;
+    const double wedge = 1.0 / std::tan(rake) + 1.0 / std::tan(b);
+    if (!(d > 1e-9) || !(wedge > 0.0)) return false;
+    f.nGamma = wedge / (2.0 * d);
+    f.nC = std::max(0.0, (1.0 + cotBP / std::tan(b)) / d);
+    f.failureAngle = b;
+    return true;
+  };
+  auto objective = [&](const EarthmovingFactors& f) {
+    return weighted ? weightTerm * f.nGamma + cohesionTerm * f.nC : f.nGamma;
+  };
+  // Coarse scan for the bracket, then golden-section refinement inside it: P(b) is smooth and
+  // unimodal on the physical range, the scan only guards against a start outside it.
+  constexpr double kStep = 0.5 * kDeg;
+  EarthmovingFactors best, f;
+  double bestP = std::numeric_limits<double>::infinity();
+  for (double b = kStep; b < 90.0 * kDeg; b += kStep) {
+    if (factors(b, f) && objective(f) < bestP) {
+      bestP = objective(f);
+      best = f;
+    }
+  }
+  if (!std::isfinite(bestP)) return {};
+  double lo = std::max(1e-6, best.failureAngle - kStep);
+  double hi = std::min(90.0 * kDeg - 1e-6, best.failureAngle + kStep);
+  const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+  for (int it = 0; it < 60; ++it) {
+    const double b1 = hi - g * (hi - lo), b2 = lo + g * (hi - lo);
+    EarthmovingFactors f1, f2;
+    const double p1 = factors(b1, f1) ? objective(f1) : std::numeric_limits<double>::infinity();
+    const double p2 = factors(b2, f2) ? objective(f2) : std::numeric_limits<double>::infinity();
+    if (p1 < p2) {
+      hi = b2;
+    } else {
+      lo = b1;
+    }
+  }
+  if (factors(0.5 * (lo + hi), f) && objective(f) < bestP) best = f;
+  return best;
+}
+
+GridExcavator::GridExcavator(const SoilSettings& s) : settings_(s) {}
+
+ExcavationStep GridExcavator::step(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger,
+                                   double h) {
+  ExcavationStep out;
+  const std::size_t n = static_cast<std::size_t>(grid.nx()) * static_cast<std::size_t>(grid.ny());
+  if (bank_.size() != n) {
+    bank_.resize(n);
+    for (int j = 0; j < grid.ny(); ++j)
+      for (int i = 0; i < grid.nx(); ++i) bank_[grid.index(i, j)] = grid.height(i, j);
+  }
+  const double dx = grid.dx();
+  const DeformationZone zone =
+      findDeformationZone(tool, grid, settings_.excavation.marginCells * dx, h);
+  const PushFrame& frame = zone.frame;
+  // The leading face is the one the tool moves into; at rest it is the working face.
+  const double vPush = frame.along.dot(tool.linearVelocity.head<2>());
+  const double sigma = vPush < 0.0 ? -1.0 : 1.0;
+  const double lead = sigma > 0.0 ? frame.front : frame.back;
+
+  // Cut first, then deposit: the berm row lies beyond the footprint, so no cell is both.
+  std::vector<double> taken(zone.cells.size(), 0.0);
+  for (std::size_t c = 0; c < zone.cells.size(); ++c) {
+    const CutCell& cell = zone.cells[c];
+    taken[c] = grid.removeAbove(cell.i, cell.j, cell.cutHeight);
+    const int k = grid.index(cell.i, cell.j);
+    bank_[k] = std::min(bank_[k], grid.height(cell.i, cell.j));
+    out.cutMass += taken[c];
+    if (taken[c] > 0.0) ++out.cellsCut;
+  }
+  // Each cut cell's mass goes straight ahead, to the cell one cell size beyond the leading extent:
+  // that cell's centre is at least (1 - 1/sqrt 2) dx outside the footprint whatever the yaw.
+  for (std::size_t c = 0; c < zone.cells.size(); ++c) {
+    if (!(taken[c] > 0.0)) continue;
+    const CutCell& cell = zone.cells[c];
+    const Eigen::Vector2d p = grid.cellCenter(cell.i, cell.j);
+    const double s = (p - frame.origin).dot(frame.along);
+    const Eigen::Vector2d target = p + (lead + sigma * dx - s) * frame.along;
+    int ti = 0, tj = 0;
+    if (grid.cellAt(target.x(), target.y(), ti, tj)) {
+      grid.addMass(ti, tj, taken[c], settings_.material.looseDensity);
+    } else {
+      ledger.leftDomain += taken[c];
+    }
+  }
+  out.load = resistance(tool, grid, frame, sigma, out);
+  return out;
+}
+
+ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid,
+                                   const PushFrame& frame, double sigma,
+                                   ExcavationStep& out) const {
+  ToolLoad load;
+  const double dx = grid.dx();
+  const Eigen::Vector3d& e = tool.halfExtents;
+  const double lead = sigma > 0.0 ? frame.front : frame.back;
+  const double phi = settings_.bekker.frictionAngleDeg * kDeg;
+  const double delta = settings_.excavation.toolFrictionAngleDeg * kDeg;
+  const double cohesion = settings_.bekker.cohesion;
+  const double rhoLoose = settings_.material.looseDensity;
+  const Eigen::Matrix3d& rot = tool.pose.linear();
+  const Eigen::Vector3d centre = tool.pose.translation();
+  const Eigen::Vector3d push3(sigma * frame.along.x(), sigma * frame.along.y(), 0.0);
+
+  // Rake of the leading face: angle between the face and the horizontal, 90 deg when upright.
+  const Eigen::Vector3d normal = sigma * rot.col(0);
+  const double rake = std::clamp(std::atan2(normal.head<2>().dot(sigma * frame.along), normal.z()),
+                                 kMinRake, kMaxRake);
+  // The push zone: as far ahead as a pile leaning on the whole face at the repose angle reaches.
+  const double zoneLength =
+      std::max(dx, 2.0 * e.z() / std::tan(settings_.material.reposeAngleDeg * kDeg));
+
+  struct Strip {
+    Eigen::Vector3d edge;     // m, world point of the cutting edge at the strip's middle
+    double depth = 0.0;       // m, bank soil above the edge just ahead of it
+    double gamma = 0.0;       // N/m^3, unit weight of that soil
+    double berm = 0.0;        // kg, loose soil in the push zone ahead of the strip
+    double bermHeight = 0.0;  // m, loose soil against the face
+  };
+  const int count = std::max(1, static_cast<int>(std::ceil(2.0 * e.y() / dx - 1e-9)));
+  const double width = 2.0 * e.y() / count;
+  std::vector<Strip> strips(static_cast<std::size_t>(count));
+  auto bankAt = [&](int i, int j) { return std::min(bank_[grid.index(i, j)], grid.height(i, j)); };
+  double weightTerm = 0.0, cohesionTerm = 0.0;
+  for (int k = 0; k < count; ++k) {
+    Strip& st = strips[static_cast<std::size_t>(k)];
+    st.edge = tool.pose * Eigen::Vector3d(sigma * e.x(), -e.y() + (k + 0.5) * width, -e.z());
+    const double across = (st.edge.head<2>() - frame.origin).dot(frame.across);
+    // The bank is read in the berm row, the first row surely outside the (already cut) footprint.
+    const Eigen::Vector2d ahead =
+        frame.origin + (lead + sigma * dx) * frame.along + across * frame.across;
+    int i = 0, j = 0;
+    if (!grid.cellAt(ahead.x(), ahead.y(), i, j)) continue;
+    const double bank = bankAt(i, j);
+    // An edge below bedrock cuts only the soil above the bedrock.
+    st.depth = std::max(0.0, bank - std::max(st.edge.z(), grid.bedrock(i, j)));
+    st.gamma = grid.density(i, j) * kGravity;
+    st.bermHeight = std::max(0.0, grid.height(i, j) - std::max(bank, st.edge.z()));
+    weightTerm += st.gamma * width * st.depth * st.depth;
+    cohesionTerm += cohesion * width * st.depth;
+    out.cutDepth += st.depth / count;
+  }
+
+  // Loose soil ahead of each strip, above the bank and above the edge (soil below the edge is not
+  // in the tool's way).
+  const double tA =
+      ((tool.pose * Eigen::Vector3d(sigma * e.x(), -e.y(), -e.z())).head<2>() - frame.origin)
+          .dot(frame.across);
+  const double tB =
+      ((tool.pose * Eigen::Vector3d(sigma * e.x(), e.y(), -e.z())).head<2>() - frame.origin)
+          .dot(frame.across);
+  if (std::fabs(tB - tA) > 1e-9) {
+    Eigen::Vector2d lo = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+    Eigen::Vector2d hi = -lo;
+    for (double s : {lead, lead + sigma * zoneLength}) {
+      for (double t : {tA, tB}) {
+        const Eigen::Vector2d p = frame.origin + s * frame.along + t * frame.across;
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+      }
+    }
+    const CellRect r = centresIn(grid, lo.x(), hi.x(), lo.y(), hi.y());
+    for (int j = r.jMin; j <= r.jMax; ++j) {
+      for (int i = r.iMin; i <= r.iMax; ++i) {
+        const Eigen::Vector2d p = grid.cellCenter(i, j) - frame.origin;
+        const double ahead = sigma * (p.dot(frame.along) - lead);
+        const double tau = (p.dot(frame.across) - tA) / (tB - tA);
+        if (!(ahead > 0.0 && ahead <= zoneLength && tau >= 0.0 && tau <= 1.0)) continue;
+        Strip& st =
+            strips[static_cast<std::size_t>(std::min(count - 1, static_cast<int>(tau * count)))];
+        const double loose = rhoLoose * grid.cellArea() *
+                             std::max(0.0, grid.height(i, j) - std::max(bankAt(i, j), st.edge.z()));
+        st.berm += std::min(loose, grid.mass(i, j));
+      }
+    }
+  }
+
+  const EarthmovingFactors nf = earthmovingFactors(rake, phi, delta, weightTerm, cohesionTerm);
+  const double mu = std::tan(phi);
+  const Eigen::Vector3d cutDir =
+      std::sin(rake + delta) * push3 + std::cos(rake + delta) * Eigen::Vector3d::UnitZ();
+  const double vEps = settings_.excavation.pushSpeedEps;
+  for (const Strip& st : strips) {
+    out.bermMass += st.berm;
+    const double vIn = push3.dot(tool.velocityAt(st.edge));
+    const double scale = std::clamp(vIn / vEps, 0.0, 1.0);
+    if (!(scale > 0.0)) continue;
+    const double p =
+        width * (st.gamma * st.depth * st.depth * nf.nGamma + cohesion * st.depth * nf.nC);
+    if (p > 0.0) {
+      // Triangular earth pressure: the cutting force acts a third of the way up the cut.
+      const Eigen::Vector3d at = st.edge + Eigen::Vector3d(0.0, 0.0, st.depth / 3.0);
+      const Eigen::Vector3d f = passive(-scale * p * cutDir, tool.velocityAt(at));
+      load.force += f;
+      load.torque += (at - centre).cross(f);
+    }
+    if (st.berm > 0.0) {
+      const Eigen::Vector3d at =
+          st.edge + Eigen::Vector3d(0.0, 0.0, std::min(st.bermHeight, 2.0 * e.z()) / 3.0);
+      const Eigen::Vector3d f =
+          passive(-scale * mu * st.berm * kGravity * push3, tool.velocityAt(at));
+      load.force += f;
+      load.torque += (at - centre).cross(f);
+    }
+  }
+  return load;
+}
+
+}  // namespace soil

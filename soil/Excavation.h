@@ -1,0 +1,130 @@
+#pragma once
+// Excavation by a tool (the blade): which cells it cuts, where the cut soil goes, and the load the
+// soil puts on the tool.
+//
+// Design note. The tool is a rigid oriented box (soil/Tool.h). Its deformation zone is the set of
+// cells whose centre lies under the box (its footprint, widened along the push direction by a
+// small margin) and whose soil rises above the box's lower boundary there; the soil above that
+// boundary is cut. findDeformationZone() answers only that query (which cells, to what height,
+// how much mass) so that the grid mode here and the hybrid mode (cut soil becomes particles) share
+// it. GridExcavator is the grid mode: it cuts the zone and puts the cut mass, unchanged, into the
+// row of cells just beyond the leading face (a berm); the avalanche spreads the berm, and as the
+// tool advances the berm cells enter the footprint and are pushed on, so the berm rides ahead.
+//
+// The load on the tool has two terms, computed per strip of the cutting edge so that a tool cutting
+// with one corner feels a yaw torque:
+//  - cutting the bank (undisturbed) soil at depth d: the fundamental earthmoving equation of
+//    Reece (1964, "The fundamental equation of earth-moving mechanics", Proc. IMechE 179), in the
+//    form given by McKyes, "Soil Cutting and Tillage", Elsevier 1985:
+//      P = w (gamma d^2 N_gamma + c d N_c),
+//      N_gamma = (cot a + cot b) / (2 D),  N_c = (1 + cot b cot(b + phi)) / D,
+//      D = cos(a + delta) + sin(a + delta) cot(b + phi),
+//    for a flat blade at rake a (face angle from the horizontal), soil-blade friction delta, soil
+//    friction phi and cohesion c, minimised over the angle b of the planar failure surface. The
+//    blade pushes the soil with P at delta from the face normal; it feels P sin(a + delta)
+//    horizontally against the push and P cos(a + delta) downwards (upwards when a + delta > 90 deg,
+//    the soil dragging up the face). The surcharge term q d N_q is left out because the only
+//    surcharge in a dozing scene is the berm, which the second term already carries;
+//  - pushing the berm: the loose soil piled against the face slides on the soil beneath it, a
+//    resistance mu M g with mu = tan(phi). The soil's internal friction angle (BekkerParams::
+//    frictionAngleDeg, 28 deg for dry sand) is used rather than material.frictionCoefficient
+//    (0.91, a particle-particle surface friction for the DEM): the berm fails by shearing soil on
+//    soil, which is what phi measures. This is the "prism pushing" term of dozer draft models
+//    (e.g. Zelenin, Balovnev and Kerov, "Machines for Moving the Earth", 1985).
+// Both terms are scaled by min(1, v_push / v_eps) with v_push the edge's speed into the soil, so
+// the load vanishes continuously at rest, never pushes the tool backwards, and is zero when the
+// tool moves away from the soil or is above the surface.
+//
+// Bank and loose soil. The depth d of the cut is measured to the bank soil, not to the top of the
+// berm lying ahead: the excavator keeps, per cell, the level of the bank soil (the initial surface,
+// lowered by every cut and by whatever else it finds lowered). Soil above that level is loose (the
+// berm, spills); that is what the berm term weighs. A GridExcavator therefore belongs to one grid.
+//
+// Leading face. The tool cuts with the face it moves into: the working face (+x) normally, the back
+// face when the tool moves backwards (back-blading), so reversing out of a cut is free and a blade
+// dragged backwards through soil carries it behind.
+#include <vector>
+
+#include "soil/HeightGrid.h"
+#include "soil/MassLedger.h"
+#include "soil/SoilSettings.h"
+#include "soil/Tool.h"
+
+namespace soil {
+
+constexpr double kGravity = 9.81;  ///< m/s^2
+
+/// One cell of a deformation zone.
+struct CutCell {
+  int i = 0, j = 0;
+  double cutHeight = 0.0;  ///< m, the tool's lower boundary at the cell centre (not below bedrock)
+  double mass = 0.0;       ///< kg, soil above cutHeight, as HeightGrid::removeAbove would remove it
+};
+
+/// The tool's pushing frame on the xy plane.
+struct PushFrame {
+  Eigen::Vector2d origin = Eigen::Vector2d::Zero();  ///< m, tool box centre projected on xy
+  Eigen::Vector2d along =
+      Eigen::Vector2d::UnitX();  ///< unit, local +x projected: the push direction
+  Eigen::Vector2d across = Eigen::Vector2d::UnitY();  ///< unit, z cross along
+  double front = 0.0;  ///< m, largest `along` coordinate of the (widened) footprint, from origin
+  double back = 0.0;   ///< m, smallest `along` coordinate of the (widened) footprint, from origin
+};
+
+/// The cells a tool cuts, in row-major order (j, then i), and the frame they were found in.
+struct DeformationZone {
+  PushFrame frame;
+  std::vector<CutCell> cells;
+  double mass = 0.0;  ///< kg, sum of cells[].mass
+};
+
+/// The deformation zone of `tool` on `grid`: cells whose centre lies under the box, widened along
+/// its local x by `margin` (m) on both faces and, on the trailing face, by the distance the box
+/// moved along its x in the step `h` (s), so that a fast tool skips no cell; and whose soil rises
+/// above the box's lower boundary at the centre (the cutting-edge height for an upright box, the
+/// bottom plane's height for a tilted one).
+DeformationZone findDeformationZone(const ToolShape& tool, const HeightGrid& grid, double margin,
+                                    double h);
+
+/// Bearing-capacity style factors of the earthmoving equation at the failure angle that minimises
+/// P = weightTerm * N_gamma + cohesionTerm * N_c (see the note at the top).
+struct EarthmovingFactors {
+  double nGamma = 0.0;        ///< -, N_gamma
+  double nC = 0.0;            ///< -, N_c
+  double failureAngle = 0.0;  ///< rad, angle b of the failure plane from the horizontal
+};
+
+/// rake, phi, delta in rad; weightTerm = sum gamma w d^2 (N/m), cohesionTerm = sum c w d (N) weigh
+/// the two factors when choosing b; with both zero, b minimises N_gamma.
+EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, double weightTerm,
+                                      double cohesionTerm);
+
+/// What one excavation step did.
+struct ExcavationStep {
+  double cutMass = 0;   ///< kg cut this step
+  double bermMass = 0;  ///< kg of loose soil in the push zone ahead of the tool
+  double cutDepth = 0;  ///< m, mean depth of the cutting edge below the bank ahead, across the edge
+  int cellsCut = 0;
+  ToolLoad load;  ///< on the tool, world frame, torque about the box centre
+};
+
+/// Grid-mode excavation: cut, berm, resistance. Holds the bank level of the grid it works on.
+class GridExcavator {
+ public:
+  explicit GridExcavator(const SoilSettings& s);
+
+  /// Cuts `grid` with `tool`, moves the cut mass ahead of the leading face (mass that would land
+  /// outside the grid goes to ledger.leftDomain) and returns the load. h (s) is the step: the
+  /// footprint also covers the distance the tool moved during it, so a fast tool skips no cell.
+  ExcavationStep step(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger, double h);
+
+ private:
+  // Load on the tool cutting with its leading face (sigma = +1 the working face, -1 the back).
+  ToolLoad resistance(const ToolShape& tool, const HeightGrid& grid, const PushFrame& frame,
+                      double sigma, ExcavationStep& out) const;
+
+  SoilSettings settings_;
+  std::vector<double> bank_;  // [nx*ny] m, top of the bank soil per cell as last seen
+};
+
+}  // namespace soil

@@ -1,0 +1,344 @@
+#include "soil/Terramechanics.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <cstdlib>
+
+namespace soil {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+// Below this belt speed (m/s) slip is reported as 0: 1 - v/v_b is meaningless for a still belt.
+constexpr double kStillBelt = 1e-3;
+// deg, plate tilt beyond which sinkage is no longer measured along the plate's normal (a track on
+// its side); it only bounds the 1 / cos of the slope correction.
+constexpr double kMaxTiltDeg = 75.0;
+// m/s, travel speed below which the rut's leading wall is engaged only in proportion: the wall
+// resists the track moving into it, not a track at rest; this is well under driving speeds and
+// above a resting vehicle's jitter (the same choice as the excavation's push speed, SoilSettings.h).
+constexpr double kWallSpeedEps = 0.05;
+
+// Upward normal of a cell-centred height field at cell (i, j), from central differences
+// (one-sided at the border).
+template <class Field>
+Eigen::Vector3d fieldNormal(const HeightGrid& grid, int i, int j, Field z) {
+  const int iLo = std::max(i - 1, 0), iHi = std::min(i + 1, grid.nx() - 1);
+  const int jLo = std::max(j - 1, 0), jHi = std::min(j + 1, grid.ny() - 1);
+  const double dzdx = iHi > iLo ? (z(iHi, j) - z(iLo, j)) / ((iHi - iLo) * grid.dx()) : 0.0;
+  const double dzdy = jHi > jLo ? (z(i, jHi) - z(i, jLo)) / ((jHi - jLo) * grid.dx()) : 0.0;
+  return Eigen::Vector3d(-dzdx, -dzdy, 1.0).normalized();
+}
+
+// The terrain's normal, taken from the Bekker reference level: the surface as it stood before
+// plastic sinkage. The track rests inside its own rut, whose walls would tilt the normal of the
+// current surface at the contact's edges (by up to 30 degrees for a 5 cm rut on 0.1 m cells) and
+// bleed off part of the support; the reference keeps the terrain's own slope and ignores the rut.
+Eigen::Vector3d terrainNormal(const HeightGrid& grid, int i, int j) {
+  return fieldNormal(grid, i, j, [&grid](int a, int b) { return grid.bekkerReference(a, b); });
+}
+
+Eigen::Vector3d bedrockNormal(const HeightGrid& grid, int i, int j) {
+  return fieldNormal(grid, i, j, [&grid](int a, int b) { return grid.bedrock(a, b); });
+}
+}  // namespace
+
+double bekkerSinkage(const BekkerParams& bekker, double width, double pressure) {
+  if (!(pressure > 0.0)) return 0.0;
+  return std::pow(pressure / (bekker.kc / width + bekker.kphi), 1.0 / bekker.n);
+}
+
+double wongThrust(const BekkerParams& bekker, double length, double width, double load, double slip) {
+  if (!(slip > 0.0)) return 0.0;
+  const double strength = width * length * bekker.cohesion +
+                          load * std::tan(bekker.frictionAngleDeg * kPi / 180.0);
+  const double iL = slip * length;
+  const double k = bekker.shearModulusK;
+  return strength * (1.0 - k / iL * (1.0 - std::exp(-iL / k)));
+}
+
+TrackSoilContact::TrackSoilContact(const BekkerParams& bekker, const SoilMaterial& material,
+                                   double length, double width, double cellSize,
+                                   double supportedMass)
+    : bekker_(bekker),
+      material_(material),
+      length_(length),
+      width_(width),
+      cellSize_(cellSize),
+      supportedMass_(supportedMass) {
+  if (!(length > 0.0) || !(width > 0.0) || !(cellSize > 0.0) || !(supportedMass > 0.0))
+    throw std::invalid_argument("TrackSoilContact: length, width, cell size and mass must be > 0");
+  // At least one row per cell along the track and one sub-patch per cell across it, so that no
+  // cell under an axis-aligned track is skipped.
+  rows_ = std::max(1, static_cast<int>(std::ceil(length / cellSize - 1e-9)));
+  cols_ = std::max(1, static_cast<int>(std::ceil(width / cellSize - 1e-9)));
+  rowPitch_ = length / rows_;
+  colPitch_ = width / cols_;
+  bekkerK_ = bekker.kc / width + bekker.kphi;
+  tanPhi_ = std::tan(bekker.frictionAngleDeg * kPi / 180.0);
+  // Normal damping. SCM's 3e4 Pa s/m gives a damping ratio of about 0.01 for a 10 t share of a
+  // dozer on 1.5 m^2 at k_e = 4e8 Pa/m: the contact would ring at ~40 Hz. Critical damping of the
+  // supported mass on the elastic stiffness k_e A is c A = 2 sqrt(k_e A m), i.e. per unit area
+  // c = 2 sqrt(k_e m / A) (3.3e6 Pa s/m for the default dozer). The damper is applied implicitly
+  // (see step()), so that this large coefficient cannot destabilise the explicit coupling.
+  const double area = length * width;
+  const double critical = 2.0 * std::sqrt(bekker.elasticStiffness * supportedMass / area);
+  damping_ = std::max(bekker.damping, critical);
+  // Shear radiation damping. The soil under the belt is an elastic half-space: a shear stress
+  // that varies in time radiates shear waves down into it, and the surface answers with the
+  // dashpot rho V_s per unit area (Lysmer & Kuhlemeyer 1969, J. Eng. Mech. Div. ASCE 95(EM4),
+  // the viscous boundary; Gazetas 1991, J. Geotech. Eng. 117(9), the high-frequency horizontal
+  // dashpot rho V_s A of a surface footing), with V_s = sqrt(G / rho), G = E / (2 (1 + nu)).
+  // A load that travels steadily with the track (far below V_s) radiates nothing, so the dashpot
+  // acts on the rate of j in the track frame, which vanishes in steady slip and leaves Wong's
+  // thrust alone. For the default sand, rho V_s = 2.2e5 Pa s/m; on a 1.5 m^2 track carrying
+  // 10 t it is close to critical for the mass on the Janosi spring (c + p tan(phi)) A / K.
+  const double shearModulus = material.youngModulus / (2.0 * (1.0 + material.poissonRatio));
+  shearDamping_ = std::sqrt(shearModulus * material.looseDensity) * (getenv("NODAMP") ? 0.0 : 1.0);
+  shear_.assign(rows_, Eigen::Vector2d::Zero());
+  shearRate_.assign(rows_, Eigen::Vector2d::Zero());
+}
+
+double TrackSoilContact::stableSubstep(double mass) const {
+  // Symplectic Euler on k = k_e A is stable for h < 2 / omega; the implicit damper keeps that
+  // bound above sqrt(2) / omega whatever the damping, and the factor 1/2 leaves room for the
+  // rocking modes of the vehicle, whose stiffness per inertia is of the same order.
+  const double omega = std::sqrt(bekker_.elasticStiffness * length_ * width_ / mass);
+  return 0.5 * 2.0 / omega;
+}
+
+void TrackSoilContact::resetShear() {
+  for (Eigen::Vector2d& j : shear_) j.setZero();
+  for (Eigen::Vector2d& v : shearRate_) v.setZero();
+}
+
+void TrackSoilContact::lowerSurface(int i, int j, double drop, const Eigen::Vector3d& side,
+                                    HeightGrid& grid, MassLedger& ledger) const {
+  const double thickness = grid.height(i, j) - grid.bedrock(i, j);
+  const double target = std::max(0.0, thickness - drop);  // soil never goes below bedrock
+  const double mass = grid.mass(i, j);
+  if (!(mass > 0.0)) return;
+  double excess = mass;
+  if (target > 0.0) {
+    const double needed = mass / (target * grid.cellArea());
+    const double densest = std::max(material_.maxDensity, grid.density(i, j));
+    grid.compact(i, j, std::min(needed, densest));
+    excess = needed <= densest ? 0.0 : mass - densest * target * grid.cellArea();
+  }
+  if (!(excess > 0.0)) return;
+  const double taken = grid.removeMass(i, j, excess);
+  int si = 0, sj = 0;
+  if (grid.cellAt(side.x(), side.y(), si, sj))
+    grid.addMass(si, sj, taken, material_.looseDensity);
+  else
+    ledger.leftDomain += taken;
+}
+
+void TrackSoilContact::transportShear(const std::vector<Eigen::Vector2d>& slipVelocity,
+                                      const std::vector<char>& rowInContact, double beltSpeed,
+                                      double h) {
+  // dj/dt + v_b dj/dx = v_slip, x measured from the leading end, solved with implicit upwind
+  // differences (stable for any Courant number). The leading row's centre lies half a pitch from
+  // the inflow, where fresh soil enters with j = 0; this makes the steady state exact at the row
+  // centres: j_r = v_slip / v_b * (r + 1/2) * pitch, i.e. Wong's j = i x. The change of j at a
+  // row over the substep, divided by h, is the shear's rate in the track frame (zero in steady
+  // state), which the radiation dashpot acts on.
+  const int n = rows_;
+  const bool forward = beltSpeed >= 0.0;
+  const double speed = std::fabs(beltSpeed);
+  Eigen::Vector2d upstream = Eigen::Vector2d::Zero();
+  for (int step = 0; step < n; ++step) {
+    const int r = forward ? step : n - 1 - step;
+    const double distance = step == 0 ? 0.5 * rowPitch_ : rowPitch_;
+    const double courant = speed * h / distance;
+    Eigen::Vector2d j = (shear_[r] + h * slipVelocity[r] + courant * upstream) / (1.0 + courant);
+    if (!rowInContact[r]) j.setZero();  // a belt element off the ground carries no shear
+    shearRate_[r] = rowInContact[r] ? Eigen::Vector2d((j - shear_[r]) / h) : Eigen::Vector2d::Zero();
+    shear_[r] = j;
+    upstream = j;
+  }
+}
+
+double TrackSoilContact::wallWork(double top, double bottom) const {
+  // Bekker's pressure integrated over the sinkage: int_top^bottom (kc / b + kphi) s^n ds.
+  const double n1 = bekker_.n + 1.0;
+  const double a = std::max(top, 0.0), b = std::max(bottom, 0.0);
+  if (!(b > a)) return 0.0;
+  return bekkerK_ * (std::pow(b, n1) - std::pow(a, n1)) / n1;
+}
+
+TrackContactResult TrackSoilContact::step(const TrackState& track, double h, HeightGrid& grid,
+                                          MassLedger& ledger) {
+  TrackContactResult out;
+  const Eigen::Matrix3d rot = track.pose.linear();
+  const Eigen::Vector3d origin = track.pose.translation();
+  const Eigen::Isometry3d toTrack = track.pose.inverse();
+  const Eigen::Vector3d plateNormal = rot.col(2);
+  // Sinkage and penetration are measured along the plate's normal, as Bekker's plate test
+  // measures them; the grid stores vertical columns, so a vertical depth d is a normal depth
+  // d cos(tilt). A plate steeper than kMaxTilt is not a track on the ground.
+  const double cosTilt = std::max(plateNormal.z(), std::cos(kMaxTiltDeg * kPi / 180.0));
+  const double ke = bekker_.elasticStiffness;
+  const double patchArea = rowPitch_ * colPitch_;
+  // Implicit damper: the force -C v_{n+1} with v_{n+1} = v_n / (1 + h C / m) for the supported
+  // mass m and the whole track's damping C = c A (an upper bound on the contact's share), i.e.
+  // backward Euler on the dashpot. Unconditionally stable, close to critical at small h.
+  const double dampFactor = 1.0 / (1.0 + h * damping_ * length_ * width_ / supportedMass_);
+  const double dampCoeff = damping_ * dampFactor;
+  // Plate height at a cell's centre (x, y): the plate is compared with the column at the
+  // column's own centre. Comparing the plate at the patch's sample point instead would, on a
+  // slope, misplace it by up to dx/2 tan(slope) (13 mm at 15 deg), eighty times the elastic
+  // deflection, and lift most patches off the ground.
+  auto plateHeightAt = [&](const Eigen::Vector2d& c) {
+    return origin.z() - (plateNormal.x() * (c.x() - origin.x()) +
+                         plateNormal.y() * (c.y() - origin.y())) / plateNormal.z();
+  };
+
+  std::vector<Eigen::Vector2d> slipVelocity(rows_, Eigen::Vector2d::Zero());
+  std::vector<char> rowInContact(rows_, 0);
+  std::vector<double> patchPressure(static_cast<std::size_t>(rows_) * cols_, -1.0);  // Pa, <0: none
+  double sinkageSum = 0.0;
+  int patchesInContact = 0;
+
+  for (int r = 0; r < rows_; ++r) {
+    const double xr = 0.5 * length_ - (r + 0.5) * rowPitch_;
+    for (int c = 0; c < cols_; ++c) {
+      const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
+      const Eigen::Vector3d p = track.pose * Eigen::Vector3d(xr, yc, 0.0);
+      int i = 0, j = 0;
+      if (!grid.cellAt(p.x(), p.y(), i, j)) continue;
+      const double plate = plateHeightAt(grid.cellCenter(i, j));
+      const double bed = grid.bedrock(i, j);
+      const double floor = std::max(plate, bed);  // the soil cannot be pressed below bedrock
+      double penetration = (grid.height(i, j) - floor) * cosTilt;
+      const bool onBedrock = plate < bed;
+      if (!(penetration > 0.0) && !onBedrock) continue;
+      sinkageSum += (grid.bekkerReference(i, j) - plate) * cosTilt;
+      ++patchesInContact;
+
+      double soilPressure = 0.0;
+      double yield = 0.0;  // Pa, Bekker's pressure at this sinkage: the soil carries no more
+      if (penetration > 0.0) {
+        const double sinkage = (grid.bekkerReference(i, j) - floor) * cosTilt;
+        yield = bekkerK_ * std::pow(std::max(sinkage, 0.0), bekker_.n);
+        if (ke * penetration > yield) {
+          // Plastic flow: the surface drops until the elastic part carries the yield pressure.
+          const double side = 0.5 * width_;
+          const double sign = yc >= 0.0 ? 1.0 : -1.0;
+          Eigen::Vector3d sidePoint = p;
+          for (double offset = 0.5 * cellSize_;; offset += 0.5 * cellSize_) {
+            // First cell beside the track whose centre lies outside the contact rectangle.
+            sidePoint = track.pose * Eigen::Vector3d(xr, sign * (side + offset), 0.0);
+            int si = 0, sj = 0;
+            if (!grid.cellAt(sidePoint.x(), sidePoint.y(), si, sj)) break;
+            const Eigen::Vector2d cc = grid.cellCenter(si, sj);
+            const Eigen::Vector3d local = toTrack * Eigen::Vector3d(cc.x(), cc.y(), p.z());
+            if (std::fabs(local.y()) > side || std::fabs(local.x()) > 0.5 * length_) break;
+          }
+          lowerSurface(i, j, (penetration - yield / ke) / cosTilt, sidePoint, grid, ledger);
+          penetration = std::max(0.0, grid.height(i, j) - floor) * cosTilt;
+        }
+        soilPressure = ke * penetration;
+      }
+      // Bedrock: a rigid floor, as stiff as the soil's elastic contact so that the stable
+      // substep stays the same; it pushes along its own normal.
+      double rockPressure = onBedrock ? ke * (bed - plate) * cosTilt : 0.0;
+
+      // The dashpot acts on the rate at which the plate closes on the ground, its velocity along
+      // its own normal: sliding along its plane compresses nothing (fresh soil ahead is taken
+      // by the plastic branch), whereas the terrain normal, tilted on a slope or at a rut's edge,
+      // would turn the forward speed into a spurious damping pressure. It damps the floor where
+      // the track is on bedrock, else the soil.
+      const Eigen::Vector3d vPoint = track.linearVelocity + track.angularVelocity.cross(p - origin);
+      const double dashpot = -dampCoeff * plateNormal.dot(vPoint);
+      if (onBedrock)
+        rockPressure = std::max(0.0, rockPressure + dashpot);
+      else if (!getenv("NOCAP"))
+        soilPressure = std::clamp(soilPressure + dashpot, 0.0, std::max(soilPressure, yield));
+      else
+        soilPressure = std::max(0.0, soilPressure + dashpot);
+      const double pressure = soilPressure + rockPressure;
+      rowInContact[r] = 1;
+      patchPressure[static_cast<std::size_t>(r) * cols_ + c] = pressure;
+
+      Eigen::Vector3d force = soilPressure * patchArea * terrainNormal(grid, i, j);
+      if (onBedrock) force += rockPressure * patchArea * bedrockNormal(grid, i, j);
+      out.normalLoad += pressure * patchArea;
+      out.force += force;
+      out.torque += (p - origin).cross(force);
+      out.contactArea += patchArea;
+    }
+    // Slip velocity of the belt against the ground at this row, track frame.
+    const Eigen::Vector3d rowPoint = track.pose * Eigen::Vector3d(xr, 0.0, 0.0);
+    const Eigen::Vector3d vRow = rot.transpose() * (track.linearVelocity +
+                                                    track.angularVelocity.cross(rowPoint - origin));
+    if (rowInContact[r]) slipVelocity[r] = Eigen::Vector2d(vRow.x() - track.beltSpeed, vRow.y());
+  }
+  transportShear(slipVelocity, rowInContact, track.beltSpeed, h);
+
+  // Shear, Janosi-Hanamoto on this substep's displacement, plus the radiation dashpot on its
+  // rate, the sum bounded by the Mohr-Coulomb strength c + p tan(phi).
+  Eigen::Vector3d localShear = Eigen::Vector3d::Zero();
+  for (int r = 0; r < rows_; ++r) {
+    if (!rowInContact[r]) continue;
+    const double xr = 0.5 * length_ - (r + 0.5) * rowPitch_;
+    const Eigen::Vector2d& jr = shear_[r];
+    const double jNorm = jr.norm();
+    const double mobilised = 1.0 - std::exp(-jNorm / bekker_.shearModulusK);
+    const Eigen::Vector2d direction = jNorm > 0.0 ? Eigen::Vector2d(jr / jNorm) : Eigen::Vector2d::Zero();
+    for (int c = 0; c < cols_; ++c) {
+      const double pressure = patchPressure[static_cast<std::size_t>(r) * cols_ + c];
+      if (pressure < 0.0) continue;
+      const double strength = bekker_.cohesion + pressure * tanPhi_;
+      Eigen::Vector2d tau = -strength * mobilised * direction - shearDamping_ * shearRate_[r];
+      const double magnitude = tau.norm();
+      if (magnitude > strength) tau *= strength / magnitude;
+      const Eigen::Vector3d shearLocal(tau.x() * patchArea, tau.y() * patchArea, 0.0);
+      const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
+      const Eigen::Vector3d p = track.pose * Eigen::Vector3d(xr, yc, 0.0);
+      const Eigen::Vector3d force = rot * shearLocal;
+      localShear += shearLocal;
+      out.force += force;
+      out.torque += (p - origin).cross(force);
+    }
+  }
+
+  // Compaction resistance (Bekker). The leading row meets soil at its current surface and presses
+  // it down to the plate; a flat plate does this over one row, where a real track's front run
+  // does it over its inclined face: there the pressure, Bekker's at each depth, acts on a face
+  // inclined to the travel, and its component against the travel, summed over the face, is
+  // b int_0^z p ds = b (kc / b + kphi) z^(n+1) / (n+1), Bekker's R_c: the work of making the rut
+  // per metre travelled. The face is sampled half a row ahead of the leading edge, one row
+  // pitch ahead of the leading row, i.e. the next cell the track will press; soil already pressed
+  // there (a second pass) has a lower wall and resists less.
+  const double vLong = (rot.transpose() * track.linearVelocity).x();
+  const double travel = vLong >= 0.0 ? 1.0 : -1.0;
+  const double engaged = std::min(1.0, std::fabs(vLong) / kWallSpeedEps);
+  const int leading = travel > 0.0 ? 0 : rows_ - 1;
+  if (rowInContact[leading] && engaged > 0.0) {
+    const Eigen::Vector3d against = -travel * rot.col(0);
+    for (int c = 0; c < cols_; ++c) {
+      const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
+      const Eigen::Vector3d q = track.pose * Eigen::Vector3d(travel * 0.5 * (length_ + rowPitch_), yc, 0.0);
+      int i = 0, j = 0;
+      if (!grid.cellAt(q.x(), q.y(), i, j)) continue;
+      const double plate = std::max(plateHeightAt(grid.cellCenter(i, j)), grid.bedrock(i, j));
+      const double reference = grid.bekkerReference(i, j);
+      const double work = wallWork((reference - grid.height(i, j)) * cosTilt,
+                                   (reference - plate) * cosTilt);
+      const double resistance = engaged * colPitch_ * work * (getenv("NOWALL") ? 0.0 : 1.0);
+      const Eigen::Vector3d force = resistance * against;
+      out.motionResistance += resistance;
+      out.force += force;
+      out.torque += (q - origin).cross(force);
+    }
+  }
+
+  out.meanSinkage = patchesInContact > 0 ? sinkageSum / patchesInContact : 0.0;
+  out.shearForce = localShear.x();
+  const double groundSpeed = vLong;
+  out.slip = std::fabs(track.beltSpeed) > kStillBelt ? 1.0 - groundSpeed / track.beltSpeed : 0.0;
+  return out;
+}
+
+}  // namespace soil

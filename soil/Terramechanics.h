@@ -1,0 +1,125 @@
+#pragma once
+// Tracks on soil: the normal and shear forces the grid applies to one track's ground contact.
+//
+// Design note. The track's ground contact is the flat bottom face of the track frame, sampled as
+// rows of patches (about one row per cell along the track, each row cut across the width into
+// sub-patches about one cell wide, so that every cell under the track is pressed). Each patch
+// presses the cell beneath it, after the SCM model of DLR and Chrono (Krenn & Hirzinger 2009;
+// Chrono's SCMTerrain):
+//   - sinkage s is measured from the cell's Bekker reference level, along the plate's normal, with
+//     the plate taken at each column's centre (on a slope the plate's height at the patch's own
+//     sample point would misplace it by far more than the elastic deflection); the trial pressure is elastic,
+//     k_e times the penetration below the current surface, and where it exceeds the Bekker-Wong
+//     yield pressure (kc / b + kphi) s^n the soil flows plastically: the surface drops so that
+//     the elastic part carries exactly the yield pressure. Unloading and reloading below the
+//     largest sinkage seen are therefore elastic, and the rut is the memory of that sinkage.
+//   - plastic lowering is a mass operation: the column is compacted first (up to the material's
+//     maximum density) and what cannot compact is moved to the cells just outside the track's
+//     sides (or booked as having left the domain). Mass stays exact.
+//   - the pressure acts along the terrain's normal, taken from the Bekker reference surface (the
+//     surface before plastic sinkage) so that the rut's own walls do not tilt it;
+//   - bedrock is a rigid floor: a stiff damped penalty, and soil never goes below it.
+//   - shear is Janosi-Hanamoto, tau = (c + p tan(phi)) (1 - exp(-|j| / K)), with a 2D shear
+//     displacement j per row carried with the belt (it enters at the leading row at zero), so that
+//     at a held slip i the steady state is Wong's j(x) = i x and the thrust his closed form. At
+//     small slip that law is a stiff spring in j (the vehicle rings on it at ~2.5 Hz); the soil's
+//     radiation dashpot rho V_s on the rate of j in the track frame damps it and is zero in steady
+//     slip; shear and dashpot together never exceed the Mohr-Coulomb strength c + p tan(phi).
+//   - compaction resistance: the leading row presses fresh soil down to the plate; the pressure
+//     on the inclined face this makes, resolved against the travel, is Bekker's
+//     R_c = b (kc / b + kphi) z^(n+1) / (n+1) (the work of making the rut per metre), applied at
+//     the leading edge, so that the track's motion pays for the rut it makes.
+// Patches are processed in a fixed order; the state (shear displacement per row) is a flat array.
+//
+// Frames: track frame x forward, y left, z up, origin at the centre of the bottom face. Forces
+// and torques are world frame; the torque is about the track frame origin.
+#include <Eigen/Geometry>
+#include <vector>
+
+#include "soil/HeightGrid.h"
+#include "soil/MassLedger.h"
+#include "soil/SoilSettings.h"
+
+namespace soil {
+
+/// Kinematic state of a track for one substep.
+struct TrackState {
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();   ///< track frame in world
+  Eigen::Vector3d linearVelocity = Eigen::Vector3d::Zero(); ///< m/s, world, of the frame origin
+  Eigen::Vector3d angularVelocity = Eigen::Vector3d::Zero();///< rad/s, world
+  double beltSpeed = 0.0;  ///< m/s, + drives forward (the ground run moves rearward at this speed)
+};
+
+/// What the soil does to a track over one substep.
+struct TrackContactResult {
+  Eigen::Vector3d force = Eigen::Vector3d::Zero();   ///< N, world, soil on track
+  Eigen::Vector3d torque = Eigen::Vector3d::Zero();  ///< N m, world, about the track frame origin
+  double meanSinkage = 0.0;   ///< m, mean depth of the track bottom below the Bekker reference, over patches in contact
+  double contactArea = 0.0;   ///< m^2, area of the patches in contact
+  double slip = 0.0;          ///< -, 1 - v_ground / v_belt (0 when the belt is nearly still)
+  double shearForce = 0.0;    ///< N, longitudinal shear force along the track's +x (thrust)
+  double normalLoad = 0.0;    ///< N, sum of the normal forces' magnitudes
+  double motionResistance = 0.0;  ///< N, compaction resistance of the rut's leading wall (>= 0), against the travel
+};
+
+class TrackSoilContact {
+ public:
+  /// length, width: the contact rectangle (m); cellSize: the grid's dx (m); supportedMass: the
+  /// share of the vehicle's mass this track carries (kg), which sets the normal damping.
+  TrackSoilContact(const BekkerParams& bekker, const SoilMaterial& material, double length,
+                   double width, double cellSize, double supportedMass);
+
+  /// Computes the soil forces on the track for a substep of length h (s) and applies the
+  /// plastic deformation to the grid (mass exact; mass pushed off the grid goes to the ledger).
+  TrackContactResult step(const TrackState& track, double h, HeightGrid& grid, MassLedger& ledger);
+
+  /// Largest stable substep (s) for a body of `mass` (kg) on this contact: half of the explicit
+  /// limit 2 / omega of the elastic contact, omega = sqrt(k_e A / mass).
+  double stableSubstep(double mass) const;
+
+  /// Normal damping per unit area (Pa s/m) in use: critical for the supported mass on the elastic
+  /// stiffness, or the Bekker parameter's damping where that is larger.
+  double damping() const { return damping_; }
+  int rows() const { return rows_; }
+  int columns() const { return cols_; }
+  double length() const { return length_; }
+  double width() const { return width_; }
+  /// m, shear displacement (longitudinal, lateral) of row r (0 = front), track frame.
+  const Eigen::Vector2d& shearDisplacement(int r) const { return shear_[r]; }
+  /// Sets every row's shear displacement to zero (a track lifted off the ground).
+  void resetShear();
+
+ private:
+  // Plastic lowering of cell (i, j) by `drop` (m): compaction first, then what cannot compact goes
+  // to the side cell at world point `side` (or off the domain).
+  void lowerSurface(int i, int j, double drop, const Eigen::Vector3d& side, HeightGrid& grid,
+                    MassLedger& ledger) const;
+  // Bekker pressure integrated over sinkage from `top` to `bottom` (m): the horizontal force per
+  // unit width (N/m) of a face that presses soil from the one sinkage to the other.
+  double wallWork(double top, double bottom) const;
+  void transportShear(const std::vector<Eigen::Vector2d>& slipVelocity,
+                      const std::vector<char>& rowInContact, double beltSpeed, double h);
+
+  BekkerParams bekker_;
+  SoilMaterial material_;
+  double length_, width_, cellSize_, supportedMass_;
+  double damping_;     // Pa s/m
+  double bekkerK_;     // Pa/m^n, kc / b + kphi
+  double tanPhi_;      // -
+  double shearDamping_;// Pa s/m, radiation dashpot rho V_s on the shear rate
+  int rows_, cols_;
+  double rowPitch_;    // m, length of a row along the track
+  double colPitch_;    // m, width of a sub-patch
+  std::vector<Eigen::Vector2d> shear_;  // [rows] m, (longitudinal, lateral) shear displacement
+  std::vector<Eigen::Vector2d> shearRate_;  // [rows] m/s, change of shear_ over the last substep / h
+};
+
+/// Bekker-Wong static sinkage (m) of a plate of width b (m) under pressure p (Pa):
+/// z = (p / (kc / b + kphi))^(1/n).
+double bekkerSinkage(const BekkerParams& bekker, double width, double pressure);
+
+/// Wong's thrust (N) of a track of length L and width b under normal load W at slip i:
+/// (A c + W tan(phi)) (1 - K / (i L) (1 - exp(-i L / K))), A = b L.
+double wongThrust(const BekkerParams& bekker, double length, double width, double load, double slip);
+
+}  // namespace soil

@@ -1,0 +1,219 @@
+#include "src/Regress.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <ostream>
+#include <sstream>
+#include <toml++/toml.h>
+
+#include "src/InputError.h"
+#include "src/Outputs.h"
+#include "src/Runner.h"
+#include "src/SceneLoader.h"
+
+namespace soilbox {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string resolve(const std::string& base, const std::string& rel) {
+  if (rel.empty() || fs::path(rel).is_absolute()) return rel;
+  return (fs::path(base).parent_path() / rel).lexically_normal().string();
+}
+
+std::string readFile(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw InputError(path, 0, "cannot open the regression cases file");
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::string xmlEscape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '&': o += "&amp;"; break;
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '"': o += "&quot;"; break;
+      default: o += c;
+    }
+  }
+  return o;
+}
+
+struct CaseResult {
+  double volume = 0.0;
+  double relDiff = 0.0;
+  double wallSeconds = 0.0;
+  bool pass = false;
+  std::string error;
+};
+
+}  // namespace
+
+std::vector<RegressCase> loadRegressCases(const std::string& path) {
+  const std::string text = readFile(path);
+  toml::table root;
+  try {
+    root = toml::parse(text, path);
+  } catch (const toml::parse_error& e) {
+    throw InputError(path, static_cast<int>(e.source().begin.line), std::string(e.description()));
+  }
+  const toml::array* cases = root["case"].as_array();
+  if (!cases || cases->empty())
+    throw InputError(path, 1, "expected one or more [[case]] tables");
+  std::vector<RegressCase> out;
+  for (const toml::node& node : *cases) {
+    const int line = static_cast<int>(node.source().begin.line);
+    const toml::table* t = node.as_table();
+    if (!t) throw InputError(path, line, "expected [[case]] to be a table");
+    RegressCase c;
+    static const char* kKeys[] = {"name", "scene", "replay", "duration", "fidelity",
+                                  "expected_volume_m3", "rel_tolerance"};
+    for (const auto& [key, value] : *t) {
+      bool known = false;
+      for (const char* k : kKeys) known = known || key.str() == k;
+      if (!known)
+        throw InputError(path, static_cast<int>(value.source().begin.line),
+                         "unknown key '" + std::string(key.str()) + "' in [[case]] (expected one of "
+                         "name, scene, replay, duration, fidelity, expected_volume_m3, rel_tolerance)");
+    }
+    const auto str = [&](const char* key, bool required) -> std::string {
+      const toml::node* v = t->get(key);
+      if (!v) {
+        if (required) throw InputError(path, line, std::string("[[case]] needs '") + key + "'");
+        return {};
+      }
+      if (!v->is_string())
+        throw InputError(path, static_cast<int>(v->source().begin.line),
+                         std::string("expected '") + key + "' to be a string");
+      return **v->as_string();
+    };
+    const auto num = [&](const char* key, double fallback, int* keyLine) -> double {
+      const toml::node* v = t->get(key);
+      if (!v) return fallback;
+      if (keyLine) *keyLine = static_cast<int>(v->source().begin.line);
+      const std::optional<double> d = v->value<double>();
+      if (!d || !std::isfinite(*d))
+        throw InputError(path, static_cast<int>(v->source().begin.line),
+                         std::string("expected '") + key + "' to be a finite number");
+      return *d;
+    };
+    c.name = str("name", true);
+    const std::string scene = str("scene", true);
+    c.scene = scene == "default" ? scene : resolve(path, scene);
+    c.replay = resolve(path, str("replay", false));
+    c.fidelity = str("fidelity", false);
+    if (!c.fidelity.empty() && c.fidelity != "grid" && c.fidelity != "hybrid")
+      throw InputError(path, line, "fidelity must be \"grid\" or \"hybrid\", got \"" + c.fidelity + "\"");
+    c.duration = num("duration", -1.0, nullptr);
+    c.relTolerance = num("rel_tolerance", 1e-9, nullptr);
+    if (!(c.relTolerance >= 0.0)) throw InputError(path, line, "rel_tolerance must be >= 0");
+    if (!t->get("expected_volume_m3"))
+      throw InputError(path, line, "[[case]] needs 'expected_volume_m3' (use 0 and --update to fill it)");
+    c.expectedVolume = num("expected_volume_m3", 0.0, &c.expectedLine);
+    out.push_back(c);
+  }
+  return out;
+}
+
+int runRegress(const std::string& casesPath, const RegressOptions& options, std::ostream& out) {
+  const std::vector<RegressCase> cases = loadRegressCases(casesPath);
+  // Load every scene and replay first: bad input fails before anything runs or is written.
+  struct Prepared { SceneConfig scene; Replay replay; std::string replayName; };
+  std::vector<Prepared> prepared;
+  for (const RegressCase& c : cases) {
+    Prepared p{c.scene == "default" ? defaultScene() : loadScene(c.scene), Replay{}, {}};
+    RunOptions o;
+    if (c.duration >= 0.0) o.duration = c.duration;
+    if (!c.fidelity.empty()) o.fidelity = c.fidelity == "hybrid" ? Fidelity::Hybrid : Fidelity::Grid;
+    p.scene = applyOverrides(p.scene, o);
+    p.replayName = !c.replay.empty() ? c.replay : p.scene.replayPath;
+    if (!p.replayName.empty()) p.replay = Replay::load(p.replayName);
+    else if (c.scene == "default") p.replay = Replay::parse(builtinPushReplay(), "<builtin push>");
+    prepared.push_back(std::move(p));
+  }
+
+  std::vector<CaseResult> results(cases.size());
+  char line[256];
+  std::snprintf(line, sizeof line, "%-24s %18s %18s %12s %10s  %s\n", "case", "expected_m3",
+                "actual_m3", "rel_diff", "wall_s", "result");
+  out << line;
+  int failures = 0;
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    CaseResult& r = results[k];
+    RunOptions o;
+    o.progress = false;
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+      const nlohmann::json s = runScene(prepared[k].scene, prepared[k].replay, prepared[k].replayName, o, out);
+      r.volume = s["final_terrain_volume_m3"].get<double>();
+      const double e = cases[k].expectedVolume;
+      r.relDiff = e != 0.0 ? std::fabs(r.volume - e) / std::fabs(e) : std::fabs(r.volume);
+      r.pass = options.update || r.relDiff <= cases[k].relTolerance;
+    } catch (const std::exception& e) {
+      r.error = e.what();
+    }
+    r.wallSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!r.pass) ++failures;
+    std::snprintf(line, sizeof line, "%-24s %18.9f %18.9f %12.3e %10.2f  %s\n", cases[k].name.c_str(),
+                  cases[k].expectedVolume, r.volume, r.relDiff, r.wallSeconds,
+                  !r.error.empty() ? "ERROR" : options.update ? "updated" : r.pass ? "pass" : "FAIL");
+    out << line;
+    if (!r.error.empty()) out << "  " << r.error << "\n";
+  }
+  // Where a scene is pinned in both fidelities, show how far apart the modes are.
+  for (std::size_t a = 0; a < cases.size(); ++a)
+    for (std::size_t b = a + 1; b < cases.size(); ++b)
+      if (cases[a].scene == cases[b].scene && cases[a].replay == cases[b].replay &&
+          prepared[a].scene.sim.fidelity != prepared[b].scene.sim.fidelity && results[a].error.empty() &&
+          results[b].error.empty()) {
+        std::snprintf(line, sizeof line, "mode difference %s vs %s: %.6f m^3 (%.3e relative)\n",
+                      cases[a].name.c_str(), cases[b].name.c_str(), results[b].volume - results[a].volume,
+                      (results[b].volume - results[a].volume) / results[a].volume);
+        out << line;
+      }
+
+  if (options.update) {
+    std::istringstream in(readFile(casesPath));
+    std::string text, l;
+    for (int n = 1; std::getline(in, l); ++n) {
+      for (std::size_t k = 0; k < cases.size(); ++k)
+        if (cases[k].expectedLine == n && results[k].error.empty()) {
+          char buf[96];
+          std::snprintf(buf, sizeof buf, "expected_volume_m3 = %.12f", results[k].volume);
+          l = buf;
+        }
+      text += l + "\n";
+    }
+    writeTextFile(casesPath, text);
+  }
+  if (!options.junitPath.empty()) {
+    std::ostringstream x;
+    x << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuite name=\"soilbox-regress\" tests=\""
+      << cases.size() << "\" failures=\"" << failures << "\">\n";
+    for (std::size_t k = 0; k < cases.size(); ++k) {
+      x << "  <testcase classname=\"regress\" name=\"" << xmlEscape(cases[k].name) << "\" time=\""
+        << results[k].wallSeconds << "\">";
+      if (!results[k].pass) {
+        std::ostringstream msg;
+        if (!results[k].error.empty()) msg << results[k].error;
+        else msg << "final volume " << results[k].volume << " m^3, expected " << cases[k].expectedVolume
+                 << " within " << cases[k].relTolerance << " relative (diff " << results[k].relDiff << ")";
+        x << "<failure message=\"" << xmlEscape(msg.str()) << "\"/>";
+      }
+      x << "</testcase>\n";
+    }
+    x << "</testsuite>\n";
+    writeTextFile(options.junitPath, x.str());
+  }
+  return failures == 0 ? 0 : 4;
+}
+
+}  // namespace soilbox

@@ -1,0 +1,33 @@
+#pragma once
+// The regression runner: `soilbox regress CASES.toml`. Each case names a scene, a replay, a
+// duration and a fidelity, and pins the final terrain volume with a relative tolerance. See
+// docs/regression.md for the file format.
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+namespace soilbox {
+
+struct RegressCase {
+  std::string name;
+  std::string scene;            ///< path resolved against the cases file; "default" = built-in
+  std::string replay;           ///< path resolved against the cases file; empty = the scene's
+  double duration = -1.0;       ///< s; < 0: the scene's own
+  std::string fidelity;         ///< empty: the scene's own
+  double expectedVolume = 0.0;  ///< m^3
+  double relTolerance = 1e-9;   ///< -
+  int expectedLine = 0;         ///< line of expected_volume_m3 in the cases file (for --update)
+};
+
+/// Parses a cases file. Throws InputError.
+std::vector<RegressCase> loadRegressCases(const std::string& path);
+
+struct RegressOptions {
+  bool update = false;          ///< rewrite expected_volume_m3 with what the runs gave
+  std::string junitPath;        ///< empty: no JUnit XML
+};
+
+/// Runs every case, prints a table to out, returns the exit code (0 all pass, 4 some failed).
+int runRegress(const std::string& casesPath, const RegressOptions& options, std::ostream& out);
+
+}  // namespace soilbox

@@ -1,0 +1,161 @@
+#include "src/Runner.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <ostream>
+
+#include "src/InputError.h"
+#include "src/Outputs.h"
+#include "src/Simulation.h"
+#include "src/render/Camera.h"
+#include "src/render/Renderer.h"
+
+namespace soilbox {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// Creates the folder that will hold `path` (a file) so that outputs can be opened.
+void prepareParent(const std::string& path) {
+  const fs::path parent = fs::path(path).parent_path();
+  std::error_code ec;
+  if (!parent.empty()) fs::create_directories(parent, ec);
+  if (ec) throw InputError(path, 0, "cannot create the folder " + parent.string() + ": " + ec.message());
+}
+
+Eigen::Vector3f partColor(vehicle::BodyBox::Part part) {
+  switch (part) {
+    case vehicle::BodyBox::Part::Chassis: return {0.93f, 0.70f, 0.10f};  // dozer yellow
+    case vehicle::BodyBox::Part::Track: return {0.18f, 0.18f, 0.20f};
+    case vehicle::BodyBox::Part::Blade: return {0.85f, 0.62f, 0.08f};
+    case vehicle::BodyBox::Part::Arm: return {0.40f, 0.40f, 0.42f};
+  }
+  return {1.0f, 1.0f, 1.0f};
+}
+
+// Frames: a renderer, a camera and the next frame's time.
+class FrameSink {
+ public:
+  FrameSink(const SceneConfig& scene, const std::string& dir)
+      : dir_(dir),
+        renderer_(scene.output.width, scene.output.height),
+        follow_(scene.camera.followDistance, scene.camera.followHeight, scene.camera.fovDeg),
+        camera_(scene.camera),
+        period_(1.0 / scene.output.fps) {}
+
+  bool due(double t) const { return t + 1e-9 >= next_ * period_; }
+
+  void write(const Simulation& sim, double dt) {
+    std::vector<RenderBox> boxes;
+    CameraView view;
+    if (const vehicle::Dozer* dozer = sim.dozer()) {
+      for (const vehicle::BodyBox& b : dozer->bodyBoxes())
+        boxes.push_back({b.pose, b.halfExtents, partColor(b.part)});
+    }
+    if (camera_.mode == CameraMode::Follow && sim.dozer()) {
+      const vehicle::DozerTelemetry d = sim.dozer()->telemetry();
+      view = follow_.update(d.position, d.heading, dt);
+    } else {
+      view.eye = camera_.position;
+      view.target = camera_.target;
+      view.fovDeg = camera_.fovDeg;
+    }
+    renderer_.render(sim.grid(), boxes, {}, view);
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%06ld.png", next_);
+    renderer_.writePng((fs::path(dir_) / name).string());
+    ++next_;
+  }
+
+ private:
+  std::string dir_;
+  Renderer renderer_;
+  FollowCamera follow_;
+  CameraSettings camera_;
+  double period_;
+  long next_ = 0;
+};
+
+}  // namespace
+
+SceneConfig applyOverrides(SceneConfig scene, const RunOptions& o) {
+  if (o.duration) {
+    if (!std::isfinite(*o.duration) || *o.duration < 0.0)
+      throw InputError("--duration", 0, "expected a duration in seconds >= 0");
+    scene.sim.duration = *o.duration;
+  }
+  if (o.fidelity) scene.sim.fidelity = *o.fidelity;
+  if (o.fps) {
+    if (!std::isfinite(*o.fps) || *o.fps <= 0.0)
+      throw InputError("--fps", 0, "expected a positive number of frames per simulated second");
+    scene.output.fps = *o.fps;
+  }
+  if (o.width) scene.output.width = *o.width;
+  if (o.height) scene.output.height = *o.height;
+  if (scene.output.width < 16 || scene.output.height < 16 || scene.output.width > 8192 ||
+      scene.output.height > 8192)
+    throw InputError("--size", 0, "expected WxH with each side between 16 and 8192 pixels");
+  return scene;
+}
+
+nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
+                        const std::string& replayName, const RunOptions& options, std::ostream& log) {
+  using Clock = std::chrono::steady_clock;
+  Simulation sim(scene, replay);  // builds the grid: input errors surface before any output
+
+  for (const std::string* p : {&options.metricsPath, &options.summaryPath, &options.terrainOutPath})
+    if (!p->empty()) prepareParent(*p);
+  std::unique_ptr<FrameSink> frames;
+  if (!options.framesDir.empty()) {
+    std::error_code ec;
+    fs::create_directories(options.framesDir, ec);
+    if (ec) throw InputError(options.framesDir, 0, "cannot create the frames folder: " + ec.message());
+    frames = std::make_unique<FrameSink>(scene, options.framesDir);
+  }
+  std::unique_ptr<MetricsWriter> metrics;
+  if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath);
+
+  const long totalSteps = static_cast<long>(std::llround(scene.sim.duration / scene.sim.step));
+  const auto start = Clock::now();
+  auto lastReport = start;
+  const auto wall = [&start] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  try {
+    if (frames) {
+      StageTimer timer(sim.profile(), Stage::Render);
+      frames->write(sim, 0.0);
+    }
+    while (sim.steps() < totalSteps) {
+      sim.step();
+      {
+        StageTimer timer(sim.profile(), Stage::Metrics);
+        if (metrics) metrics->write(sim);
+      }
+      if (frames && frames->due(sim.time())) {
+        StageTimer timer(sim.profile(), Stage::Render);
+        frames->write(sim, 1.0 / scene.output.fps);
+      }
+      if (options.progress && Clock::now() - lastReport > std::chrono::seconds(2)) {
+        lastReport = Clock::now();
+        const double w = wall();
+        log << "soilbox: t = " << sim.time() << " / " << scene.sim.duration << " s ("
+            << (100 * sim.steps() / std::max(1L, totalSteps)) << "%), real-time factor "
+            << (w > 0 ? sim.time() / w : 0.0) << std::endl;
+      }
+    }
+  } catch (const DivergenceError&) {
+    if (metrics) metrics->flush();
+    throw;
+  }
+  metrics.reset();
+  nlohmann::json summary = makeSummary(sim, wall(), replayName);
+  if (!options.terrainOutPath.empty())
+    writeTextFile(options.terrainOutPath, esriAsciiGrid(sim.grid()));
+  if (!options.summaryPath.empty()) writeTextFile(options.summaryPath, summary.dump(2) + "\n");
+  return summary;
+}
+
+}  // namespace soilbox

@@ -1,0 +1,35 @@
+#pragma once
+// Runs a scene to its end with the outputs a user asked for: frames, metrics, summary and the
+// final terrain. Input problems surface as InputError before any output is started; a diverging
+// simulation stops with DivergenceError after flushing what was written.
+#include <iosfwd>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "src/Replay.h"
+#include "src/Scene.h"
+
+namespace soilbox {
+
+struct RunOptions {
+  std::optional<double> duration;     ///< s, overrides the scene's simulation.duration
+  std::optional<Fidelity> fidelity;   ///< overrides the scene's simulation.fidelity
+  std::string framesDir;              ///< empty: no frames
+  std::optional<double> fps;          ///< frames per simulated second, overrides the scene
+  std::optional<int> width, height;   ///< px, override the scene
+  std::string metricsPath;            ///< empty: no metrics CSV
+  std::string summaryPath;            ///< empty: no summary JSON
+  std::string terrainOutPath;         ///< empty: no ESRI ASCII grid
+  bool progress = true;               ///< progress lines on the log stream
+};
+
+/// Applies the command-line overrides to the scene and checks them. Throws InputError.
+SceneConfig applyOverrides(SceneConfig scene, const RunOptions& options);
+
+/// Runs `scene` (overrides already applied) with `replay` and returns the summary JSON.
+/// replayName is what the summary records as the replay's source.
+nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
+                        const std::string& replayName, const RunOptions& options, std::ostream& log);
+
+}  // namespace soilbox

@@ -1,0 +1,583 @@
+#include "src/SceneLoader.h"
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <initializer_list>
+#include <iomanip>
+#include <limits>
+#include <sstream>
+#include <utility>
+
+#include "EmbeddedAssets.h"
+#include "src/Heightmap.h"
+#include "src/InputError.h"
+#include "src/Replay.h"
+#include "src/TerrainBuilder.h"
+
+namespace soilbox {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kPi = 3.14159265358979323846;
+constexpr const char* kBuiltinSceneDir = "<builtin>/scenes";
+
+std::string fmt(double v) {
+  std::ostringstream s;
+  s << std::setprecision(10) << v;
+  return s.str();
+}
+
+/// The interval a number must lie in, and its unit, for the check and the message.
+struct Range {
+  double lo = -kInf;
+  double hi = kInf;
+  bool loOpen = true;
+  bool hiOpen = true;
+  const char* unit = "";
+
+  bool contains(double v) const {
+    if (!std::isfinite(v)) return false;
+    const bool aboveLo = loOpen ? v > lo : v >= lo;
+    const bool belowHi = hiOpen ? v < hi : v <= hi;
+    return aboveLo && belowHi;
+  }
+  std::string describe() const {
+    std::string d;
+    if (lo == 0.0 && loOpen && hi == kInf) d = "a positive finite number";
+    else if (lo == 0.0 && !loOpen && hi == kInf) d = "a finite number >= 0";
+    else if (lo == -kInf && hi == kInf) d = "a finite number";
+    else d = std::string("a number in ") + (loOpen ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + (hiOpen ? ")" : "]");
+    if (*unit) d += std::string(" (") + unit + ")";
+    return d;
+  }
+};
+
+Range finite(const char* unit) { return {-kInf, kInf, true, true, unit}; }
+Range positive(const char* unit) { return {0.0, kInf, true, true, unit}; }
+Range nonNegative(const char* unit) { return {0.0, kInf, false, true, unit}; }
+Range interval(double lo, bool loOpen, double hi, bool hiOpen, const char* unit) {
+  return {lo, hi, loOpen, hiOpen, unit};
+}
+
+std::string typeName(const toml::node& n) {
+  switch (n.type()) {
+    case toml::node_type::string: return "a string";
+    case toml::node_type::integer: return "an integer";
+    case toml::node_type::floating_point: return "a float";
+    case toml::node_type::boolean: return "a boolean";
+    case toml::node_type::array: return "an array";
+    case toml::node_type::table: return "a table";
+    case toml::node_type::date: return "a date";
+    case toml::node_type::time: return "a time";
+    case toml::node_type::date_time: return "a date-time";
+    case toml::node_type::none: break;
+  }
+  return "nothing";
+}
+
+int sourceLine(const toml::source_region& s) { return static_cast<int>(s.begin.line); }
+
+std::size_t editDistance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t above = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+std::size_t commonSubsequence(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1, 0);
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = 0;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t above = row[j];
+      row[j] = a[i - 1] == b[j - 1] ? diagonal + 1 : std::max(row[j], row[j - 1]);
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+/// What every reader of one scene shares: the file name for errors and the log of known keys.
+struct Context {
+  std::string file;
+  std::vector<std::string>* keyLog = nullptr;
+};
+
+/// Reads one TOML table (which may be absent: then every key keeps its default) and remembers
+/// which keys it knows, so that finish() can reject the rest.
+class TableReader {
+ public:
+  TableReader(const Context& ctx, const toml::table* table, std::string path, int line)
+      : ctx_(ctx), table_(table), path_(std::move(path)), line_(line) {}
+
+  int line() const { return line_; }
+  /// Line of the key's value, or of the table when the key is absent.
+  int lineOf(const char* key) const {
+    const toml::node* n = table_ ? table_->get(key) : nullptr;
+    return n ? sourceLine(n->source()) : line_;
+  }
+  bool has(const char* key) const { return table_ && table_->get(key); }
+  std::string name(const char* key) const {
+    return "'" + std::string(key) + "' " + (path_.empty() ? "at the top level" : "in [" + path_ + "]");
+  }
+  [[noreturn]] void fail(int line, const std::string& message) const {
+    throw InputError(ctx_.file, line, message);
+  }
+  [[noreturn]] void failKey(const char* key, const std::string& message) const {
+    fail(lineOf(key), name(key) + ": " + message);
+  }
+
+  void number(const char* key, double& out, const Range& range) {
+    const toml::node* n = find(key);
+    if (!n) return;
+    double v = 0.0;
+    if (const auto* i = n->as_integer()) v = static_cast<double>(i->get());
+    else if (const auto* f = n->as_floating_point()) v = f->get();
+    else failKey(key, "expected " + range.describe() + ", got " + typeName(*n));
+    if (!range.contains(v)) failKey(key, "expected " + range.describe() + ", got " + fmt(v));
+    out = v;
+  }
+
+  void integer(const char* key, int& out, int lo, int hi, const char* unit) {
+    const toml::node* n = find(key);
+    if (!n) return;
+    const std::string expected = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                                 "] (" + unit + ")";
+    const auto* i = n->as_integer();
+    if (!i) failKey(key, "expected " + expected + ", got " + typeName(*n));
+    if (i->get() < lo || i->get() > hi) failKey(key, "expected " + expected + ", got " + std::to_string(i->get()));
+    out = static_cast<int>(i->get());
+  }
+
+  void flag(const char* key, bool& out) {
+    const toml::node* n = find(key);
+    if (!n) return;
+    const auto* b = n->as_boolean();
+    if (!b) failKey(key, "expected true or false, got " + typeName(*n));
+    out = b->get();
+  }
+
+  /// Returns whether the key is present.
+  bool text(const char* key, std::string& out) {
+    const toml::node* n = find(key);
+    if (!n) return false;
+    const auto* s = n->as_string();
+    if (!s) failKey(key, "expected a string, got " + typeName(*n));
+    out = s->get();
+    return true;
+  }
+
+  template <class E>
+  void choice(const char* key, E& out, std::initializer_list<std::pair<const char*, E>> options) {
+    std::string expected = "one of";
+    for (const auto& o : options) expected += std::string(expected.size() > 6 ? ", \"" : " \"") + o.first + "\"";
+    const toml::node* n = find(key);
+    if (!n) return;
+    const auto* s = n->as_string();
+    if (!s) failKey(key, "expected " + expected + ", got " + typeName(*n));
+    for (const auto& o : options)
+      if (s->get() == o.first) {
+        out = o.second;
+        return;
+      }
+    failKey(key, "expected " + expected + ", got \"" + s->get() + "\"");
+  }
+
+  /// [x, y, z]; with optionalZ, [x, y] is accepted too and leaves z as it was.
+  void vector3(const char* key, Eigen::Vector3d& out, const Range& range, bool optionalZ = false) {
+    const toml::node* n = find(key);
+    if (!n) return;
+    const std::string expected = std::string(optionalZ ? "an array [x, y] or [x, y, z]" : "an array [x, y, z]") +
+                                 ", each element " + range.describe();
+    const auto* a = n->as_array();
+    if (!a) failKey(key, "expected " + expected + ", got " + typeName(*n));
+    if (a->size() != 3 && !(optionalZ && a->size() == 2))
+      failKey(key, "expected " + expected + ", got " + std::to_string(a->size()) + " elements");
+    Eigen::Vector3d v = out;
+    for (std::size_t k = 0; k < a->size(); ++k) {
+      const toml::node& e = *a->get(k);
+      double x = 0.0;
+      if (const auto* i = e.as_integer()) x = static_cast<double>(i->get());
+      else if (const auto* f = e.as_floating_point()) x = f->get();
+      else fail(sourceLine(e.source()), name(key) + ": expected " + expected + ", element " +
+                                                 std::to_string(k + 1) + " is " + typeName(e));
+      if (!range.contains(x))
+        fail(sourceLine(e.source()), name(key) + ": expected " + expected + ", element " +
+                                              std::to_string(k + 1) + " is " + fmt(x));
+      v[static_cast<int>(k)] = x;
+    }
+    out = v;
+  }
+
+  /// Reader of the sub-table `key` (absent: a reader of nothing that keeps every default).
+  TableReader table(const char* key) {
+    const toml::node* n = find(key, false);
+    const std::string path = path_.empty() ? key : path_ + "." + key;
+    if (!n) return TableReader(ctx_, nullptr, path, line_);
+    const toml::table* t = n->as_table();
+    if (!t) failKey(key, "expected a table [" + path + "], got " + typeName(*n));
+    return TableReader(ctx_, t, path, sourceLine(t->source()));
+  }
+
+  /// Rejects the first (by line) key that no read asked for, naming the nearest known key.
+  void finish() const {
+    if (!table_) return;
+    const toml::key* unknown = nullptr;
+    for (const auto& [k, v] : *table_) {
+      if (std::find(known_.begin(), known_.end(), k.str()) != known_.end()) continue;
+      if (!unknown || sourceLine(k.source()) < sourceLine(unknown->source())) unknown = &k;
+    }
+    if (!unknown) return;
+    const std::string word(unknown->str());
+    // Nearest by edit distance; ties go to the key sharing the most letters in order
+    // ('kfi' -> 'kphi' rather than 'kc'), then to the first in reading order.
+    std::string nearest;
+    std::size_t best = std::numeric_limits<std::size_t>::max(), bestCommon = 0;
+    for (const std::string& k : known_) {
+      const std::size_t d = editDistance(word, k);
+      const std::size_t common = commonSubsequence(word, k);
+      if (d < best || (d == best && common > bestCommon)) {
+        best = d;
+        bestCommon = common;
+        nearest = k;
+      }
+    }
+    const bool isTable = table_->get(word)->is_table();
+    const std::string where = path_.empty() ? "at the top level" : "in [" + path_ + "]";
+    std::string message;
+    if (isTable) {
+      const std::string prefix = path_.empty() ? "" : path_ + ".";
+      message = "unknown table [" + prefix + word + "]; did you mean [" + prefix + nearest + "]?";
+    } else {
+      message = "unknown key '" + word + "' " + where + "; did you mean '" + nearest + "'?";
+    }
+    fail(sourceLine(unknown->source()), message);
+  }
+
+ private:
+  const toml::node* find(const char* key, bool logKey = true) {
+    known_.emplace_back(key);
+    if (logKey && ctx_.keyLog) ctx_.keyLog->push_back(path_.empty() ? key : path_ + "." + key);
+    return table_ ? table_->get(key) : nullptr;
+  }
+
+  const Context& ctx_;
+  const toml::table* table_;
+  std::string path_;
+  int line_;
+  std::vector<std::string> known_;
+};
+
+std::string resolvePath(const std::string& sourceName, const std::string& value) {
+  const fs::path p(value);
+  if (p.is_absolute()) return p.lexically_normal().string();
+  const fs::path base = sourceName == kBuiltinSceneName ? fs::path(kBuiltinSceneDir)
+                                                        : fs::path(sourceName).parent_path();
+  return (base / p).lexically_normal().string();
+}
+
+void readSimulation(TableReader& r, SimulationSettings& s) {
+  // Bounded so that step counts (duration / step, step / substep) stay far inside a long.
+  r.number("step", s.step, interval(1e-6, false, 1.0, false, "s"));
+  r.number("max_vehicle_substep", s.maxVehicleSubstep, interval(1e-6, false, 1.0, false, "s"));
+  r.number("duration", s.duration, interval(0.0, true, 1e6, false, "s"));
+  r.choice("fidelity", s.fidelity, {{"grid", Fidelity::Grid}, {"hybrid", Fidelity::Hybrid}});
+  r.finish();
+}
+
+void checkGridSize(const TableReader& r, const TerrainSettings& t) {
+  const char* key = r.has("cell_size") ? "cell_size" : r.has("size_x") ? "size_x" : "size_y";
+  const double nx = std::round(t.sizeX / t.cellSize);
+  const double ny = std::round(t.sizeY / t.cellSize);
+  if (nx < 2.0 || ny < 2.0)
+    r.failKey(key, "a terrain of " + fmt(t.sizeX) + " x " + fmt(t.sizeY) + " m at cell_size " +
+                       fmt(t.cellSize) + " m has " + fmt(nx) + " x " + fmt(ny) +
+                       " cells; expected at least 2 cells along x and y");
+  const double cells = nx * ny;
+  if (cells > static_cast<double>(kMaxGridCells)) {
+    const double gib = cells * kGridBytesPerCell / (1024.0 * 1024.0 * 1024.0);
+    const double limitGib = static_cast<double>(kMaxGridCells) * kGridBytesPerCell / (1024.0 * 1024.0 * 1024.0);
+    r.failKey(key, "a terrain of " + fmt(t.sizeX) + " x " + fmt(t.sizeY) + " m at cell_size " +
+                       fmt(t.cellSize) + " m is a grid of " + fmt(nx) + " x " + fmt(ny) + " = " +
+                       fmt(cells) + " cells, about " + fmt(std::ceil(gib)) + " GiB at " +
+                       std::to_string(kGridBytesPerCell) + " bytes per cell; expected at most " +
+                       std::to_string(kMaxGridCells) + " cells (" + fmt(limitGib) +
+                       " GiB): use a larger cell_size or a smaller terrain");
+  }
+}
+
+void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceName) {
+  r.number("size_x", t.sizeX, positive("m"));
+  r.number("size_y", t.sizeY, positive("m"));
+  r.number("cell_size", t.cellSize, positive("m"));
+  r.number("origin_x", t.originX, finite("m"));
+  r.number("origin_y", t.originY, finite("m"));
+  r.choice("surface", t.surface, {{"flat", SurfaceKind::Flat}, {"sloped", SurfaceKind::Sloped},
+                                  {"heightmap", SurfaceKind::Heightmap}, {"bank", SurfaceKind::Bank}});
+  r.number("base_height", t.baseHeight, finite("m"));
+  r.number("slope_x_deg", t.slopeXDeg, interval(-85.0, true, 85.0, true, "deg"));
+  r.number("slope_y_deg", t.slopeYDeg, interval(-85.0, true, 85.0, true, "deg"));
+  std::string heightmap;
+  const bool hasHeightmap = r.text("heightmap", heightmap);
+  r.number("heightmap_min", t.heightmapMin, finite("m"));
+  r.number("heightmap_max", t.heightmapMax, finite("m"));
+  r.number("bank_x", t.bankX, finite("m"));
+  r.number("bank_height", t.bankHeight, positive("m"));
+  r.number("bank_angle_deg", t.bankAngleDeg, interval(0.0, true, 90.0, true, "deg"));
+  r.number("soil_depth", t.soilDepth, positive("m"));
+  r.number("density", t.density, positive("kg/m^3"));
+  r.finish();
+
+  checkGridSize(r, t);
+  if (!(t.heightmapMax > t.heightmapMin))
+    r.failKey(r.has("heightmap_max") ? "heightmap_max" : "heightmap_min",
+              "expected heightmap_max > heightmap_min, got " + fmt(t.heightmapMax) + " <= " +
+                  fmt(t.heightmapMin) + " m");
+  if (hasHeightmap) t.heightmapPath = resolvePath(sourceName, heightmap);
+  if (t.surface != SurfaceKind::Heightmap) return;
+  if (!hasHeightmap)
+    r.failKey("surface", "surface = \"heightmap\" expects a 'heightmap' key in [terrain] naming an 8- "
+                         "or 16-bit grey PNG");
+  std::error_code ec;
+  if (!fs::is_regular_file(t.heightmapPath, ec))
+    r.failKey("heightmap", "file '" + t.heightmapPath + "' not found (expected an 8- or 16-bit grey "
+                           "PNG; relative paths are resolved against the scene file's folder)");
+  try {
+    probeHeightmapFile(t.heightmapPath);
+  } catch (const InputError& e) {
+    r.failKey("heightmap", e.what());
+  }
+}
+
+void readMaterial(TableReader& r, soil::SoilMaterial& m) {
+  r.number("loose_density", m.looseDensity, positive("kg/m^3"));
+  r.number("max_density", m.maxDensity, positive("kg/m^3"));
+  r.number("young_modulus", m.youngModulus, positive("Pa"));
+  r.number("poisson_ratio", m.poissonRatio, interval(0.0, false, 0.5, true, "-"));
+  r.number("friction", m.frictionCoefficient, nonNegative("-"));
+  r.number("repose_angle_deg", m.reposeAngleDeg, interval(0.0, true, 89.0, true, "deg"));
+  r.finish();
+  if (m.maxDensity < m.looseDensity)
+    r.failKey(r.has("max_density") ? "max_density" : "loose_density",
+              "expected max_density >= loose_density, got " + fmt(m.maxDensity) + " < " +
+                  fmt(m.looseDensity) + " kg/m^3");
+}
+
+void readBekker(TableReader& r, soil::BekkerParams& b) {
+  r.number("n", b.n, positive("-"));
+  r.number("kc", b.kc, nonNegative("N/m^(n+1)"));
+  r.number("kphi", b.kphi, positive("N/m^(n+2)"));
+  r.number("cohesion", b.cohesion, nonNegative("Pa"));
+  r.number("friction_angle_deg", b.frictionAngleDeg, interval(0.0, false, 89.0, true, "deg"));
+  r.number("shear_modulus_k", b.shearModulusK, positive("m"));
+  r.number("elastic_stiffness", b.elasticStiffness, positive("Pa/m"));
+  r.number("damping", b.damping, nonNegative("Pa s/m"));
+  r.finish();
+}
+
+void readExcavation(TableReader& r, soil::ExcavationSettings& e) {
+  r.number("margin_cells", e.marginCells, interval(0.0, false, 2.0, false, "cells"));
+  r.number("tool_friction_angle_deg", e.toolFrictionAngleDeg, interval(0.0, false, 45.0, true, "deg"));
+  r.number("push_speed_eps", e.pushSpeedEps, positive("m/s"));
+  r.finish();
+}
+
+void readSoil(TableReader& r, soil::SoilSettings& s) {
+  r.number("avalanche_fraction", s.avalancheFraction, interval(0.0, true, 0.5, false, "-"));
+  TableReader material = r.table("material");
+  readMaterial(material, s.material);
+  TableReader bekker = r.table("bekker");
+  readBekker(bekker, s.bekker);
+  TableReader excavation = r.table("excavation");
+  readExcavation(excavation, s.excavation);
+  r.finish();
+  const std::string problem = soil::validate(s);
+  if (!problem.empty()) r.fail(r.line(), "[soil]: " + problem);
+}
+
+void readVehicle(TableReader& r, std::optional<vehicle::DozerSettings>& dozer) {
+  bool enabled = true;
+  vehicle::DozerSettings d;
+  r.flag("enabled", enabled);
+  r.number("chassis_mass", d.chassisMass, positive("kg"));
+  r.number("track_mass", d.trackMass, positive("kg"));
+  r.number("blade_mass", d.bladeMass, positive("kg"));
+  Eigen::Vector3d chassisSize = 2.0 * d.chassisHalfExtents;
+  r.vector3("chassis_size", chassisSize, positive("m"));
+  d.chassisHalfExtents = 0.5 * chassisSize;
+  r.number("chassis_height", d.chassisHeight, positive("m"));
+  r.number("com_forward_offset", d.comForwardOffset, finite("m"));
+  r.number("track_length", d.trackLength, positive("m"));
+  r.number("track_width", d.trackWidth, positive("m"));
+  r.number("track_height", d.trackHeight, positive("m"));
+  r.number("track_gauge", d.trackGauge, positive("m"));
+  r.number("blade_width", d.bladeWidth, positive("m"));
+  r.number("blade_height", d.bladeHeight, positive("m"));
+  r.number("blade_thickness", d.bladeThickness, positive("m"));
+  r.number("blade_forward_offset", d.bladeForwardOffset, positive("m"));
+  r.number("arm_pivot_forward_offset", d.armPivotForwardOffset, finite("m"));
+  r.number("arm_pivot_height", d.armPivotHeight, finite("m"));
+  r.number("blade_min_height", d.bladeMinHeight, finite("m"));
+  r.number("blade_max_height", d.bladeMaxHeight, finite("m"));
+  r.number("blade_lift_speed", d.bladeLiftSpeed, positive("m/s"));
+  r.number("blade_lift_accel", d.bladeLiftAccel, positive("m/s^2"));
+  r.number("blade_lift_max_torque", d.bladeLiftMaxTorque, positive("N m"));
+  r.number("max_speed", d.maxBeltSpeed, positive("m/s"));
+  r.number("max_reverse_speed", d.maxReverseSpeed, positive("m/s"));
+  r.number("engine_power", d.enginePower, positive("W"));
+  r.number("max_tractive_force", d.maxTractiveForce, positive("N"));
+  r.number("belt_inertia_mass", d.beltInertiaMass, positive("kg"));
+  r.number("throttle_rate", d.throttleRate, positive("1/s"));
+  r.number("steer_rate", d.steerRate, positive("1/s"));
+  r.number("steer_ratio", d.steerRatio, interval(0.0, false, 2.0, false, "-"));
+  r.vector3("position", d.startPosition, finite("m"), true);
+  r.number("heading_deg", d.startHeadingDeg, finite("deg"));
+  r.finish();
+  if (d.trackGauge <= d.trackWidth)
+    r.failKey(r.has("track_gauge") ? "track_gauge" : "track_width",
+              "expected track_gauge > track_width (the tracks may not overlap), got " +
+                  fmt(d.trackGauge) + " <= " + fmt(d.trackWidth) + " m");
+  if (d.bladeMinHeight >= d.bladeMaxHeight)
+    r.failKey(r.has("blade_max_height") ? "blade_max_height" : "blade_min_height",
+              "expected blade_min_height < blade_max_height, got " + fmt(d.bladeMinHeight) +
+                  " >= " + fmt(d.bladeMaxHeight) + " m");
+  if (std::fabs(d.comForwardOffset) > 0.5 * d.trackLength)
+    r.failKey("com_forward_offset", "expected the centre of mass within half the track length (" +
+                                        fmt(0.5 * d.trackLength) + " m) of the tracks' centre, got " +
+                                        fmt(d.comForwardOffset) + " m");
+  const std::string problem = vehicle::validate(d);
+  if (!problem.empty()) r.fail(r.line(), "[vehicle]: " + problem);
+  if (enabled) dozer = d;
+  else dozer.reset();
+}
+
+/// The dozer's plan-view footprint (tracks, chassis, blade) must lie on the terrain.
+void checkVehicleOnTerrain(const TableReader& r, const vehicle::DozerSettings& d, const TerrainSettings& t) {
+  const soil::GridSpec spec = gridSpec(t);
+  const double xMax = spec.x0 + spec.nx * spec.dx;
+  const double yMax = spec.y0 + spec.ny * spec.dx;
+  const double rear = std::max(0.5 * d.trackLength, d.chassisHalfExtents.x());
+  const double front = std::max(rear, d.bladeForwardOffset + 0.5 * d.bladeThickness);
+  const double half = std::max({0.5 * (d.trackGauge + d.trackWidth), d.chassisHalfExtents.y(), 0.5 * d.bladeWidth});
+  const double c = std::cos(d.startHeadingDeg * kPi / 180.0);
+  const double s = std::sin(d.startHeadingDeg * kPi / 180.0);
+  const double corners[4][2] = {{front, half}, {front, -half}, {-rear, half}, {-rear, -half}};
+  for (const auto& k : corners) {
+    const double x = d.startPosition.x() + c * k[0] - s * k[1];
+    const double y = d.startPosition.y() + s * k[0] + c * k[1];
+    if (x >= spec.x0 && x <= xMax && y >= spec.y0 && y <= yMax) continue;
+    r.failKey("position", "the dozer at (" + fmt(d.startPosition.x()) + ", " + fmt(d.startPosition.y()) +
+                              ") m, heading " + fmt(d.startHeadingDeg) + " deg, reaches (" + fmt(x) +
+                              ", " + fmt(y) + ") m, outside the terrain (x in [" + fmt(spec.x0) + ", " +
+                              fmt(xMax) + "], y in [" + fmt(spec.y0) + ", " + fmt(yMax) +
+                              "] m); expected its tracks, chassis and blade on the terrain");
+  }
+}
+
+void readCamera(TableReader& r, CameraSettings& c) {
+  r.choice("mode", c.mode, {{"follow", CameraMode::Follow}, {"fixed", CameraMode::Fixed}});
+  r.vector3("position", c.position, finite("m"));
+  r.vector3("target", c.target, finite("m"));
+  r.number("follow_distance", c.followDistance, positive("m"));
+  r.number("follow_height", c.followHeight, finite("m"));
+  r.number("fov_deg", c.fovDeg, interval(0.0, true, 180.0, true, "deg"));
+  r.finish();
+  if (c.mode == CameraMode::Fixed && c.position == c.target)
+    r.failKey(r.has("target") ? "target" : "position",
+              "expected the fixed camera's position and target to differ");
+}
+
+void readOutput(TableReader& r, OutputSettings& o) {
+  r.integer("width", o.width, 16, 8192, "px");
+  r.integer("height", o.height, 16, 8192, "px");
+  r.number("fps", o.fps, positive("frames per simulated second"));
+  r.finish();
+}
+
+SceneConfig readScene(const toml::table& root, const std::string& sourceName,
+                      std::vector<std::string>* keyLog) {
+  const Context ctx{sourceName, keyLog};
+  SceneConfig sc;
+  sc.sourcePath = sourceName;
+  TableReader top(ctx, &root, "", 1);
+  top.text("name", sc.name);
+  std::string replay;
+  const bool hasReplay = top.text("replay", replay);
+  TableReader simulation = top.table("simulation");
+  readSimulation(simulation, sc.sim);
+  TableReader terrain = top.table("terrain");
+  readTerrain(terrain, sc.terrain, sourceName);
+  TableReader soilReader = top.table("soil");
+  readSoil(soilReader, sc.soil);
+  TableReader vehicleReader = top.table("vehicle");
+  readVehicle(vehicleReader, sc.dozer);
+  TableReader camera = top.table("camera");
+  readCamera(camera, sc.camera);
+  TableReader output = top.table("output");
+  readOutput(output, sc.output);
+  top.finish();
+
+  if (sc.terrain.density > sc.soil.material.maxDensity)
+    terrain.failKey("density", "expected the initial density at most soil.material.max_density (" +
+                                   fmt(sc.soil.material.maxDensity) + " kg/m^3), got " +
+                                   fmt(sc.terrain.density) + " kg/m^3");
+  if (sc.dozer) checkVehicleOnTerrain(vehicleReader, *sc.dozer, sc.terrain);
+  if (hasReplay) {
+    if (replay.empty()) top.failKey("replay", "expected a path to a .keys replay file, got \"\"");
+    sc.replayPath = resolvePath(sourceName, replay);
+    std::error_code ec;
+    if (sc.replayPath != kBuiltinPushReplayPath && !fs::is_regular_file(sc.replayPath, ec))
+      top.failKey("replay", "file '" + sc.replayPath + "' not found (expected a .keys replay file; "
+                            "relative paths are resolved against the scene file's folder)");
+  }
+  return sc;
+}
+
+}  // namespace
+
+SceneConfig parseScene(const std::string& tomlText, const std::string& sourceName) {
+  toml::table root;
+  try {
+    root = toml::parse(tomlText, sourceName);
+  } catch (const toml::parse_error& e) {
+    throw InputError(sourceName, sourceLine(e.source()), "malformed TOML: " + std::string(e.description()));
+  }
+  return readScene(root, sourceName, nullptr);
+}
+
+SceneConfig loadScene(const std::string& path) {
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) throw InputError(path, 0, "is a folder; expected a scene TOML file");
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw InputError(path, 0, "cannot open the scene file (expected a scene TOML file)");
+  std::ostringstream text;
+  text << f.rdbuf();
+  return parseScene(text.str(), path);
+}
+
+const char* defaultSceneText() { return embedded::kDefaultScene; }
+
+SceneConfig defaultScene() { return parseScene(embedded::kDefaultScene, kBuiltinSceneName); }
+
+std::vector<std::string> sceneKeys() {
+  std::vector<std::string> keys;
+  readScene(toml::table{}, "<keys>", &keys);
+  return keys;
+}
+
+}  // namespace soilbox

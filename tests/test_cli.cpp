@@ -1,0 +1,111 @@
+// The command line end to end: `soilbox run` writes frames, metrics, a summary with the documented
+// keys and an ESRI ASCII grid; two runs give identical summaries; `soilbox regress` passes its
+// cases and fails a case pinned to a wrong volume.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+int runCli(const std::string& args) {
+  const std::string cmd = std::string(SOILBOX_BINARY) + " " + args + " >/dev/null 2>&1";
+  const int status = std::system(cmd.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+fs::path freshDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("soilbox_test_cli_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+nlohmann::json readJson(const fs::path& p) {
+  std::ifstream f(p);
+  return nlohmann::json::parse(f);
+}
+
+// The summary minus what depends on the wall clock.
+nlohmann::json physicsOnly(nlohmann::json j) {
+  j.erase("wall_time_s");
+  j.erase("real_time_factor");
+  j.erase("timing");
+  return j;
+}
+
+}  // namespace
+
+TEST(Cli, RunWritesEveryOutput) {
+  const fs::path d = freshDir("run");
+  const std::string args = "run --duration 1 --fps 10 --size 160x90 --quiet --frames " +
+                           (d / "frames").string() + " --metrics " + (d / "m.csv").string() +
+                           " --summary " + (d / "s.json").string() + " --terrain-out " +
+                           (d / "t.asc").string();
+  ASSERT_EQ(runCli(args), 0);
+  // Frames at 0, 0.1, ..., 1.0 s.
+  int frames = 0;
+  for (const auto& e : fs::directory_iterator(d / "frames")) frames += e.path().extension() == ".png";
+  EXPECT_EQ(frames, 11);
+  EXPECT_TRUE(fs::exists(d / "frames" / "frame_000000.png"));
+  // One metrics row per step plus the header.
+  std::ifstream m(d / "m.csv");
+  int rows = 0;
+  for (std::string line; std::getline(m, line);) ++rows;
+  EXPECT_EQ(rows, 61);
+  const nlohmann::json s = readJson(d / "s.json");
+  for (const char* key : {"final_terrain_volume_m3", "initial_soil_mass_kg", "final_soil_mass_kg",
+                          "mass_drift_rel", "sim_time_s", "wall_time_s", "real_time_factor", "steps",
+                          "fidelity", "timing"})
+    EXPECT_TRUE(s.contains(key)) << key;
+  EXPECT_EQ(s["steps"].get<int>(), 60);
+  EXPECT_EQ(s["fidelity"].get<std::string>(), "grid");
+  EXPECT_LE(std::fabs(s["mass_drift_rel"].get<double>()), 1e-9);
+  EXPECT_DOUBLE_EQ(s["timing"]["dem"].get<double>(), 0.0);  // grid mode pays nothing for DEM
+  // The ESRI grid: header, then nrows rows of ncols heights.
+  std::ifstream a(d / "t.asc");
+  std::string key;
+  int ncols = 0, nrows = 0;
+  a >> key >> ncols >> key >> nrows;
+  EXPECT_EQ(key, "nrows");
+  EXPECT_EQ(ncols, 400);
+  EXPECT_EQ(nrows, 200);
+  std::string line;
+  int dataRows = 0;
+  for (int k = 0; k < 5; ++k) std::getline(a, line);  // rest of the header
+  while (std::getline(a, line)) {
+    std::istringstream row(line);
+    int n = 0;
+    for (double z; row >> z;) ++n;
+    EXPECT_EQ(n, ncols);
+    ++dataRows;
+  }
+  EXPECT_EQ(dataRows, nrows);
+}
+
+TEST(Cli, TwoRunsGiveIdenticalSummaries) {
+  const fs::path d = freshDir("det");
+  ASSERT_EQ(runCli("run --duration 3 --quiet --summary " + (d / "a.json").string()), 0);
+  ASSERT_EQ(runCli("run --duration 3 --quiet --summary " + (d / "b.json").string()), 0);
+  EXPECT_EQ(physicsOnly(readJson(d / "a.json")), physicsOnly(readJson(d / "b.json")));
+}
+
+TEST(Cli, RegressPassesItsCasesAndCatchesAWrongGolden) {
+  const fs::path d = freshDir("regress");
+  EXPECT_EQ(runCli("regress " + std::string(SOILBOX_SOURCE_DIR) + "/assets/regress/cases.toml --junit " +
+                   (d / "j.xml").string()),
+            0);
+  EXPECT_TRUE(fs::exists(d / "j.xml"));
+  // The same case pinned 1% off must fail with exit code 4.
+  std::ofstream bad(d / "bad.toml");
+  bad << "[[case]]\nname = \"wrong\"\nscene = \"default\"\nduration = 0.5\n"
+         "expected_volume_m3 = 1.0\nrel_tolerance = 1e-6\n";
+  bad.close();
+  EXPECT_EQ(runCli("regress " + (d / "bad.toml").string()), 4);
+}

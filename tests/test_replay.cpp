@@ -1,0 +1,136 @@
+// Keyboard replays: parsing (keys, states, times, line numbers), comments and blank lines,
+// stateAt (events at or before t, applied in order), and the compiled-in push replay.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "src/InputError.h"
+#include "src/Replay.h"
+
+using namespace soilbox;
+
+namespace {
+
+bool same(const vehicle::KeyState& a, const vehicle::KeyState& b) {
+  return a.forward == b.forward && a.backward == b.backward && a.left == b.left &&
+         a.right == b.right && a.bladeUp == b.bladeUp && a.bladeDown == b.bladeDown &&
+         a.brake == b.brake;
+}
+
+}  // namespace
+
+TEST(Replay, ParsesEventsWithTimesKeysStatesAndLines) {
+  const Replay r = Replay::parse("0 W down\n0.5 A down\n1.25 A up\n2 SPACE down\n", "r.keys");
+  ASSERT_EQ(r.events().size(), 4u);
+  EXPECT_EQ(r.events()[0].time, 0.0);
+  EXPECT_EQ(r.events()[0].key, Key::W);
+  EXPECT_TRUE(r.events()[0].down);
+  EXPECT_EQ(r.events()[2].time, 1.25);
+  EXPECT_EQ(r.events()[2].key, Key::A);
+  EXPECT_FALSE(r.events()[2].down);
+  EXPECT_EQ(r.events()[3].key, Key::Space);
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(r.events()[k].line, k + 1);
+  EXPECT_EQ(r.endTime(), 2.0);
+}
+
+TEST(Replay, SkipsCommentsBlankLinesAndCarriageReturns) {
+  const Replay r = Replay::parse(
+      "# a header comment\n\n   \n1.0 W down   # drive\r\n\t2.0\tW\tup\r\n# trailing\n", "c.keys");
+  ASSERT_EQ(r.events().size(), 2u);
+  EXPECT_EQ(r.events()[0].line, 4);
+  EXPECT_EQ(r.events()[1].line, 5);
+  EXPECT_FALSE(r.events()[1].down);
+}
+
+TEST(Replay, EmptyReplayHoldsNoKeys) {
+  const Replay r = Replay::parse("# nothing\n", "e.keys");
+  EXPECT_TRUE(r.events().empty());
+  EXPECT_EQ(r.endTime(), 0.0);
+  EXPECT_TRUE(same(r.stateAt(100.0), vehicle::KeyState{}));
+}
+
+TEST(Replay, EveryKeyDrivesItsOwnField) {
+  const struct {
+    const char* name;
+    bool vehicle::KeyState::*field;
+  } keys[] = {{"W", &vehicle::KeyState::forward},  {"S", &vehicle::KeyState::backward},
+              {"A", &vehicle::KeyState::left},     {"D", &vehicle::KeyState::right},
+              {"Q", &vehicle::KeyState::bladeUp},  {"E", &vehicle::KeyState::bladeDown},
+              {"SPACE", &vehicle::KeyState::brake}};
+  for (const auto& k : keys) {
+    SCOPED_TRACE(k.name);
+    const Replay r = Replay::parse(std::string("1 ") + k.name + " down\n", "k.keys");
+    vehicle::KeyState expected;
+    expected.*k.field = true;
+    EXPECT_TRUE(same(r.stateAt(1.0), expected));
+    EXPECT_TRUE(same(r.stateAt(0.999), vehicle::KeyState{}));
+  }
+}
+
+TEST(Replay, StateAtAppliesEventsUpToAndIncludingT) {
+  const Replay r = Replay::parse("1.0 W down\n2.0 E down\n2.0 D down\n3.0 E up\n4.0 W up\n", "s.keys");
+  EXPECT_FALSE(r.stateAt(0.5).forward);
+  EXPECT_TRUE(r.stateAt(1.0).forward);  // an event at t is in effect at t
+  vehicle::KeyState at2 = r.stateAt(2.0);
+  EXPECT_TRUE(at2.forward && at2.bladeDown && at2.right);
+  vehicle::KeyState at3 = r.stateAt(3.5);
+  EXPECT_TRUE(at3.forward && !at3.bladeDown && at3.right);
+  vehicle::KeyState at5 = r.stateAt(5.0);
+  EXPECT_TRUE(!at5.forward && !at5.bladeDown && at5.right);
+}
+
+TEST(Replay, EqualTimesAreAllowedAndAppliedInFileOrder) {
+  const Replay r = Replay::parse("1.0 W down\n1.0 W up\n1.0 W down\n", "eq.keys");
+  EXPECT_EQ(r.events().size(), 3u);
+  EXPECT_TRUE(r.stateAt(1.0).forward);
+  const Replay r2 = Replay::parse("1.0 W down\n1.0 W up\n", "eq2.keys");
+  EXPECT_FALSE(r2.stateAt(1.0).forward);
+}
+
+TEST(Replay, BuiltinPushIsTheAssetFileAndLoadsByItsPath) {
+  const std::string path = std::string(SOILBOX_SOURCE_DIR) + "/assets/replays/push.keys";
+  std::ifstream f(path, std::ios::binary);
+  std::ostringstream text;
+  text << f.rdbuf();
+  EXPECT_EQ(std::string(builtinPushReplay()), text.str());
+  const Replay builtin = Replay::load(kBuiltinPushReplayPath);
+  const Replay file = Replay::load(path);
+  ASSERT_EQ(builtin.events().size(), file.events().size());
+  // The push: forward from 0 s, blade down 1.0-1.8 s, lift 9.0-9.6 s, release W at 10 s,
+  // brake 10.5-11.5 s, reverse 12-15 s.
+  EXPECT_TRUE(builtin.stateAt(0.0).forward);
+  EXPECT_TRUE(builtin.stateAt(1.5).bladeDown);
+  EXPECT_FALSE(builtin.stateAt(2.0).bladeDown);
+  EXPECT_TRUE(builtin.stateAt(9.3).bladeUp);
+  EXPECT_FALSE(builtin.stateAt(10.2).forward);
+  EXPECT_TRUE(builtin.stateAt(11.0).brake);
+  EXPECT_TRUE(builtin.stateAt(13.0).backward);
+  EXPECT_FALSE(builtin.stateAt(15.0).backward);
+  EXPECT_EQ(builtin.endTime(), 15.0);
+}
+
+TEST(Replay, ErrorsNameTheFileAndLine) {
+  try {
+    Replay::parse("1.0 W down\n\n0.5 W up\n", "dec.keys");
+    FAIL() << "decreasing time accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), "dec.keys");
+    EXPECT_EQ(e.line(), 3);
+    EXPECT_NE(std::string(e.what()).find("dec.keys:3: times must never decrease"), std::string::npos) << e.what();
+  }
+  try {
+    Replay::load("/nonexistent/soilbox/none.keys");
+    FAIL() << "missing file accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.line(), 0);
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/soilbox/none.keys: cannot open"), std::string::npos) << e.what();
+  }
+  try {
+    Replay::load(std::filesystem::temp_directory_path().string());
+    FAIL() << "a folder accepted as a replay";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("is a folder"), std::string::npos) << e.what();
+  }
+}

@@ -1,0 +1,195 @@
+// Tracks on soil against closed forms: Bekker's static sinkage of a resting plate and track,
+// Wong's thrust at a held slip (Janosi-Hanamoto integrated over the contact), and exact mass
+// with a rigid bedrock under a track that drives, turns, digs in and leaves the grid.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "soil/Terramechanics.h"
+
+using soil::BekkerParams;
+using soil::GridSpec;
+using soil::HeightGrid;
+using soil::MassLedger;
+using soil::SoilMaterial;
+using soil::TrackSoilContact;
+using soil::TrackState;
+
+namespace {
+constexpr double kGravity = 9.81;
+
+HeightGrid flatGrid(double sizeX, double sizeY, double dx, double depth, double rho) {
+  GridSpec s;
+  s.nx = static_cast<int>(std::lround(sizeX / dx));
+  s.ny = static_cast<int>(std::lround(sizeY / dx));
+  s.dx = dx;
+  const std::size_t n = static_cast<std::size_t>(s.nx) * s.ny;
+  return HeightGrid(s, std::vector<double>(n, 0.0), std::vector<double>(n, -depth), rho);
+}
+
+struct SinkageCase {
+  const char* name;
+  double length, width, mass;
+};
+
+// A plate or track dropped onto deep soil and held by its own weight, integrated as a 1-DoF mass
+// (symplectic Euler, as Bullet does) until it rests.
+double restingSinkage(const SinkageCase& c, double h, double duration) {
+  BekkerParams bekker;
+  SoilMaterial material;
+  HeightGrid grid = flatGrid(8.0, 4.0, 0.1, 2.0, 1800.0);
+  MassLedger ledger;
+  TrackSoilContact contact(bekker, material, c.length, c.width, grid.dx(), c.mass);
+  TrackState track;
+  double z = 0.0, v = 0.0;
+  const int steps = static_cast<int>(std::lround(duration / h));
+  for (int s = 0; s < steps; ++s) {
+    track.pose.translation() = Eigen::Vector3d(4.03, 2.02, z);
+    track.linearVelocity = Eigen::Vector3d(0.0, 0.0, v);
+    const soil::TrackContactResult r = contact.step(track, h, grid, ledger);
+    v += h * (r.force.z() / c.mass - kGravity);
+    z += h * v;
+  }
+  return -z;
+}
+}  // namespace
+
+TEST(Terramechanics, StaticSinkageMatchesBekker) {
+  const BekkerParams bekker;
+  const SinkageCase cases[] = {{"track 2.7 x 0.56 m, 10 t", 2.7, 0.56, 10000.0},
+                               {"plate 0.6 x 0.6 m, 2 t", 0.6, 0.6, 2000.0}};
+  for (const SinkageCase& c : cases) {
+    const double pressure = c.mass * kGravity / (c.length * c.width);
+    const double expected = soil::bekkerSinkage(bekker, c.width, pressure);
+    const double measured = restingSinkage(c, 1.0 / 240.0, 20.0);
+    const double err = (measured - expected) / expected;
+    std::printf("[sinkage] %-28s p = %6.1f kPa  Bekker %.5f m  measured %.5f m  error %+.3f%%\n",
+                c.name, pressure / 1e3, expected, measured, 100.0 * err);
+    EXPECT_LT(std::fabs(err), 0.02) << c.name;
+  }
+}
+
+TEST(Terramechanics, ThrustAtHeldSlipMatchesWong) {
+  const BekkerParams bekker;
+  const SoilMaterial material;
+  const double length = 2.7, width = 0.56, load = 98100.0, beltSpeed = 2.0;
+  const double pressure = load / (length * width);
+  // Held at Bekker's sinkage for this pressure: fresh soil at the leading row yields at exactly
+  // p and the rows behind carry p elastically, so the pressure is uniform.
+  const double sinkage = soil::bekkerSinkage(bekker, width, pressure);
+  const double h = 1.0 / 240.0;
+  for (double slip : {0.05, 0.1, 0.2, 0.4, 0.8}) {
+    HeightGrid grid = flatGrid(14.0, 3.0, 0.1, 2.0, 1800.0);
+    MassLedger ledger;
+    TrackSoilContact contact(bekker, material, length, width, grid.dx(), load / kGravity);
+    TrackState track;
+    track.beltSpeed = beltSpeed;
+    const double groundSpeed = (1.0 - slip) * beltSpeed;
+    track.linearVelocity = Eigen::Vector3d(groundSpeed, 0.0, 0.0);
+    const int steps = static_cast<int>(std::lround(4.0 / h));
+    const int averaged = static_cast<int>(std::lround(0.5 / h));
+    double thrust = 0.0, normal = 0.0, slipSeen = 0.0;
+    for (int s = 0; s < steps; ++s) {
+      track.pose.translation() = Eigen::Vector3d(1.6 + groundSpeed * s * h, 1.5, -sinkage);
+      const soil::TrackContactResult r = contact.step(track, h, grid, ledger);
+      if (s >= steps - averaged) {
+        thrust += r.shearForce / averaged;
+        normal += r.normalLoad / averaged;
+        slipSeen = r.slip;
+      }
+    }
+    const double expected = soil::wongThrust(bekker, length, width, normal, slip);
+    const double err = (thrust - expected) / expected;
+    std::printf("[thrust] i = %.2f  W = %7.0f N  Wong %8.1f N  measured %8.1f N  error %+.3f%%\n",
+                slip, normal, expected, thrust, 100.0 * err);
+    EXPECT_NEAR(normal, load, 0.01 * load) << "uniform pressure at Bekker's sinkage";
+    EXPECT_NEAR(slipSeen, slip, 1e-12);
+    EXPECT_LT(std::fabs(err), 0.05) << "slip " << slip;
+  }
+}
+
+TEST(Terramechanics, MassExactAndNothingBelowBedrock) {
+  const BekkerParams bekker;
+  const SoilMaterial material;
+  // Thin soil (0.12 m on bedrock): compaction alone cannot take the rut, so mass goes to the
+  // sides; the track turns, digs below bedrock and drives off the grid's edge.
+  HeightGrid grid = flatGrid(6.0, 4.0, 0.1, 0.12, 1800.0);
+  MassLedger ledger;
+  const double initial = grid.totalMass();
+  TrackSoilContact contact(bekker, material, 2.7, 0.56, grid.dx(), 10000.0);
+  TrackState track;
+  track.beltSpeed = 1.5;
+  const double h = 1.0 / 240.0;
+  const int steps = 2400;
+  const double yawRate = 0.4;
+  double worstDrift = 0.0, worstBelowBedrock = 0.0;
+  bool finite = true;
+  for (int s = 0; s < steps; ++s) {
+    const double t = s * h;
+    const double yaw = yawRate * t;
+    const Eigen::Vector3d forward(std::cos(yaw), std::sin(yaw), 0.0);
+    const double depth = std::min(0.2, 0.05 * t);  // reaches the bedrock at t = 2.4 s
+    const Eigen::Vector3d position(1.5 + 0.9 * t, 1.2 + 0.35 * t, -depth);
+    track.pose = Eigen::Translation3d(position) * Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ());
+    track.linearVelocity = 0.9 * forward + Eigen::Vector3d(0.0, 0.35, -0.05 * (depth < 0.2));
+    track.angularVelocity = Eigen::Vector3d(0.0, 0.0, yawRate);
+    const soil::TrackContactResult r = contact.step(track, h, grid, ledger);
+    finite = finite && r.force.allFinite() && r.torque.allFinite();
+    worstDrift = std::max(worstDrift, std::fabs(ledger.total(grid.totalMass()) - initial) / initial);
+    for (int j = 0; j < grid.ny(); ++j)
+      for (int i = 0; i < grid.nx(); ++i)
+        worstBelowBedrock = std::max(worstBelowBedrock, grid.bedrock(i, j) - grid.height(i, j));
+  }
+  std::printf("[mass] left the domain %.3f kg of %.1f kg, worst relative drift %.3e, "
+              "worst depth below bedrock %.3e m\n",
+              ledger.leftDomain, initial, worstDrift, worstBelowBedrock);
+  EXPECT_TRUE(finite);
+  EXPECT_GT(ledger.leftDomain, 0.0) << "the test should push mass off the grid";
+  EXPECT_LE(worstDrift, 1e-12);
+  EXPECT_LE(worstBelowBedrock, 0.0);
+}
+
+TEST(Terramechanics, BedrockCarriesTheLoadAsARigidFloor) {
+  // 40 t on a track standing on 5 cm of soil: it presses through to bedrock and rests there,
+  // penetrating it only by the penalty's static deflection W / (k_e A).
+  const BekkerParams bekker;
+  const SoilMaterial material;
+  HeightGrid grid = flatGrid(6.0, 3.0, 0.1, 0.05, 1800.0);
+  MassLedger ledger;
+  const double mass = 40000.0, h = 1.0 / 240.0;
+  TrackSoilContact contact(bekker, material, 2.7, 0.56, grid.dx(), mass);
+  TrackState track;
+  double z = 0.0, v = 0.0;
+  for (int s = 0; s < 4800; ++s) {
+    track.pose.translation() = Eigen::Vector3d(3.0, 1.5, z);
+    track.linearVelocity = Eigen::Vector3d(0.0, 0.0, v);
+    const soil::TrackContactResult r = contact.step(track, h, grid, ledger);
+    v += h * (r.force.z() / mass - kGravity);
+    z += h * v;
+  }
+  const double deflection = mass * kGravity / (bekker.elasticStiffness * 2.7 * 0.56);
+  std::printf("[bedrock] rests %.6f m below bedrock, penalty deflection %.6f m\n", -0.05 - z,
+              deflection);
+  // The floor takes the weight: the track goes no deeper into it than the penalty's static
+  // deflection. The soil squeezed onto the bedrock is a yielding film that carries the rest, a
+  // small share (2.3 % measured), so the depth lies just short of the full deflection.
+  const double depth = -0.05 - z;
+  EXPECT_LE(depth, deflection * (1.0 + 1e-9));
+  EXPECT_GT(depth, 0.9 * deflection);
+  for (int j = 0; j < grid.ny(); ++j)
+    for (int i = 0; i < grid.nx(); ++i) EXPECT_GE(grid.height(i, j), grid.bedrock(i, j));
+}
+
+TEST(Terramechanics, StableSubstepFollowsContactStiffness) {
+  const BekkerParams bekker;
+  const SoilMaterial material;
+  TrackSoilContact contact(bekker, material, 2.7, 0.56, 0.1, 10000.0);
+  const double omega = std::sqrt(bekker.elasticStiffness * 2.7 * 0.56 / 10000.0);
+  EXPECT_NEAR(contact.stableSubstep(10000.0), 1.0 / omega, 1e-15);
+  EXPECT_EQ(contact.rows(), 27);
+  EXPECT_EQ(contact.columns(), 6);
+  // Critical damping of 10 t on k_e A.
+  EXPECT_NEAR(contact.damping() * 2.7 * 0.56, 2.0 * std::sqrt(bekker.elasticStiffness * 2.7 * 0.56 * 1e4),
+              1e-6);
+}

@@ -1,0 +1,260 @@
+// The Bullet dozer on the soil grid: top speed from the driveline, skid steering, the blade's
+// hydraulic travel, determinism, and a stability matrix over soil stiffness, step and slope.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "vehicle/Dozer.h"
+
+using soil::GridSpec;
+using soil::HeightGrid;
+using soil::MassLedger;
+using vehicle::Controls;
+using vehicle::Dozer;
+using vehicle::DozerSettings;
+using vehicle::KeyState;
+
+namespace {
+constexpr double kMaxSubstep = 1.0 / 240.0;  // s, the scene default
+
+// Flat or sloped (rising along +x) grid with bedrock `depth` below the surface.
+HeightGrid makeGrid(double x0, double sizeX, double y0, double sizeY, double slopeDeg, double depth) {
+  GridSpec s;
+  s.dx = 0.1;
+  s.nx = static_cast<int>(std::lround(sizeX / s.dx));
+  s.ny = static_cast<int>(std::lround(sizeY / s.dx));
+  s.x0 = x0;
+  s.y0 = y0;
+  std::vector<double> surface(static_cast<std::size_t>(s.nx) * s.ny), bedrock(surface.size());
+  const double rise = std::tan(slopeDeg * 3.14159265358979323846 / 180.0);
+  for (int j = 0; j < s.ny; ++j)
+    for (int i = 0; i < s.nx; ++i) {
+      const double z = rise * (x0 + (i + 0.5) * s.dx);
+      surface[j * s.nx + i] = z;
+      bedrock[j * s.nx + i] = z - depth;
+    }
+  return HeightGrid(s, surface, bedrock, 1800.0);
+}
+
+soil::SoilSettings soilWithKphiScale(double scale) {
+  soil::SoilSettings soil;
+  soil.bekker.kphi *= scale;
+  return soil;
+}
+
+struct Drive {
+  Dozer dozer;
+  HeightGrid grid;
+  MassLedger ledger;
+  Controls controls;
+  DozerSettings settings;
+  Drive(const DozerSettings& s, const soil::SoilSettings& soil, HeightGrid g)
+      : dozer(s, soil, g), grid(std::move(g)), settings(s) {
+    ledger.initialMass = grid.totalMass();
+  }
+  void step(const KeyState& keys, double h) {
+    vehicle::updateControls(controls, keys, settings, h);
+    dozer.advance(h, kMaxSubstep, controls, grid, ledger);
+  }
+  // Lowest soil surface and track bottom relative to bedrock (m, negative = below).
+  double worstBelowBedrock() const {
+    double worst = -1e300;
+    for (int j = 0; j < grid.ny(); ++j)
+      for (int i = 0; i < grid.nx(); ++i) worst = std::max(worst, grid.bedrock(i, j) - grid.height(i, j));
+    return worst;
+  }
+};
+
+KeyState keys(const std::string& held) {
+  KeyState k;
+  for (char c : held) {
+    k.forward |= c == 'W';
+    k.backward |= c == 'S';
+    k.left |= c == 'A';
+    k.right |= c == 'D';
+    k.bladeUp |= c == 'Q';
+    k.bladeDown |= c == 'E';
+    k.brake |= c == ' ';
+  }
+  return k;
+}
+}  // namespace
+
+TEST(Dozer, FullThrottleReachesBeltSpeedOnHardGround) {
+  const DozerSettings s;
+  Drive d(s, soilWithKphiScale(100.0), makeGrid(-5.0, 35.0, -5.0, 10.0, 0.0, 2.0));
+  const double h = 1.0 / 60.0;
+  double speed = 0.0, slip = 0.0;
+  const int steps = 360, averaged = 30;
+  for (int n = 0; n < steps; ++n) {
+    d.step(keys("W"), h);
+    ASSERT_TRUE(d.dozer.finite()) << "step " << n;
+    if (n >= steps - averaged) {
+      speed += d.dozer.telemetry().forwardSpeed / averaged;
+      slip += 0.5 * (d.dozer.telemetry().tracks[0].slip + d.dozer.telemetry().tracks[1].slip) / averaged;
+    }
+  }
+  const vehicle::DozerTelemetry t = d.dozer.telemetry();
+  std::printf("[speed] after 6 s of W: ground %.4f m/s (commanded %.2f), belts %.4f / %.4f m/s, "
+              "slip %.4f, sinkage %.5f m, substeps %d\n",
+              speed, s.maxBeltSpeed, t.tracks[0].beltSpeed, t.tracks[1].beltSpeed, slip,
+              t.tracks[0].meanSinkage, t.substeps);
+  EXPECT_NEAR(speed, s.maxBeltSpeed, 0.05 * s.maxBeltSpeed);
+  EXPECT_NEAR(t.heading, 0.0, 0.01) << "straight ahead";
+}
+
+TEST(Dozer, SteeringLeftTurnsCounterClockwiseAndRightClockwise) {
+  const DozerSettings s;
+  const double h = 1.0 / 60.0;
+  const struct {
+    const char* held;
+    double sign;
+  } cases[] = {{"WA", 1.0}, {"WD", -1.0}, {"A", 1.0}, {"D", -1.0}};
+  for (const auto& c : cases) {
+    Drive d(s, soilWithKphiScale(100.0), makeGrid(-12.0, 24.0, -12.0, 24.0, 0.0, 2.0));
+    double yawRate = 0.0;
+    for (int n = 0; n < 180; ++n) {
+      d.step(keys(c.held), h);
+      if (n >= 150) yawRate += d.dozer.telemetry().yawRate / 30.0;
+    }
+    const vehicle::DozerTelemetry t = d.dozer.telemetry();
+    std::printf("[steer] %-2s yaw rate %+.4f rad/s, heading %+.3f rad after 3 s, belts %+.3f / %+.3f m/s\n",
+                c.held, yawRate, t.heading, t.tracks[0].beltSpeed, t.tracks[1].beltSpeed);
+    EXPECT_GT(c.sign * yawRate, 0.05) << c.held;
+  }
+}
+
+TEST(Dozer, BladeFollowsLiftCommandAndStopsAtItsLimits) {
+  const DozerSettings s;
+  Drive d(s, soilWithKphiScale(100.0), makeGrid(-6.0, 12.0, -6.0, 12.0, 0.0, 2.0));
+  const double h = 1.0 / 60.0;
+  const double start = d.dozer.telemetry().bladeEdgeRelative;
+  // Up: Q until well past the travel time, then down with E.
+  double prev = start, peakSpeed = 0.0, highest = -1e9;
+  for (int n = 0; n < 360; ++n) {
+    d.step(keys("Q"), h);
+    const double e = d.dozer.telemetry().bladeEdgeRelative;
+    peakSpeed = std::max(peakSpeed, (e - prev) / h);
+    highest = std::max(highest, e);
+    prev = e;
+  }
+  const double top = d.dozer.telemetry().bladeEdgeRelative;
+  double lowest = 1e9, peakDown = 0.0;
+  for (int n = 0; n < 480; ++n) {
+    d.step(keys("E"), h);
+    const double e = d.dozer.telemetry().bladeEdgeRelative;
+    peakDown = std::max(peakDown, (prev - e) / h);
+    lowest = std::min(lowest, e);
+    prev = e;
+  }
+  const double bottom = d.dozer.telemetry().bladeEdgeRelative;
+  std::printf("[blade] start %.4f m; Q: top %.4f m (limit %.2f), peak speed %.4f m/s; E: bottom "
+              "%.4f m (limit %.2f), peak speed %.4f m/s (setting %.2f)\n",
+              start, top, s.bladeMaxHeight, peakSpeed, bottom, s.bladeMinHeight, peakDown,
+              s.bladeLiftSpeed);
+  EXPECT_NEAR(top, s.bladeMaxHeight, 0.01);
+  EXPECT_LT(highest, s.bladeMaxHeight + 0.01);
+  EXPECT_NEAR(bottom, s.bladeMinHeight, 0.01);
+  EXPECT_GT(lowest, s.bladeMinHeight - 0.01);
+  EXPECT_NEAR(peakSpeed, s.bladeLiftSpeed, 0.05 * s.bladeLiftSpeed);
+  EXPECT_NEAR(peakDown, s.bladeLiftSpeed, 0.05 * s.bladeLiftSpeed);
+}
+
+TEST(Dozer, SameInputsGiveTheSameStateHash) {
+  const DozerSettings s;
+  auto run = [&s]() {
+    Drive d(s, soil::SoilSettings{}, makeGrid(-6.0, 16.0, -6.0, 12.0, 0.0, 2.0));
+    for (int n = 0; n < 120; ++n) d.step(keys(n < 60 ? "WAQ" : "WE"), 1.0 / 60.0);
+    return std::make_pair(d.dozer.stateHash(), d.grid.hash());
+  };
+  const auto a = run(), b = run();
+  EXPECT_EQ(a.first, b.first);
+  EXPECT_EQ(a.second, b.second);
+}
+
+namespace {
+struct MatrixRow {
+  std::string name;
+  double kphiScale, h, slopeDeg;
+};
+
+struct MatrixResult {
+  bool finite = true;
+  double firstAmplitude = 0.0, lastAmplitude = 0.0;  // m/s, peak-to-peak chassis v_z
+  double worstBelowBedrock = 0.0;                    // m
+  double trackBelowBedrock = 0.0;                    // m, deepest track bottom below bedrock
+  double speed = 0.0, sinkage = 0.0, drift = 0.0;
+  int substeps = 0;
+};
+
+MatrixResult runMatrixRow(const MatrixRow& row, double duration) {
+  DozerSettings s;
+  Drive d(s, soilWithKphiScale(row.kphiScale), makeGrid(-6.0, 24.0, -6.0, 12.0, row.slopeDeg, 2.0));
+  const int steps = static_cast<int>(std::lround(duration / row.h));
+  const int window = static_cast<int>(std::lround(1.0 / row.h));
+  MatrixResult out;
+  double firstMin = 1e300, firstMax = -1e300, lastMin = 1e300, lastMax = -1e300;
+  for (int n = 0; n < steps && out.finite; ++n) {
+    d.step(keys("W"), row.h);
+    out.finite = d.dozer.finite();
+    const vehicle::DozerTelemetry t = d.dozer.telemetry();
+    // v_z along the slope's normal removes the steady climb on the slope.
+    const double rise = std::tan(row.slopeDeg * 3.14159265358979323846 / 180.0);
+    const double vn = (t.velocity.z() - rise * t.velocity.x()) / std::sqrt(1.0 + rise * rise);
+    if (n < window) {
+      firstMin = std::min(firstMin, vn);
+      firstMax = std::max(firstMax, vn);
+    }
+    if (n >= steps - window) {
+      lastMin = std::min(lastMin, vn);
+      lastMax = std::max(lastMax, vn);
+    }
+    for (const vehicle::BodyBox& b : d.dozer.bodyBoxes()) {
+      if (b.part != vehicle::BodyBox::Part::Track) continue;
+      const Eigen::Vector3d bottom = b.pose * Eigen::Vector3d(0.0, 0.0, -b.halfExtents.z());
+      out.trackBelowBedrock = std::max(
+          out.trackBelowBedrock, d.grid.bedrockHeightAt(bottom.x(), bottom.y()) - bottom.z());
+    }
+    out.speed = t.forwardSpeed;
+    out.sinkage = 0.5 * (t.tracks[0].meanSinkage + t.tracks[1].meanSinkage);
+    out.substeps = t.substeps;
+  }
+  out.firstAmplitude = firstMax - firstMin;
+  out.lastAmplitude = lastMax - lastMin;
+  out.worstBelowBedrock = d.worstBelowBedrock();
+  out.drift = d.ledger.drift(d.grid.totalMass());
+  return out;
+}
+}  // namespace
+
+TEST(Dozer, StabilityMatrix) {
+  std::vector<MatrixRow> rows;
+  for (double k : {0.01, 1.0, 100.0})
+    for (double h : {1.0 / 30.0, 1.0 / 60.0, 1.0 / 1000.0}) {
+      char name[64];
+      std::snprintf(name, sizeof name, "kphi x%g, h 1/%.0f", k, 1.0 / h);
+      rows.push_back({name, k, h, 0.0});
+    }
+  rows.push_back({"15 deg slope, h 1/60", 1.0, 1.0 / 60.0, 15.0});
+  rows.push_back({"15 deg slope, h 1/30", 1.0, 1.0 / 30.0, 15.0});
+  const double duration = 3.0;
+  std::printf("\n%-24s %4s %7s %11s %11s %9s %9s %10s %9s %10s\n", "case", "sub", "finite",
+              "vz p2p 1st", "vz p2p last", "speed", "sinkage", "soil<bed", "trk<bed", "mass drift");
+  for (const MatrixRow& row : rows) {
+    const MatrixResult r = runMatrixRow(row, duration);
+    std::printf("%-24s %4d %7s %9.5f   %9.5f   %7.3f   %7.4f   %8.1e   %7.1e   %8.1e\n",
+                row.name.c_str(), r.substeps, r.finite ? "yes" : "NO", r.firstAmplitude,
+                r.lastAmplitude, r.speed, r.sinkage, r.worstBelowBedrock, r.trackBelowBedrock,
+                r.drift);
+    EXPECT_TRUE(r.finite) << row.name;
+    // No growing oscillation: the heave in the last second is no larger than during the start.
+    EXPECT_LE(r.lastAmplitude, std::max(r.firstAmplitude, 1e-3)) << row.name;
+    EXPECT_LE(r.worstBelowBedrock, 0.0) << row.name;
+    // A track bottom may enter the bedrock only by the penalty's elastic deflection (~0.2 mm).
+    EXPECT_LT(r.trackBelowBedrock, 2e-3) << row.name;
+    EXPECT_LT(std::fabs(r.drift), 1e-12) << row.name;
+  }
+}
