@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
-#include <cstdlib>
 
 namespace soil {
 
@@ -94,7 +93,7 @@ TrackSoilContact::TrackSoilContact(const BekkerParams& bekker, const SoilMateria
   // thrust alone. For the default sand, rho V_s = 2.2e5 Pa s/m; on a 1.5 m^2 track carrying
   // 10 t it is close to critical for the mass on the Janosi spring (c + p tan(phi)) A / K.
   const double shearModulus = material.youngModulus / (2.0 * (1.0 + material.poissonRatio));
-  shearDamping_ = std::sqrt(shearModulus * material.looseDensity) * (getenv("NODAMP") ? 0.0 : 1.0);
+  shearDamping_ = std::sqrt(shearModulus * material.looseDensity);
   shear_.assign(rows_, Eigen::Vector2d::Zero());
   shearRate_.assign(rows_, Eigen::Vector2d::Zero());
 }
@@ -218,10 +217,12 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
 
       double soilPressure = 0.0;
       double yield = 0.0;  // Pa, Bekker's pressure at this sinkage: the soil carries no more
+      bool flowing = false;
       if (penetration > 0.0) {
         const double sinkage = (grid.bekkerReference(i, j) - floor) * cosTilt;
         yield = bekkerK_ * std::pow(std::max(sinkage, 0.0), bekker_.n);
         if (ke * penetration > yield) {
+          flowing = true;
           // Plastic flow: the surface drops until the elastic part carries the yield pressure.
           const double side = 0.5 * width_;
           const double sign = yc >= 0.0 ? 1.0 : -1.0;
@@ -248,13 +249,17 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
       // its own normal: sliding along its plane compresses nothing (fresh soil ahead is taken
       // by the plastic branch), whereas the terrain normal, tilted on a slope or at a rut's edge,
       // would turn the forward speed into a spurious damping pressure. It damps the floor where
-      // the track is on bedrock, else the soil.
+      // the track is on bedrock, else the soil. Where the soil flows this substep the pressure is
+      // Bekker's, rate-independent: the dashpot does not add to it. A plate trimmed by a small
+      // angle a and sliding at v closes on the soil at a v all along its length; the critical
+      // dashpot on that rate (3.3e6 Pa s/m x 0.03 m/s at a = 0.01 rad, 2.9 m/s) would carry the
+      // vehicle on a viscous pressure larger than the yield pressure and lift it out of its rut.
       const Eigen::Vector3d vPoint = track.linearVelocity + track.angularVelocity.cross(p - origin);
       const double dashpot = -dampCoeff * plateNormal.dot(vPoint);
       if (onBedrock)
         rockPressure = std::max(0.0, rockPressure + dashpot);
-      else if (!getenv("NOCAP"))
-        soilPressure = std::clamp(soilPressure + dashpot, 0.0, std::max(soilPressure, yield));
+      else if (flowing)
+        soilPressure = std::clamp(soilPressure + dashpot, 0.0, yield);
       else
         soilPressure = std::max(0.0, soilPressure + dashpot);
       const double pressure = soilPressure + rockPressure;
@@ -326,7 +331,7 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
       const double reference = grid.bekkerReference(i, j);
       const double work = wallWork((reference - grid.height(i, j)) * cosTilt,
                                    (reference - plate) * cosTilt);
-      const double resistance = engaged * colPitch_ * work * (getenv("NOWALL") ? 0.0 : 1.0);
+      const double resistance = engaged * colPitch_ * work;
       const Eigen::Vector3d force = resistance * against;
       out.motionResistance += resistance;
       out.force += force;

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "src/InputError.h"
 #include "src/TerrainBuilder.h"
 
 namespace soilbox {
@@ -27,6 +28,10 @@ Simulation::Simulation(const SceneConfig& scene, Replay replay)
       grid_(buildGrid(scene)),
       excavator_(scene.soil),
       avalanche_(scene.soil) {
+  if (scene_.sim.fidelity == Fidelity::Hybrid)
+    throw InputError(scene_.sourcePath, 0,
+                     "fidelity \"hybrid\" needs the DEM particles, which this build does not have "
+                     "yet; use \"grid\"");
   ledger_.initialMass = grid_.totalMass();
   if (scene_.dozer) dozer_ = std::make_unique<vehicle::Dozer>(*scene_.dozer, scene_.soil, grid_);
 }

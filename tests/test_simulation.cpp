@@ -19,6 +19,21 @@ void runFor(Simulation& sim, double seconds) {
   for (long k = 0; k < n; ++k) sim.step();
 }
 
+// Lowest height of a track box's bottom corners above the bedrock beneath them (m).
+double trackClearanceAboveBedrock(const vehicle::Dozer& dozer, const soil::HeightGrid& grid) {
+  double clearance = 1e9;
+  for (const vehicle::BodyBox& b : dozer.bodyBoxes()) {
+    if (b.part != vehicle::BodyBox::Part::Track) continue;
+    for (int sx : {-1, 1})
+      for (int sy : {-1, 1}) {
+        const Eigen::Vector3d c = b.pose * Eigen::Vector3d(sx * b.halfExtents.x(), sy * b.halfExtents.y(),
+                                                           -b.halfExtents.z());
+        clearance = std::min(clearance, c.z() - grid.bedrockHeightAt(c.x(), c.y()));
+      }
+  }
+  return clearance;
+}
+
 }  // namespace
 
 // Oracle: conservation of mass. Every transfer (ruts, compaction, cut, berm, avalanche, what
@@ -62,4 +77,37 @@ TEST(Simulation, DozerSlowsUnderHeavyBladeLoad) {
   std::printf("ground speed after 8 s: blade carried %.3f m/s, blade dug in %.3f m/s\n", carried, digging);
   EXPECT_GT(carried, 0.5);
   EXPECT_LT(digging, 0.9 * carried);
+}
+
+// Stability at the extremes, the part that needs the whole step: full throttle with the blade dug
+// in, into a 30-degree bank 1.5 m high, at three steps. Pass: finite everywhere, mass exact, the
+// dozer never below bedrock, and its vertical motion does not grow (the last second's vertical
+// speed range is no larger than twice the range over the whole run's first half, which holds the
+// impact on the bank).
+TEST(Simulation, FullThrottleIntoASteepBankStaysStable) {
+  std::printf("%-8s %9s %10s %12s %12s %12s\n", "h_s", "x_end_m", "drift", "vz_range_1", "vz_range_end",
+              "min_clear_m");
+  for (double h : {1.0 / 30.0, 1.0 / 60.0, 1.0 / 1000.0}) {
+    SceneConfig scene = loadScene(std::string(SOILBOX_SOURCE_DIR) + "/assets/scenes/bank.toml");
+    scene.sim.step = h;
+    Simulation sim(scene, Replay::parse("0 W down\n0.3 E down\n1.3 E up\n", "<bank test>"));
+    const long n = std::lround(8.0 / h);
+    double vzMinA = 1e9, vzMaxA = -1e9, vzMinB = 1e9, vzMaxB = -1e9, clearance = 1e9;
+    for (long k = 0; k < n; ++k) {
+      ASSERT_NO_THROW(sim.step()) << "h = " << h << ", step " << k;
+      const vehicle::DozerTelemetry d = sim.dozer()->telemetry();
+      ASSERT_TRUE(d.position.allFinite() && d.velocity.allFinite());
+      const double vz = d.velocity.z();
+      if (k < n / 2) vzMinA = std::min(vzMinA, vz), vzMaxA = std::max(vzMaxA, vz);
+      if (k >= n - std::lround(1.0 / h)) vzMinB = std::min(vzMinB, vz), vzMaxB = std::max(vzMaxB, vz);
+      clearance = std::min(clearance, trackClearanceAboveBedrock(*sim.dozer(), sim.grid()));
+      ASSERT_LE(std::fabs(sim.lastStep().massDrift), 1e-9);
+    }
+    const double x = sim.dozer()->telemetry().position.x();
+    std::printf("%-8.5f %9.3f %10.2e %12.4f %12.4f %12.4f\n", h, x, sim.lastStep().massDrift,
+                vzMaxA - vzMinA, vzMaxB - vzMinB, clearance);
+    EXPECT_GT(clearance, -0.02) << "the dozer sank through bedrock at h = " << h;
+    EXPECT_LE(vzMaxB - vzMinB, 2.0 * (vzMaxA - vzMinA) + 1e-3) << "growing oscillation at h = " << h;
+    EXPECT_GT(x, 3.0) << "the dozer should have driven up to the bank's toe at h = " << h;
+  }
 }

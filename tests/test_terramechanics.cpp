@@ -3,6 +3,7 @@
 // with a rigid bedrock under a track that drives, turns, digs in and leaves the grid.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -33,9 +34,10 @@ struct SinkageCase {
   double length, width, mass;
 };
 
-// A plate or track dropped onto deep soil and held by its own weight, integrated as a 1-DoF mass
-// (symplectic Euler, as Bullet does) until it rests.
-double restingSinkage(const SinkageCase& c, double h, double duration) {
+// A plate or track set on deep soil and loaded by its own weight, integrated as a 1-DoF mass
+// (symplectic Euler, as Bullet does). The weight ramps up over `ramp` seconds (0: released at
+// once) and is then held until the plate rests.
+double restingSinkage(const SinkageCase& c, double h, double ramp, double duration) {
   BekkerParams bekker;
   SoilMaterial material;
   HeightGrid grid = flatGrid(8.0, 4.0, 0.1, 2.0, 1800.0);
@@ -48,7 +50,8 @@ double restingSinkage(const SinkageCase& c, double h, double duration) {
     track.pose.translation() = Eigen::Vector3d(4.03, 2.02, z);
     track.linearVelocity = Eigen::Vector3d(0.0, 0.0, v);
     const soil::TrackContactResult r = contact.step(track, h, grid, ledger);
-    v += h * (r.force.z() / c.mass - kGravity);
+    const double load = ramp > 0.0 ? std::min(1.0, s * h / ramp) : 1.0;
+    v += h * (r.force.z() / c.mass - load * kGravity);
     z += h * v;
   }
   return -z;
@@ -56,17 +59,28 @@ double restingSinkage(const SinkageCase& c, double h, double duration) {
 }  // namespace
 
 TEST(Terramechanics, StaticSinkageMatchesBekker) {
+  // Bekker's sinkage is a quasi-static result (his plate test loads slowly): the weight ramps up
+  // over 15 s, much slower than the contact's dynamics. Released at once instead, the plate sinks
+  // beyond it: the soil's plastic pressure is rate-independent and gives no work back, so the
+  // plate stops where the work of the pressure equals the weight's, W z = A k z^(n+1) / (n+1),
+  // i.e. at (n+1)^(1/n) times the static sinkage (1.960 for n = 1.1).
   const BekkerParams bekker;
   const SinkageCase cases[] = {{"track 2.7 x 0.56 m, 10 t", 2.7, 0.56, 10000.0},
                                {"plate 0.6 x 0.6 m, 2 t", 0.6, 0.6, 2000.0}};
+  const double dropFactor = std::pow(bekker.n + 1.0, 1.0 / bekker.n);
   for (const SinkageCase& c : cases) {
     const double pressure = c.mass * kGravity / (c.length * c.width);
     const double expected = soil::bekkerSinkage(bekker, c.width, pressure);
-    const double measured = restingSinkage(c, 1.0 / 240.0, 20.0);
+    const double measured = restingSinkage(c, 1.0 / 240.0, 15.0, 20.0);
     const double err = (measured - expected) / expected;
-    std::printf("[sinkage] %-28s p = %6.1f kPa  Bekker %.5f m  measured %.5f m  error %+.3f%%\n",
-                c.name, pressure / 1e3, expected, measured, 100.0 * err);
+    const double dropped = restingSinkage(c, 1.0 / 240.0, 0.0, 5.0);
+    const double dropErr = (dropped / expected - dropFactor) / dropFactor;
+    std::printf("[sinkage] %-28s p = %6.1f kPa  Bekker %.5f m  measured %.5f m  error %+.3f%%;"
+                " released at once %.5f m = %.4f x static (energy balance %.4f, error %+.3f%%)\n",
+                c.name, pressure / 1e3, expected, measured, 100.0 * err, dropped, dropped / expected,
+                dropFactor, 100.0 * dropErr);
     EXPECT_LT(std::fabs(err), 0.02) << c.name;
+    EXPECT_LT(std::fabs(dropErr), 0.02) << c.name;
   }
 }
 

@@ -6,3 +6,7 @@ foreach(src ${BENCH_SOURCES})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE soilbox_core benchmark::benchmark soilbox_flags)
 endforeach()
+
+# The long DEM stability matrix (a table, not a benchmark; see tools/dem-stability/).
+add_executable(dem-stability ${PROJECT_SOURCE_DIR}/tools/dem-stability/main.cpp)
+target_link_libraries(dem-stability PRIVATE soil soilbox_flags)

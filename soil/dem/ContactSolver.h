@@ -1,0 +1,95 @@
+#pragma once
+// The DEM contact solver: SPOOK-regularized Hertz normal rows, Coulomb friction on the disk,
+// rolling resistance, speculative rows, solved by projected Gauss-Seidel.
+//
+// Derivation of the normal row (DESIGN.md, "Contact law").
+//   Hertz: F = k_n delta^(3/2), k_n = 4/3 E* sqrt(R*), potential U = 2/5 k_n delta^(5/2).
+//   With phi = delta^(5/4) the potential is quadratic, U = phi^2 / (2 eps), eps = 5 / (4 k_n),
+//   so SPOOK (Lacoursiere 2007) applies to phi: with impulse lambda_phi, Jacobian G_phi and the
+//   constraint value g_phi = -phi (negative when overlapping),
+//     G_phi v+ + 4 eps / (h^2 (1 + 4d)) lambda_phi = -(4/h) Ups g_phi + Ups G_phi v,
+//     Ups = 1 / (1 + 4d), d = tau / h,  M (v+ - v) = h f + G_phi^T lambda_phi.
+//   The chain rule gives G_phi = (5/4) delta^(1/4) G, with G the Jacobian of the plain overlap's
+//   separation (G v = normal separation speed, > 0 opening). Dividing the row by (5/4) delta^(1/4)
+//   and writing the plain-overlap impulse lambda = (5/4) delta^(1/4) lambda_phi:
+//     G v+ + Sigma lambda = (4/h) Ups (4/5) delta + Ups G v,
+//     Sigma = 4 eps_d / (h^2 (1 + 4d)),  eps_d = eps (4/5)^2 / sqrt(delta) = (4/5) / (k_n sqrt(delta)),
+//   since phi / ((5/4) delta^(1/4)) = (4/5) delta. delta is floored at delta_f (eps_d finite at
+//   touch). Signs: lambda >= 0 pushes the bodies apart; the right side grows with the overlap.
+//   Where delta is evaluated: the row is linear in lambda, so eps_d is frozen over the step; the
+//   overlap the step ends at is the consistent choice: min(delta - h G v, delta_reach), where
+//   delta_reach = (delta^(5/2) + 5 m_eff u^2 / (4 k_n))^(2/5) is where Hertz would stop a contact
+//   closing at u = -G v (energy balance). A resting contact keeps exactly delta. Evaluated at the
+//   start-of-step delta instead, an opening contact is pushed with more force than Hertz gives at
+//   the overlap it moves to, which gains energy at fine steps; and without the cap a contact
+//   that arrives at touch at h = 1/60 would be judged by its zero overlap, nearly free of force,
+//   and sink several Hertz peak overlaps in one step.
+//   At rest (v = v+ = 0): Sigma lambda = (4/h) Ups (4/5) delta, i.e. 4 eps_d lambda / h^2 =
+//   (16/5) delta / h, so F = lambda / h = (4/5) delta / eps_d = k_n delta^(3/2): exactly Hertz,
+//   whatever h and d (the (1 + 4d) factors cancel).
+//
+// Speculative rows (gap g = -delta > 0): the right side -g/h of DESIGN.md catches a closing
+// contact at touch instead of letting it tunnel, but a rigid row (Sigma = 0) stops it exactly at
+// touch, losing its approach speed at fine steps, and a row that lets it in freely creates Hertz
+// energy from nothing. The row is instead backward Euler on the Hertz force at the end-of-step
+// overlap x = -g - h G v+:  lambda = h k_n max(0, x)^(3/2), i.e. "G v+ >= -g/h" softened by
+// Hertz. Each sweep solves that scalar equation exactly (Newton from an upper bound; the left
+// side is convex and increasing): no impulse unless the contact closes within the step, stiff
+// where h >> t_c, soft for a body resting at touch (it sinks into a SPOOK row next step), and,
+// being implicit Euler on a convex potential, never adding energy.
+//
+// Friction: two tangent rows with target relative velocity 0, the pair projected on the disk
+// |lambda_t| <= mu lambda_n. Rolling resistance: two angular rows on the tangent components of
+// the relative angular velocity, projected on |lambda_r| <= mu_r R* lambda_n. Twisting is free.
+//
+// PGS: rows in contact order (sorted by key, see Narrowphase.h); per contact normal, friction,
+// rolling; sweeps alternate direction; warm start from last step's impulses matched by key.
+#include <vector>
+
+#include "soil/Tool.h"
+#include "soil/dem/DemSettings.h"
+#include "soil/dem/DemState.h"
+#include "soil/dem/Narrowphase.h"
+
+namespace soil {
+
+/// One contact's rows, prepared for the sweeps.
+struct ContactRows {
+  int a = 0, b = -1, tool = -1;
+  Eigen::Vector3d n, t1, t2;          // unit normal (towards a) and tangents
+  Eigen::Vector3d raN, raT1, raT2;    // ra x (n, t1, t2): angular Jacobian rows on a
+  Eigen::Vector3d rbN, rbT1, rbT2;    // rb x (n, t1, t2) on b
+  double massN = 0.0;                 // kg, 1 / (G M^-1 G^T + Sigma) of the normal row
+  double inverseMassN = 0.0;          // 1/kg, K = G M^-1 G^T
+  double speculativeGap = -1.0;       // m, gap g of a speculative row; < 0 for a SPOOK row
+  double hertzImpulse = 0.0;          // N s / m^1.5, h k_n (speculative rows)
+  double h = 0.0;                     // s, step (speculative rows)
+  double rhsNormalBoundary = 0.0;     // m/s, the boundary's own speed along n
+  double sigma = 0.0;                 // s/kg, Sigma
+  double rhsN = 0.0;                  // m/s, right side minus the boundary's own normal speed
+  double massT1 = 0.0, massT2 = 0.0;  // kg, tangent rows
+  double rhsT1 = 0.0, rhsT2 = 0.0;    // m/s, boundary velocity along t1, t2
+  double massR = 0.0;                 // kg m^2, rolling rows
+  double rhsR1 = 0.0, rhsR2 = 0.0;    // rad/s, boundary angular velocity along t1, t2
+  double frictionLimit = 0.0;         // mu
+  double rollingLimit = 0.0;          // m, mu_r R*
+  double lambdaN = 0.0, lambdaT1 = 0.0, lambdaT2 = 0.0, lambdaR1 = 0.0, lambdaR2 = 0.0;
+  std::uint64_t key = 0;
+  Eigen::Vector3d point;              // m, for the torque on a tool
+};
+
+struct SolveResult {
+  double residual = 0.0;  ///< m/s, largest normal-row velocity change of the last sweep
+  int iterations = 0;
+};
+
+/// Builds rows from contacts (velocities in `state` are the start-of-step ones; gravity is not yet
+/// applied), then applies gravity and the warm start to state's velocities.
+void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolShape>& tools,
+                 double h, const DemSettings& settings, DemState& state,
+                 std::vector<ContactRows>& rows);
+
+/// Runs the sweeps on state's velocities, then stores the impulses in state.warmStart.
+SolveResult solveRows(std::vector<ContactRows>& rows, const DemSettings& settings, DemState& state);
+
+}  // namespace soil

@@ -1,0 +1,42 @@
+#pragma once
+// Parameters of the DEM (hybrid-mode particles): materials, the contact law's damping, the solver's
+// iteration budget and the broadphase skin. Constant during a run; the mutable state lives in
+// DemWorld. SI units; every field states its unit.
+//
+// Defaults: the source thesis's sand (shared REFERENCE.md): 1800 kg/m^3, Poisson 0.33, E = 70 MPa,
+// surface friction 0.91; rolling resistance 0.1 from the 0.1-0.3 range REFERENCE.md gives for
+// spheres standing in for sand; SPOOK damping d = 2 (DESIGN.md, "critical" for the SPOOK stepper).
+#include <string>
+
+namespace soil {
+
+/// Elastic and frictional properties of one side of a contact.
+struct DemMaterial {
+  double youngModulus = 70e6;        ///< Pa, E
+  double poissonRatio = 0.33;        ///< -, nu, in [0, 0.5)
+};
+
+struct DemSettings {
+  DemMaterial particle;              ///< material of the spheres
+  DemMaterial boundary;              ///< material of the grid, bedrock, tools and walls
+  double particleDensity = 1800.0;   ///< kg/m^3, used by DemWorld::addParticle when no mass is given
+  double friction = 0.91;            ///< -, Coulomb coefficient mu on every contact
+  double rollingResistance = 0.1;    ///< -, mu_r: rolling torque limit mu_r * R* * F_n
+  double damping = 2.0;              ///< -, SPOOK damping d = tau / h (relaxation time in steps)
+  double gravity = 9.81;             ///< m/s^2, along -z
+  int iterations = 10;               ///< -, projected Gauss-Seidel sweeps per step (maximum)
+  /// m/s; the PGS stops early once the largest normal-row velocity change of a sweep falls below
+  /// it. 0 runs every sweep.
+  double residualTolerance = 0.0;
+  bool warmStart = true;             ///< start each row from last step's impulse on the same pair
+  double overlapFloor = 1e-7;        ///< m, delta_f: the compliance is evaluated at max(delta, delta_f)
+  double skin = 1e-3;                ///< m, broadphase margin added to v_max * h
+};
+
+/// Empty when the settings are usable, else what is wrong (one message naming the field).
+std::string validate(const DemSettings& s);
+
+/// Effective Young's modulus E* of a contact between materials a and b (Pa).
+double effectiveModulus(const DemMaterial& a, const DemMaterial& b);
+
+}  // namespace soil

@@ -1,0 +1,264 @@
+#include "soil/dem/Narrowphase.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace soil {
+
+namespace {
+
+using Eigen::Vector3d;
+
+// Closest point of triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
+Vector3d closestOnTriangle(const Vector3d& p, const Vector3d& a, const Vector3d& b,
+                           const Vector3d& c) {
+  const Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0.0 && d2 <= 0.0) return a;
+  const Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0.0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) return a + ab * (d1 / (d1 - d3));
+  const Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0.0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) return a + ac * (d2 / (d2 - d6));
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0)
+    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+  const double denom = 1.0 / (va + vb + vc);
+  return a + ab * (vb * denom) + ac * (vc * denom);
+}
+
+// A contact candidate against a boundary: normal towards the particle, the boundary point
+// nearest the centre, and the distance from the centre to it (negative: centre inside).
+struct Touch {
+  Vector3d normal;
+  Vector3d surfacePoint;
+  double distance;
+};
+
+class Emitter {
+ public:
+  Emitter(const DemState& s, std::vector<Contact>& out) : s_(s), out_(out) {}
+  void boundary(int a, std::uint32_t other, int tool, const Touch& t, double stiffnessScale,
+                double margin) {
+    const double r = s_.radius[a];
+    const double overlap = r - t.distance;
+    if (!(overlap > -margin)) return;
+    Contact c;
+    c.key = (static_cast<std::uint64_t>(s_.id[a]) << 32) | other;
+    c.a = a;
+    c.tool = tool;
+    c.normal = t.normal;
+    c.point = t.surfacePoint + t.normal * (0.5 * std::max(overlap, 0.0));
+    c.overlap = overlap;
+    c.radiusStar = r;
+    c.stiffness = stiffnessScale * std::sqrt(r);
+    c.diameter = 2.0 * r;
+    out_.push_back(c);
+  }
+
+ private:
+  const DemState& s_;
+  std::vector<Contact>& out_;
+};
+
+Touch boxTouch(const Vector3d& p, const Eigen::Matrix3d& rot, const Vector3d& center,
+               const Vector3d& he) {
+  const Vector3d local = rot.transpose() * (p - center);
+  const Vector3d clamped = local.cwiseMax(-he).cwiseMin(he);
+  const Vector3d d = local - clamped;
+  const double dist = d.norm();
+  if (dist > 0.0) return {rot * (d / dist), center + rot * clamped, dist};
+  int k = 0;
+  double best = he[0] - std::abs(local[0]);
+  for (int q = 1; q < 3; ++q) {
+    const double depth = he[q] - std::abs(local[q]);
+    if (depth < best) best = depth, k = q;
+  }
+  const double sign = local[k] >= 0.0 ? 1.0 : -1.0;
+  Vector3d face = local;
+  face[k] = sign * he[k];
+  return {rot.col(k) * sign, center + rot * face, -best};
+}
+
+Touch cylinderOutsideTouch(const Vector3d& p, const Wall& w) {
+  const Vector3d rel = p - w.center;
+  const double axial = w.axis.dot(rel);
+  const Vector3d radialVec = rel - axial * w.axis;
+  const double rho = radialVec.norm();
+  const Vector3d radialDir = rho > 0.0 ? Vector3d(radialVec / rho) : Vector3d(w.axis.unitOrthogonal());
+  const double ca = std::clamp(axial, -w.halfHeight, w.halfHeight);
+  const double cr = std::min(rho, w.radius);
+  const Vector3d q = w.center + ca * w.axis + cr * radialDir;
+  const Vector3d d = p - q;
+  const double dist = d.norm();
+  if (dist > 0.0) return {d / dist, q, dist};
+  const double sideDepth = w.radius - rho;
+  const double capDepth = w.halfHeight - std::abs(axial);
+  if (sideDepth < capDepth)
+    return {radialDir, w.center + axial * w.axis + w.radius * radialDir, -sideDepth};
+  const double sign = axial >= 0.0 ? 1.0 : -1.0;
+  return {w.axis * sign, w.center + sign * w.halfHeight * w.axis + radialVec, -capDepth};
+}
+
+// Grid surface: the closest point over the triangles near the centre, see Narrowphase.h.
+bool gridTouch(const HeightGrid& g, const Vector3d& p, double reach, Touch& t) {
+  const GridSpec& s = g.spec();
+  const double fx = (p.x() - s.x0) / s.dx - 0.5;
+  const double fy = (p.y() - s.y0) / s.dx - 0.5;
+  const double span = reach / s.dx;
+  // Quads q span samples q..q+1; -1 and n-1 are the flat strips out to the grid's extent.
+  const int i0 = std::max(-1, static_cast<int>(std::floor(fx - span)));
+  const int i1 = std::min(s.nx - 1, static_cast<int>(std::floor(fx + span)));
+  const int j0 = std::max(-1, static_cast<int>(std::floor(fy - span)));
+  const int j1 = std::min(s.ny - 1, static_cast<int>(std::floor(fy + span)));
+  if (i0 > i1 || j0 > j1) return false;
+  auto sample = [&](int i, int j) {
+    const int ci = std::clamp(i, 0, s.nx - 1), cj = std::clamp(j, 0, s.ny - 1);
+    // Border strips end at the grid's extent, half a cell beyond the last sample.
+    const double x = i < 0 ? s.x0 : (i >= s.nx ? s.x0 + s.nx * s.dx : s.x0 + (i + 0.5) * s.dx);
+    const double y = j < 0 ? s.y0 : (j >= s.ny ? s.y0 + s.ny * s.dx : s.y0 + (j + 0.5) * s.dx);
+    return Vector3d(x, y, g.height(ci, cj));
+  };
+  double top = -std::numeric_limits<double>::infinity();
+  for (int j = j0; j <= j1 + 1; ++j)
+    for (int i = i0; i <= i1 + 1; ++i) top = std::max(top, g.height(std::clamp(i, 0, s.nx - 1), std::clamp(j, 0, s.ny - 1)));
+  if (p.z() - reach > top) return false;
+
+  bool found = false;
+  double bestSq = std::numeric_limits<double>::infinity();
+  Vector3d bestPoint, bestFaceNormal;
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      const Vector3d p00 = sample(i, j), p10 = sample(i + 1, j), p11 = sample(i + 1, j + 1),
+                     p01 = sample(i, j + 1);
+      const Vector3d* tri[2][3] = {{&p00, &p10, &p11}, {&p00, &p11, &p01}};
+      for (const auto& t3 : tri) {
+        const Vector3d q = closestOnTriangle(p, *t3[0], *t3[1], *t3[2]);
+        const double dsq = (p - q).squaredNorm();
+        if (dsq < bestSq) {
+          bestSq = dsq;
+          bestPoint = q;
+          bestFaceNormal = (*t3[1] - *t3[0]).cross(*t3[2] - *t3[0]).normalized();
+          found = true;
+        }
+      }
+    }
+  if (!found) return false;
+  // Below the surface (the nearest face sees the centre from underneath): push out along it.
+  const bool below = bestFaceNormal.dot(p - bestPoint) < 0.0;
+  const double dist = std::sqrt(bestSq);
+  if (below) {
+    t = {bestFaceNormal, bestPoint, -dist};
+  } else if (dist > 0.0) {
+    t = {(p - bestPoint) / dist, bestPoint, dist};
+  } else {
+    t = {bestFaceNormal, bestPoint, 0.0};
+  }
+  return true;
+}
+
+}  // namespace
+
+void buildContacts(const DemState& s, const DemSettings& settings, const std::vector<Wall>& walls,
+                   const std::vector<ToolShape>& tools, const HeightGrid* grid,
+                   const std::vector<std::pair<int, int>>& pairs, const ContactMargins& margins,
+                   std::vector<Contact>& out) {
+  out.clear();
+  const double particleScale = 4.0 / 3.0 * effectiveModulus(settings.particle, settings.particle);
+  const double boundaryScale = 4.0 / 3.0 * effectiveModulus(settings.particle, settings.boundary);
+  Emitter emit(s, out);
+  const int n = static_cast<int>(s.position.size());
+  std::size_t pairCursor = 0;
+  for (int a = 0; a < n; ++a) {
+    const Vector3d& pa = s.position[a];
+    const double ra = s.radius[a];
+    for (; pairCursor < pairs.size() && pairs[pairCursor].first == a; ++pairCursor) {
+      const int b = pairs[pairCursor].second;
+      const Vector3d d = pa - s.position[b];
+      const double dist = d.norm();
+      const double rb = s.radius[b];
+      const double overlap = ra + rb - dist;
+      if (!(overlap > -margins.particle)) continue;
+      Contact c;
+      c.key = (static_cast<std::uint64_t>(s.id[a]) << 32) | s.id[b];
+      c.a = a;
+      c.b = b;
+      c.normal = dist > 0.0 ? Vector3d(d / dist) : Vector3d::UnitZ();
+      c.point = pa - c.normal * (ra - 0.5 * overlap);
+      c.overlap = overlap;
+      c.radiusStar = ra * rb / (ra + rb);
+      c.stiffness = particleScale * std::sqrt(c.radiusStar);
+      c.diameter = ra + rb;
+      out.push_back(c);
+    }
+    for (std::size_t k = 0; k < tools.size(); ++k) {
+      const ToolShape& tool = tools[k];
+      const Touch t = boxTouch(pa, tool.pose.linear(), tool.pose.translation(), tool.halfExtents);
+      emit.boundary(a, kKeyTool + static_cast<std::uint32_t>(k), static_cast<int>(k), t,
+                    boundaryScale, margins.tool[k]);
+    }
+    for (std::size_t k = 0; k < walls.size(); ++k) {
+      if (!s.wallActive[k]) continue;
+      const Wall& w = walls[k];
+      const std::uint32_t base = kKeyWall + 8u * static_cast<std::uint32_t>(k);
+      const double m = margins.boundary;
+      switch (w.kind) {
+        case WallKind::Plane: {
+          const double dist = w.axis.dot(pa - w.center);
+          emit.boundary(a, base, -1, {w.axis, pa - w.axis * dist, dist}, boundaryScale, m);
+          break;
+        }
+        case WallKind::Box: {
+          if (!w.containsParticles) {
+            emit.boundary(a, base, -1, boxTouch(pa, w.rotation, w.center, w.halfExtents),
+                          boundaryScale, m);
+            break;
+          }
+          const Vector3d local = w.rotation.transpose() * (pa - w.center);
+          for (int q = 0; q < 3; ++q)
+            for (int side = 0; side < 2; ++side) {
+              const double sign = side == 0 ? -1.0 : 1.0;
+              const double dist = w.halfExtents[q] - sign * local[q];
+              const Vector3d normal = -sign * w.rotation.col(q);
+              emit.boundary(a, base + static_cast<std::uint32_t>(2 * q + side), -1,
+                            {normal, pa - normal * dist, dist}, boundaryScale, m);
+            }
+          break;
+        }
+        case WallKind::Cylinder: {
+          if (!w.containsParticles) {
+            emit.boundary(a, base, -1, cylinderOutsideTouch(pa, w), boundaryScale, m);
+            break;
+          }
+          const Vector3d rel = pa - w.center;
+          const double axial = w.axis.dot(rel);
+          const Vector3d radialVec = rel - axial * w.axis;
+          const double rho = radialVec.norm();
+          if (rho > 0.0) {
+            const Vector3d normal = -radialVec / rho;
+            const double dist = w.radius - rho;
+            emit.boundary(a, base, -1, {normal, pa - normal * dist, dist}, boundaryScale, m);
+          }
+          emit.boundary(a, base + 1, -1, {w.axis, pa - w.axis * (w.halfHeight + axial),
+                                          w.halfHeight + axial}, boundaryScale, m);
+          emit.boundary(a, base + 2, -1, {-w.axis, pa + w.axis * (w.halfHeight - axial),
+                                          w.halfHeight - axial}, boundaryScale, m);
+          break;
+        }
+      }
+    }
+    if (grid) {
+      Touch t;
+      if (gridTouch(*grid, pa, ra + margins.boundary, t))
+        emit.boundary(a, kKeyGrid, -1, t, boundaryScale, margins.boundary);
+    }
+  }
+}
+
+}  // namespace soil
