@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 namespace soil {
 
@@ -119,6 +120,21 @@ DeformationZone zoneOf(const ToolShape& tool, const HeightGrid& grid, const XBou
   return z;
 }
 
+// The level x at which w x + r sum_k max(0, x - b_k) = c, for b sorted ascending, w >= 0, r > 0
+// (the left side rises with x; with w = 0, c > 0 and b non-empty). Solved exactly, piece by piece:
+// on the piece where the m lowest b_k are below x, x = (c + r S_m) / (w + r m).
+double fillLevel(const std::vector<double>& b, double w, double r, double c) {
+  double sum = 0.0;
+  double x = w > 0.0 ? c / w : b.front();
+  for (std::size_t m = 0; m < b.size(); ++m) {
+    if (w > 0.0 && m == 0 && x <= b[0]) return x;
+    sum += b[m];
+    x = (c + r * sum) / (w + r * static_cast<double>(m + 1));
+    if (m + 1 == b.size() || x <= b[m + 1]) return x;
+  }
+  return x;
+}
+
 // Removes the component of f that points along the velocity v of its point of application: the
 // soil takes energy from the tool, it never gives any.
 Eigen::Vector3d passive(const Eigen::Vector3d& f, const Eigen::Vector3d& v) {
@@ -213,6 +229,7 @@ ExcavationStep GridExcavator::step(const ToolShape& tool, HeightGrid& grid, Mass
     out.cutMass += taken[c];
     if (taken[c] > 0.0) ++out.cellsCut;
   }
+  std::vector<int> sources;  // the berm-row cells that received soil, unique after the loop
   // Each cut cell's mass goes straight ahead, to the cell one cell size beyond the leading extent:
   // that cell's centre is at least (1 - 1/sqrt 2) dx outside the footprint whatever the yaw.
   for (std::size_t c = 0; c < zone.cells.size(); ++c) {
@@ -224,12 +241,138 @@ ExcavationStep GridExcavator::step(const ToolShape& tool, HeightGrid& grid, Mass
     int ti = 0, tj = 0;
     if (grid.cellAt(target.x(), target.y(), ti, tj)) {
       grid.addMass(ti, tj, taken[c], settings_.material.looseDensity);
+      sources.push_back(grid.index(ti, tj));
     } else {
       ledger.leftDomain += taken[c];
     }
   }
+  std::sort(sources.begin(), sources.end());
+  sources.erase(std::unique(sources.begin(), sources.end()), sources.end());
+  cascade(tool, grid, ledger, frame, sigma, std::move(sources));
   out.load = resistance(tool, grid, frame, sigma, out);
   return out;
+}
+
+void GridExcavator::cascade(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger,
+                            const PushFrame& frame, double sigma, std::vector<int> sources) const {
+  if (sources.empty()) return;
+  const double dx = grid.dx();
+  const double area = grid.cellArea();
+  const double tanRepose = std::tan(settings_.material.reposeAngleDeg * kDeg);
+  const double rhoLoose = settings_.material.looseDensity;
+  const Eigen::Vector3d& e = tool.halfExtents;
+  const double lead = sigma > 0.0 ? frame.front : frame.back;
+  const double trail = sigma > 0.0 ? frame.back : frame.front;
+  const double reach = settings_.excavation.cascadeReachBladeHeights * 2.0 * e.z() / tanRepose;
+  // The blade's span across the push and its top edge on the leading face, from its corners.
+  const Eigen::Vector3d topA = tool.pose * Eigen::Vector3d(sigma * e.x(), -e.y(), e.z());
+  const Eigen::Vector3d topB = tool.pose * Eigen::Vector3d(sigma * e.x(), e.y(), e.z());
+  const double tA = (topA.head<2>() - frame.origin).dot(frame.across);
+  const double tB = (topB.head<2>() - frame.origin).dot(frame.across);
+  double tLo = std::numeric_limits<double>::infinity(), tHi = -tLo;
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector3d local((c & 1) ? e.x() : -e.x(), (c & 2) ? e.y() : -e.y(),
+                                (c & 4) ? e.z() : -e.z());
+    const double t = ((tool.pose * local).head<2>() - frame.origin).dot(frame.across);
+    tLo = std::min(tLo, t);
+    tHi = std::max(tHi, t);
+  }
+  auto topAt = [&](double t) {
+    if (std::fabs(tB - tA) < 1e-9) return std::min(topA.z(), topB.z());
+    const double u = std::clamp((t - tA) / (tB - tA), 0.0, 1.0);
+    return topA.z() + u * (topB.z() - topA.z());
+  };
+  auto acrossOf = [&](int k) {
+    return (grid.cellCenter(k % grid.nx(), k / grid.nx()) - frame.origin).dot(frame.across);
+  };
+  // Middle of the blade outwards, so that neither end gets the first pick of the ground ahead.
+  const double tMid = 0.5 * (tLo + tHi);
+  std::sort(sources.begin(), sources.end(), [&](int a, int b) {
+    const double da = std::fabs(acrossOf(a) - tMid), db = std::fabs(acrossOf(b) - tMid);
+    return da != db ? da < db : a < b;
+  });
+
+  struct Receiver {
+    double base;  // m, height the arriving soil fills from: surface + tan(repose) * distance
+    int i, j;     // cell; outside the grid for soil that rolls off it
+  };
+  std::vector<Receiver> receivers;
+  std::vector<double> bases;
+  for (const int k : sources) {
+    const int i0 = k % grid.nx(), j0 = k / grid.nx();
+    const double h0 = grid.height(i0, j0);
+    const double floor0 =
+        std::max(std::min(bank_[static_cast<std::size_t>(k)], h0), grid.bedrock(i0, j0));
+    if (!(h0 > floor0)) continue;
+    // On level ground no soil lands farther than the toe of a repose slope from the source's top.
+    const double radius = std::min(reach, (h0 - floor0) / tanRepose + dx);
+    const int span = static_cast<int>(std::ceil(radius / dx));
+    const Eigen::Vector2d p0 = grid.cellCenter(i0, j0);
+    receivers.clear();
+    for (int j = j0 - span; j <= j0 + span; ++j) {
+      for (int i = i0 - span; i <= i0 + span; ++i) {
+        if (i == i0 && j == j0) continue;
+        const Eigen::Vector2d p = p0 + dx * Eigen::Vector2d(i - i0, j - j0);
+        const double d = (p - p0).norm();
+        if (d > radius) continue;
+        const Eigen::Vector2d q = p - frame.origin;
+        const double t = q.dot(frame.across);
+        // Ahead of the leading face, or beside the blade: never onto the footprint.
+        if (!(sigma * (q.dot(frame.along) - lead) > 0.0 || t < tLo || t > tHi)) continue;
+        // Beyond the border the ground continues at the border cell's height and keeps nothing.
+        const int ci = std::clamp(i, 0, grid.nx() - 1), cj = std::clamp(j, 0, grid.ny() - 1);
+        const double base = grid.height(ci, cj) + tanRepose * d;
+        if (base < h0) receivers.push_back({base, i, j});
+      }
+    }
+    if (receivers.empty()) continue;
+    std::sort(receivers.begin(), receivers.end(), [](const Receiver& a, const Receiver& b) {
+      return a.base != b.base ? a.base < b.base : (a.j != b.j ? a.j < b.j : a.i < b.i);
+    });
+    bases.resize(receivers.size());
+    for (std::size_t r = 0; r < receivers.size(); ++r) bases[r] = receivers[r].base;
+    // The source's top falls to the level H at which what it gives fills the receivers up to the
+    // repose cone below H: rho_0 (h0 - H) = rho_loose sum max(0, H - base).
+    const double ratio = rhoLoose / grid.density(i0, j0);
+    const double level = fillLevel(bases, 1.0, ratio, h0);
+    const double top = topAt((p0 - frame.origin).dot(frame.across));
+    const double kept = std::max(floor0, std::min(level, top));
+    const double given = grid.density(i0, j0) * area * (h0 - kept);
+    if (!(given > 0.0)) continue;
+    // Only bank soil would keep the source above the level: the receivers get what there is.
+    const double fill = kept > level ? fillLevel(bases, 0.0, 1.0, given / (rhoLoose * area)) : kept;
+    const bool capped = kept < level;
+    const double taken = grid.removeMass(i0, j0, given);
+    // The receivers below the fill level: at least the lowest, so that no rounding strands soil.
+    std::size_t wet = 1;
+    while (wet < receivers.size() && fill > receivers[wet].base) ++wet;
+    double placed = 0.0;
+    for (std::size_t r = 0; r < wet; ++r) {
+      const Receiver& rc = receivers[r];
+      // Without the top's cap the last receiver takes the rest, so the books close exactly.
+      const double kg = r + 1 == wet && !capped
+                            ? taken - placed
+                            : std::min(taken - placed,
+                                       rhoLoose * area * std::max(0.0, fill - rc.base));
+      placed += kg;
+      if (grid.inside(rc.i, rc.j)) {
+        grid.addMass(rc.i, rc.j, kg, rhoLoose);
+      } else {
+        ledger.leftDomain += kg;
+      }
+    }
+    // What stood above the blade's top edge falls over it, behind the trailing face.
+    const double over = taken - placed;
+    if (!capped || !(over > 0.0)) continue;
+    const Eigen::Vector2d behind = p0 + (trail - sigma * dx - (p0 - frame.origin).dot(frame.along)) *
+                                            frame.along;
+    int bi = 0, bj = 0;
+    if (grid.cellAt(behind.x(), behind.y(), bi, bj)) {
+      grid.addMass(bi, bj, over, rhoLoose);
+    } else {
+      ledger.leftDomain += over;
+    }
+  }
 }
 
 ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid,

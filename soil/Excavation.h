@@ -8,8 +8,32 @@
 // boundary is cut. findDeformationZone() answers only that query (which cells, to what height,
 // how much mass) so that the grid mode here and the hybrid mode (cut soil becomes particles) share
 // it. GridExcavator is the grid mode: it cuts the zone and puts the cut mass, unchanged, into the
-// row of cells just beyond the leading face (a berm); the avalanche spreads the berm, and as the
-// tool advances the berm cells enter the footprint and are pushed on, so the berm rides ahead.
+// row of cells just beyond the leading face (the berm row); as the tool advances the berm cells
+// enter the footprint and are pushed on, so the berm rides ahead.
+//
+// The berm rolls over itself. Each step the advancing face re-enters berm cells whose whole column
+// (up to a blade height of loose soil) lands in the berm row, several hundred kg a step for a
+// full-size blade: the avalanche, a bounded share per step between neighbours, is far too slow to
+// spread that, and the berm would stand as a thin wall taller than the blade. So the excavator
+// itself rolls the soil off: for each berm-row cell that received soil (a source, taken from the
+// blade's middle outwards) the soil that lies above the repose cone drawn from its top runs down
+// onto the cells ahead of the leading face and beside the blade's ends (never onto the
+// footprint), as a real berm spills forward and round the ends into windrows. The source's top
+// falls to the level H at which what it gives fills every such cell up to H - tan(repose) r
+// (r the distance between centres), rho_0 (h_0 - H) = rho_loose sum max(0, H - h - tan(repose) r),
+// solved exactly. It moves mass, never height: removeMass from the source (which drops at its
+// own density), addMass at the loose density to each receiver, so both sides of that balance are
+// exact and so are the books. The source gives only loose soil (above the bank level), the
+// receivers lie within cascadeReachBladeHeights blade heights' worth of repose run-out, and soil
+// that rolls past the grid's border goes to ledger.leftDomain (the ground beyond is taken at the
+// border cell's height). After this the berm ahead is a repose pile; the avalanche only trims it.
+//
+// Soil above the blade's top. The source's level is capped at the top edge of the leading face:
+// whatever would stand above it falls over the blade into the cell just behind the trailing face
+// (the carry-over spill of a real moldboard). With the ends open the windrows bound the berm well
+// below the top: a 3.3 m blade cutting 0.15 m holds about 0.7 m of berm after 10 t were cut, and
+// nothing spills over; it takes a much lower blade, or a slot that stops the end spill, to reach
+// the top.
 //
 // The load on the tool has two terms, computed per strip of the cutting edge so that a tool cutting
 // with one corner feels a yaw torque:
@@ -119,6 +143,12 @@ class GridExcavator {
   ExcavationStep step(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger, double h);
 
  private:
+  // Rolls the soil above the repose cone off each source (a berm-row cell, see the note at the
+  // top) onto the cells ahead of and beside the blade; what stands above the blade's top edge
+  // falls behind it.
+  void cascade(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger, const PushFrame& frame,
+               double sigma, std::vector<int> sources) const;
+
   // Load on the tool cutting with its leading face (sigma = +1 the working face, -1 the back).
   ToolLoad resistance(const ToolShape& tool, const HeightGrid& grid, const PushFrame& frame,
                       double sigma, ExcavationStep& out) const;

@@ -39,6 +39,9 @@ std::string validate(const SoilSettings& s) {
       e.toolFrictionAngleDeg >= 45.0)
     return "excavation.tool_friction_angle_deg must be in [0, 45) degrees";
   if (!positive(e.pushSpeedEps)) return "excavation.push_speed_eps must be a positive number (m/s)";
+  if (!std::isfinite(e.cascadeReachBladeHeights) || e.cascadeReachBladeHeights <= 0.0 ||
+      e.cascadeReachBladeHeights > 20.0)
+    return "excavation.cascade_reach_blade_heights must be in (0, 20]";
   return {};
 }
 

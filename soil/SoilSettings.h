@@ -41,6 +41,10 @@ struct ExcavationSettings {
   /// m/s, push speed under which the soil's load on the tool is scaled down linearly to zero, so it
   /// never chatters at rest: well under dozing speeds (0.5-1.5 m/s), above a resting body's jitter.
   double pushSpeedEps = 0.05;
+  /// -, how far the berm's soil may roll from the blade, in repose run-outs of a blade height
+  /// (2 halfExtents.z / tan(repose)): a berm as tall as the blade reaches one, so two keep every
+  /// realistic berm in reach and bound the cells examined per step (numerical choice).
+  double cascadeReachBladeHeights = 2.0;
 };
 
 /// Everything the soil module reads.

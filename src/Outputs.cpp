@@ -31,7 +31,8 @@ MetricsWriter::MetricsWriter(const std::string& path) {
       "slip_left,slip_right,sinkage_left_m,sinkage_right_m,blade_edge_z_m,blade_edge_rel_m,"
       "blade_force_x_n,blade_force_y_n,blade_force_z_n,blade_force_h_n,cut_mass_kg,berm_mass_kg,"
       "cut_depth_m,avalanche_cells,grid_mass_kg,particle_mass_kg,left_domain_kg,mass_drift_rel,"
-      "substeps",
+      "substeps,particles_alive,particles_spawned,particles_merged,particle_ke_j,max_overlap_ratio,"
+      "pgs_residual_mps,pgs_iterations,dem_contacts",
       file_);
   for (const char* stage : kStageNames) std::fprintf(file_, ",t_%s_s", stage);
   std::fputc('\n', file_);
@@ -47,17 +48,21 @@ void MetricsWriter::write(const Simulation& sim) {
   const StepReport& r = sim.lastStep();
   vehicle::DozerTelemetry d{};
   if (sim.dozer()) d = sim.dozer()->telemetry();
-  const Eigen::Vector3d& f = r.excavation.load.force;
+  const Eigen::Vector3d& f = r.bladeLoad.force;
   const soil::MassLedger& l = sim.ledger();
   std::fprintf(file_,
                "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,"
-               "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%.17g,%.17g,%.17g,%.6e,%d",
+               "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%.17g,%.17g,%.17g,%.6e,%d,%d,%d,%d,%.9g,%.6g,"
+               "%.6g,%d,%d",
                sim.time(), d.position.x(), d.position.y(), d.position.z(), d.heading, d.forwardSpeed,
                d.yawRate, d.tracks[0].beltSpeed, d.tracks[1].beltSpeed, d.tracks[0].slip,
                d.tracks[1].slip, d.tracks[0].meanSinkage, d.tracks[1].meanSinkage, d.bladeEdgeHeight,
                d.bladeEdgeRelative, f.x(), f.y(), f.z(), std::hypot(f.x(), f.y()),
                r.excavation.cutMass, r.excavation.bermMass, r.excavation.cutDepth, r.avalancheCells,
-               r.gridMass, l.particleMass, l.leftDomain, r.massDrift, d.substeps);
+               r.gridMass, l.particleMass, l.leftDomain, r.massDrift, d.substeps,
+               sim.dem() ? sim.dem()->particleCount() : 0, r.hybrid.spawned, r.hybrid.merged,
+               r.dem.kineticEnergy, r.dem.maxOverlapRatio, r.dem.residual, r.dem.iterations,
+               r.dem.contacts);
   for (double t : sim.profile().last) std::fprintf(file_, ",%.3e", t);
   std::fputc('\n', file_);
 }
@@ -84,7 +89,14 @@ nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std:
   j["state_hash"] = hex(sim.stateHash());
   j["blade"] = {{"work_j", sim.bladeWork()},
                 {"mean_horizontal_force_n", sim.meanHorizontalBladeForce()}};
-  j["particles"] = {{"peak_alive", 0}, {"spawned", 0}, {"merged", 0}};
+  const soil::HybridSoil* hybrid = sim.hybrid();
+  j["particles"] = {{"peak_alive", sim.peakParticles()},
+                    {"alive", sim.dem() ? sim.dem()->particleCount() : 0},
+                    {"spawned", hybrid ? hybrid->totals().spawned : 0},
+                    {"merged", hybrid ? hybrid->totals().merged : 0},
+                    {"cap_hits", hybrid ? hybrid->totals().capHits : 0},
+                    {"removed", hybrid ? hybrid->totals().removed : 0},
+                    {"mass_kg", sim.ledger().particleMass}};
   j["timing"] = timing;
   j["settings"] = {{"step_s", sc.sim.step},
                    {"max_vehicle_substep_s", sc.sim.maxVehicleSubstep},
@@ -115,6 +127,45 @@ void writeTextFile(const std::string& path, const std::string& text) {
     if (!f) throw InputError(path, 0, "cannot write the output file");
   }
   std::filesystem::rename(tmp, path);
+}
+
+std::string particlesVtk(const soil::DemState& p, double time) {
+  const std::size_t n = p.position.size();
+  std::string out;
+  out.reserve(n * 120 + 400);
+  char buf[160];
+  std::snprintf(buf, sizeof buf,
+                "# vtk DataFile Version 3.0\nsoilbox particles t = %.6f s\nASCII\nDATASET POLYDATA\n"
+                "POINTS %zu double\n",
+                time, n);
+  out += buf;
+  for (const Eigen::Vector3d& x : p.position) {
+    std::snprintf(buf, sizeof buf, "%.9g %.9g %.9g\n", x.x(), x.y(), x.z());
+    out += buf;
+  }
+  std::snprintf(buf, sizeof buf, "VERTICES %zu %zu\n", n, 2 * n);
+  out += buf;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::snprintf(buf, sizeof buf, "1 %zu\n", i);
+    out += buf;
+  }
+  std::snprintf(buf, sizeof buf, "POINT_DATA %zu\nSCALARS radius double 1\nLOOKUP_TABLE default\n", n);
+  out += buf;
+  for (double r : p.radius) {
+    std::snprintf(buf, sizeof buf, "%.9g\n", r);
+    out += buf;
+  }
+  out += "SCALARS speed double 1\nLOOKUP_TABLE default\n";
+  for (const Eigen::Vector3d& v : p.velocity) {
+    std::snprintf(buf, sizeof buf, "%.9g\n", v.norm());
+    out += buf;
+  }
+  out += "VECTORS velocity double\n";
+  for (const Eigen::Vector3d& v : p.velocity) {
+    std::snprintf(buf, sizeof buf, "%.9g %.9g %.9g\n", v.x(), v.y(), v.z());
+    out += buf;
+  }
+  return out;
 }
 
 std::string esriAsciiGrid(const soil::HeightGrid& grid) {

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "soil/HeightGrid.h"
+#include "soil/dem/DemState.h"
 
 namespace soilbox {
 
@@ -30,6 +31,10 @@ nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std:
 
 /// Writes text to path through a temporary file and a rename, so a reader never sees half a file.
 void writeTextFile(const std::string& path, const std::string& text);
+
+/// The particles (position, radius, velocity, speed) as a legacy VTK POLYDATA file of vertices,
+/// which ParaView opens (show it with a Glyph filter scaled by "radius").
+std::string particlesVtk(const soil::DemState& particles, double time);
 
 /// The height grid as an ESRI ASCII raster (first row is the northernmost, +y).
 std::string esriAsciiGrid(const soil::HeightGrid& grid);

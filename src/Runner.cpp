@@ -37,6 +37,21 @@ Eigen::Vector3f partColor(vehicle::BodyBox::Part part) {
   return {1.0f, 1.0f, 1.0f};
 }
 
+// Loose soil tone of the particles (the renderer shades them).
+const Eigen::Vector3f kParticleColor{0.72f, 0.58f, 0.40f};
+
+// The times of periodic outputs: k / rate for k = 0, 1, ...
+class Cadence {
+ public:
+  explicit Cadence(double rate) : period_(1.0 / rate) {}
+  bool due(double t) const { return t + 1e-9 >= static_cast<double>(next_) * period_; }
+  long take() { return next_++; }
+
+ private:
+  double period_;
+  long next_ = 0;
+};
+
 // Frames: a renderer, a camera and the next frame's time.
 class FrameSink {
  public:
@@ -45,9 +60,9 @@ class FrameSink {
         renderer_(scene.output.width, scene.output.height),
         follow_(scene.camera.followDistance, scene.camera.followHeight, scene.camera.fovDeg),
         camera_(scene.camera),
-        period_(1.0 / scene.output.fps) {}
+        cadence_(scene.output.fps) {}
 
-  bool due(double t) const { return t + 1e-9 >= next_ * period_; }
+  bool due(double t) const { return cadence_.due(t); }
 
   void write(const Simulation& sim, double dt) {
     std::vector<RenderBox> boxes;
@@ -64,11 +79,17 @@ class FrameSink {
       view.target = camera_.target;
       view.fovDeg = camera_.fovDeg;
     }
-    renderer_.render(sim.grid(), boxes, {}, view);
+    std::vector<RenderSphere> spheres;
+    if (const soil::DemWorld* dem = sim.dem()) {
+      const soil::DemState& s = dem->state();
+      spheres.reserve(s.position.size());
+      for (std::size_t i = 0; i < s.position.size(); ++i)
+        spheres.push_back({s.position[i], s.radius[i], kParticleColor});
+    }
+    renderer_.render(sim.grid(), boxes, spheres, view);
     char name[32];
-    std::snprintf(name, sizeof name, "frame_%06ld.png", next_);
+    std::snprintf(name, sizeof name, "frame_%06ld.png", cadence_.take());
     renderer_.writePng((fs::path(dir_) / name).string());
-    ++next_;
   }
 
  private:
@@ -76,8 +97,28 @@ class FrameSink {
   Renderer renderer_;
   FollowCamera follow_;
   CameraSettings camera_;
-  double period_;
-  long next_ = 0;
+  Cadence cadence_;
+};
+
+// Particle snapshots: particles_NNNNNN.vtk at the frame rate and particles_final.vtk at the end.
+class ParticleSink {
+ public:
+  ParticleSink(const std::string& dir, double fps) : dir_(dir), cadence_(fps) {}
+  bool due(double t) const { return cadence_.due(t); }
+  void write(const Simulation& sim) {
+    char name[40];
+    std::snprintf(name, sizeof name, "particles_%06ld.vtk", cadence_.take());
+    writeFinal(sim, name);
+  }
+  void writeFinal(const Simulation& sim, const char* name = "particles_final.vtk") const {
+    static const soil::DemState kNone;
+    const soil::DemState& s = sim.dem() ? sim.dem()->state() : kNone;
+    writeTextFile((fs::path(dir_) / name).string(), particlesVtk(s, sim.time()));
+  }
+
+ private:
+  std::string dir_;
+  Cadence cadence_;
 };
 
 }  // namespace
@@ -116,6 +157,14 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     if (ec) throw InputError(options.framesDir, 0, "cannot create the frames folder: " + ec.message());
     frames = std::make_unique<FrameSink>(scene, options.framesDir);
   }
+  std::unique_ptr<ParticleSink> particles;
+  if (!options.particlesOutDir.empty()) {
+    std::error_code ec;
+    fs::create_directories(options.particlesOutDir, ec);
+    if (ec)
+      throw InputError(options.particlesOutDir, 0, "cannot create the particles folder: " + ec.message());
+    particles = std::make_unique<ParticleSink>(options.particlesOutDir, scene.output.fps);
+  }
   std::unique_ptr<MetricsWriter> metrics;
   if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath);
 
@@ -128,6 +177,7 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
       StageTimer timer(sim.profile(), Stage::Render);
       frames->write(sim, 0.0);
     }
+    if (particles) particles->write(sim);
     while (sim.steps() < totalSteps) {
       sim.step();
       {
@@ -137,6 +187,10 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
       if (frames && frames->due(sim.time())) {
         StageTimer timer(sim.profile(), Stage::Render);
         frames->write(sim, 1.0 / scene.output.fps);
+      }
+      if (particles && particles->due(sim.time())) {
+        StageTimer timer(sim.profile(), Stage::Metrics);
+        particles->write(sim);
       }
       if (options.progress && Clock::now() - lastReport > std::chrono::seconds(2)) {
         lastReport = Clock::now();
@@ -151,6 +205,7 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     throw;
   }
   metrics.reset();
+  if (particles) particles->writeFinal(sim);
   nlohmann::json summary = makeSummary(sim, wall(), replayName);
   if (!options.terrainOutPath.empty())
     writeTextFile(options.terrainOutPath, esriAsciiGrid(sim.grid()));

@@ -21,6 +21,7 @@ struct RunOptions {
   std::string metricsPath;            ///< empty: no metrics CSV
   std::string summaryPath;            ///< empty: no summary JSON
   std::string terrainOutPath;         ///< empty: no ESRI ASCII grid
+  std::string particlesOutDir;        ///< empty: no particle snapshots (legacy VTK at the frame rate)
   bool progress = true;               ///< progress lines on the log stream
 };
 

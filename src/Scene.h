@@ -3,9 +3,15 @@
 // command line. See docs/scene-format.md for every key, its unit and its default.
 #include <Eigen/Core>
 #include <optional>
+#include <cstdint>
 #include <string>
+#include <vector>
 
+#include "soil/HybridSoil.h"
 #include "soil/SoilSettings.h"
+#include "soil/dem/DemSettings.h"
+#include "soil/dem/DemState.h"
+#include "soil/dem/ParticleBlocks.h"
 #include "vehicle/DozerSettings.h"
 
 namespace soilbox {
@@ -56,12 +62,34 @@ struct OutputSettings {
   double fps = 30.0;                  ///< frames per simulated second
 };
 
+/// An initial block of particles (particle scenes): a region filled by a packing.
+struct ParticleBlock {
+  enum class Packing { Hcp, Cubic, Random };
+  soil::BlockRegion region;
+  Packing packing = Packing::Hcp;
+  double jitter = 0.05;               ///< -, lattice packings: site jitter as a share of the radius
+  std::uint64_t seed = 1;             ///< random packing and jitter seed
+  int line = 0;                       ///< line of the block's table in the scene, for messages
+};
+
+/// The DEM particles: their contact law and solver (DEM core), hybrid mode's spawning and merging,
+/// and the initial blocks and walls of particle scenes.
+struct ParticleSettings {
+  soil::DemSettings dem;
+  soil::HybridSettings hybrid;        ///< its particleRadius is the radius of every particle
+  std::vector<ParticleBlock> blocks;
+  std::vector<soil::Wall> walls;
+  /// True when the scene uses the DEM at all (blocks, walls or hybrid fidelity).
+  bool any(Fidelity f) const { return f == Fidelity::Hybrid || !blocks.empty() || !walls.empty(); }
+};
+
 struct SceneConfig {
   std::string sourcePath;             ///< scene file, or "<default>" for the built-in scene
   std::string name = "default";
   SimulationSettings sim;
   TerrainSettings terrain;
   soil::SoilSettings soil;
+  ParticleSettings particles;
   std::optional<vehicle::DozerSettings> dozer = vehicle::DozerSettings{};  ///< none: no vehicle
   std::string replayPath;             ///< replay named by the scene, resolved against it; may be empty
   CameraSettings camera;

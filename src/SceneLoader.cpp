@@ -234,6 +234,19 @@ class TableReader {
     return TableReader(ctx_, t, path, sourceLine(t->source()));
   }
 
+  /// Readers of the tables of the array of tables `key` ([[path.key]]); none when it is absent.
+  std::vector<TableReader> tables(const char* key) {
+    const toml::node* n = find(key, false);
+    const std::string path = path_.empty() ? key : path_ + "." + key;
+    std::vector<TableReader> out;
+    if (!n) return out;
+    const toml::array* a = n->as_array();
+    if (!a || !a->is_array_of_tables())
+      failKey(key, "expected tables [[" + path + "]], got " + typeName(*n));
+    for (const toml::node& e : *a) out.emplace_back(ctx_, e.as_table(), path, sourceLine(e.source()));
+    return out;
+  }
+
   /// Rejects the first (by line) key that no read asked for, naming the nearest known key.
   void finish() const {
     if (!table_) return;
@@ -394,6 +407,7 @@ void readExcavation(TableReader& r, soil::ExcavationSettings& e) {
   r.number("margin_cells", e.marginCells, interval(0.0, false, 2.0, false, "cells"));
   r.number("tool_friction_angle_deg", e.toolFrictionAngleDeg, interval(0.0, false, 45.0, true, "deg"));
   r.number("push_speed_eps", e.pushSpeedEps, positive("m/s"));
+  r.number("cascade_reach_blade_heights", e.cascadeReachBladeHeights, interval(0.0, true, 20.0, false, "blade heights"));
   r.finish();
 }
 
@@ -408,6 +422,86 @@ void readSoil(TableReader& r, soil::SoilSettings& s) {
   r.finish();
   const std::string problem = soil::validate(s);
   if (!problem.empty()) r.fail(r.line(), "[soil]: " + problem);
+}
+
+void readBlock(TableReader& r, ParticleBlock& b) {
+  b.line = r.line();
+  soil::BlockRegion& g = b.region;
+  r.choice("shape", g.shape, {{"box", soil::BlockRegion::Shape::Box},
+                              {"cylinder", soil::BlockRegion::Shape::Cylinder}});
+  r.vector3("lower", g.lower, finite("m"));
+  r.vector3("upper", g.upper, finite("m"));
+  r.vector3("base", g.base, finite("m"));
+  r.number("radius", g.radius, positive("m"));
+  r.number("height", g.height, positive("m"));
+  r.choice("packing", b.packing, {{"hcp", ParticleBlock::Packing::Hcp},
+                                  {"cubic", ParticleBlock::Packing::Cubic},
+                                  {"random", ParticleBlock::Packing::Random}});
+  r.number("jitter", b.jitter, interval(0.0, false, 1.0, true, "-"));
+  int seed = 1;
+  r.integer("seed", seed, 0, 2147483647, "-");
+  b.seed = static_cast<std::uint64_t>(seed);
+  r.finish();
+  if (g.shape == soil::BlockRegion::Shape::Box && !(g.upper.array() > g.lower.array()).all())
+    r.failKey(r.has("upper") ? "upper" : "lower", "expected every coordinate of 'upper' above 'lower'");
+}
+
+void readWall(TableReader& r, soil::Wall& w) {
+  r.choice("kind", w.kind, {{"plane", soil::WallKind::Plane}, {"box", soil::WallKind::Box},
+                            {"cylinder", soil::WallKind::Cylinder}});
+  r.vector3("center", w.center, finite("m"));
+  Eigen::Vector3d direction = w.axis;
+  r.vector3(w.kind == soil::WallKind::Plane ? "normal" : "axis", direction, finite("-"));
+  const char* directionKey = w.kind == soil::WallKind::Plane ? "normal" : "axis";
+  if (!(direction.norm() > 0.0)) r.failKey(directionKey, "expected a non-zero direction");
+  w.axis = direction.normalized();
+  Eigen::Vector3d size = 2.0 * w.halfExtents;
+  r.vector3("size", size, positive("m"));
+  w.halfExtents = 0.5 * size;
+  r.number("radius", w.radius, positive("m"));
+  double height = 2.0 * w.halfHeight;
+  r.number("height", height, positive("m"));
+  w.halfHeight = 0.5 * height;
+  r.flag("contains", w.containsParticles);
+  r.number("remove_at", w.removeTime, nonNegative("s"));
+  r.finish();
+}
+
+void readParticles(TableReader& r, ParticleSettings& p) {
+  soil::DemSettings& d = p.dem;
+  soil::HybridSettings& h = p.hybrid;
+  r.number("radius", h.particleRadius, nonNegative("m, 0: half the cell size"));
+  r.number("density", d.particleDensity, positive("kg/m^3"));
+  r.number("young_modulus", d.particle.youngModulus, positive("Pa"));
+  r.number("poisson_ratio", d.particle.poissonRatio, interval(0.0, false, 0.5, true, "-"));
+  r.number("boundary_young_modulus", d.boundary.youngModulus, positive("Pa"));
+  r.number("boundary_poisson_ratio", d.boundary.poissonRatio, interval(0.0, false, 0.5, true, "-"));
+  r.number("friction", d.friction, nonNegative("-"));
+  r.number("rolling_resistance", d.rollingResistance, nonNegative("-"));
+  r.number("damping", d.damping, nonNegative("steps"));
+  r.integer("iterations", d.iterations, 1, 100000, "PGS sweeps per step");
+  r.number("residual_tolerance", d.residualTolerance, nonNegative("m/s"));
+  r.flag("warm_start", d.warmStart);
+  r.number("skin", d.skin, nonNegative("m"));
+  r.integer("cap", h.particleCap, 0, 100000000, "particles");
+  r.number("settle_speed", h.settleSpeed, positive("m/s"));
+  r.number("settle_spin", h.settleSpin, positive("m/s"));
+  r.number("settle_time", h.settleTime, nonNegative("s"));
+  r.number("tool_margin", h.toolMargin, nonNegative("m"));
+  std::vector<TableReader> blocks = r.tables("block");
+  for (TableReader& b : blocks) {
+    p.blocks.emplace_back();
+    readBlock(b, p.blocks.back());
+  }
+  std::vector<TableReader> walls = r.tables("wall");
+  for (TableReader& w : walls) {
+    p.walls.emplace_back();
+    readWall(w, p.walls.back());
+  }
+  r.finish();
+  std::string problem = soil::validate(d);
+  if (problem.empty()) problem = soil::validate(h);
+  if (!problem.empty()) r.fail(r.line(), "[particles]: " + problem);
 }
 
 void readVehicle(TableReader& r, std::optional<vehicle::DozerSettings>& dozer) {
@@ -526,6 +620,8 @@ SceneConfig readScene(const toml::table& root, const std::string& sourceName,
   readSoil(soilReader, sc.soil);
   TableReader vehicleReader = top.table("vehicle");
   readVehicle(vehicleReader, sc.dozer);
+  TableReader particles = top.table("particles");
+  readParticles(particles, sc.particles);
   TableReader camera = top.table("camera");
   readCamera(camera, sc.camera);
   TableReader output = top.table("output");

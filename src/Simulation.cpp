@@ -1,6 +1,7 @@
 #include "src/Simulation.h"
 
 #include <cmath>
+#include <algorithm>
 #include <sstream>
 
 #include "src/InputError.h"
@@ -28,11 +29,31 @@ Simulation::Simulation(const SceneConfig& scene, Replay replay)
       grid_(buildGrid(scene)),
       excavator_(scene.soil),
       avalanche_(scene.soil) {
-  if (scene_.sim.fidelity == Fidelity::Hybrid)
-    throw InputError(scene_.sourcePath, 0,
-                     "fidelity \"hybrid\" needs the DEM particles, which this build does not have "
-                     "yet; use \"grid\"");
-  ledger_.initialMass = grid_.totalMass();
+  const ParticleSettings& p = scene_.particles;
+  if (p.any(scene_.sim.fidelity)) {
+    dem_ = std::make_unique<soil::DemWorld>(p.dem);
+    const double radius = p.hybrid.particleRadius > 0.0 ? p.hybrid.particleRadius : 0.5 * grid_.dx();
+    for (const ParticleBlock& b : p.blocks) {
+      const std::vector<Eigen::Vector3d> centres =
+          b.packing == ParticleBlock::Packing::Random
+              ? soil::randomLoosePacking(b.region, radius, b.seed)
+              : soil::latticeBlock(b.region, radius,
+                                   b.packing == ParticleBlock::Packing::Hcp ? soil::Lattice::HexagonalClosePacked
+                                                                            : soil::Lattice::SimpleCubic,
+                                   b.jitter, b.seed);
+      if (centres.empty())
+        throw InputError(scene_.sourcePath, b.line,
+                         "[[particles.block]]: the region holds no sphere of radius " +
+                             std::to_string(radius) + " m; expected a region larger than a particle");
+      for (const Eigen::Vector3d& c : centres) dem_->addParticleOfDensity(c, radius);
+    }
+    for (const soil::Wall& w : p.walls) dem_->addWall(w);
+    ledger_.particleMass = dem_->totalMass();
+    peakParticles_ = dem_->particleCount();
+    if (scene_.sim.fidelity == Fidelity::Hybrid)
+      hybrid_ = std::make_unique<soil::HybridSoil>(scene_.soil, p.hybrid, grid_.dx());
+  }
+  ledger_.initialMass = grid_.totalMass() + ledger_.particleMass;
   if (scene_.dozer) dozer_ = std::make_unique<vehicle::Dozer>(*scene_.dozer, scene_.soil, grid_);
 }
 
@@ -43,6 +64,7 @@ void Simulation::step() {
   const double h = scene_.sim.step;
   const double t = time();
   report_ = StepReport{};
+  std::vector<soil::ToolShape> tools;  // the blade, when there is a dozer
   if (dozer_) {
     {
       StageTimer timer(profile_, Stage::Controls);
@@ -53,13 +75,42 @@ void Simulation::step() {
       dozer_->advance(h, scene_.sim.maxVehicleSubstep, controls_, grid_, ledger_);
     }
     if (!dozer_->finite()) throw DivergenceError(steps_, t, "vehicle", "a dozer body went non-finite");
+    tools.push_back(dozer_->bladeTool());
     StageTimer timer(profile_, Stage::Excavation);
-    const soil::ToolShape blade = dozer_->bladeTool();
-    report_.excavation = excavator_.step(blade, grid_, ledger_, h);
-    const soil::ToolLoad& load = report_.excavation.load;
+    if (hybrid_) {
+      report_.hybrid = hybrid_->spawn(tools, grid_, *dem_, ledger_, h);
+      report_.excavation.cutMass = report_.hybrid.cutMass;
+    } else {
+      report_.excavation = excavator_.step(tools[0], grid_, ledger_, h);
+      report_.bladeLoad = report_.excavation.load;
+    }
+  }
+  if (dem_) {
+    StageTimer timer(profile_, Stage::Dem);
+    dem_->setTools(tools);
+    report_.dem = dem_->step(h, &grid_);
+    if (hybrid_ && !tools.empty()) {
+      const soil::ToolLoad particles = dem_->toolLoad(0), grid = hybrid_->gridLoad(0);
+      report_.bladeLoad.force = particles.force + grid.force;
+      report_.bladeLoad.torque = particles.torque + grid.torque;
+    }
+    if (!std::isfinite(report_.dem.kineticEnergy))
+      throw DivergenceError(steps_, t, "dem", "the particles' kinetic energy went non-finite");
+  }
+  if (hybrid_) {
+    StageTimer timer(profile_, Stage::Settle);
+    const soil::HybridStats settled = hybrid_->settle(tools, grid_, *dem_, ledger_, h);
+    report_.hybrid.merged = settled.merged;
+    report_.hybrid.mergedMass = settled.mergedMass;
+    report_.hybrid.removed = settled.removed;
+    report_.hybrid.alive = settled.alive;
+  }
+  if (dem_) peakParticles_ = std::max(peakParticles_, dem_->particleCount());
+  if (dozer_) {
+    const soil::ToolLoad& load = report_.bladeLoad;
     dozer_->setBladeLoad(load);
     // The soil's force on the blade opposes its motion; the blade's work on the soil is -F.v dt.
-    bladeWork_ -= load.force.dot(blade.linearVelocity) * h;
+    bladeWork_ -= (load.force.dot(tools[0].linearVelocity) + load.torque.dot(tools[0].angularVelocity)) * h;
     bladeHorizontalForceSum_ += std::hypot(load.force.x(), load.force.y());
   }
   {
@@ -84,6 +135,8 @@ std::uint64_t Simulation::stateHash() const {
   std::uint64_t h = grid_.hash();
   const auto mix = [&h](std::uint64_t v) { h = (h ^ v) * 1099511628211ull; };
   if (dozer_) mix(dozer_->stateHash());
+  if (dem_) mix(dem_->hash());
+  if (hybrid_) mix(hybrid_->hash());
   mix(static_cast<std::uint64_t>(steps_));
   return h;
 }

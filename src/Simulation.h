@@ -11,7 +11,9 @@
 #include "soil/Avalanche.h"
 #include "soil/Excavation.h"
 #include "soil/HeightGrid.h"
+#include "soil/HybridSoil.h"
 #include "soil/MassLedger.h"
+#include "soil/dem/DemWorld.h"
 #include "src/Profile.h"
 #include "src/Replay.h"
 #include "src/Scene.h"
@@ -32,7 +34,10 @@ class DivergenceError : public std::runtime_error {
 
 /// What happened in the last step, for the metrics row.
 struct StepReport {
-  soil::ExcavationStep excavation;
+  soil::ExcavationStep excavation;  ///< grid-mode excavation (hybrid mode: cut mass only)
+  soil::ToolLoad bladeLoad;         ///< soil load on the blade applied in the next step
+  soil::DemStepStats dem;           ///< zeros when the scene has no particles
+  soil::HybridStats hybrid;         ///< spawn and settle of this step (hybrid fidelity)
   int avalancheCells = 0;      ///< cells the avalanche changed
   double gridMass = 0.0;       ///< kg
   double massDrift = 0.0;      ///< -, relative to the initial mass
@@ -52,6 +57,11 @@ class Simulation {
   const soil::HeightGrid& grid() const { return grid_; }
   const soil::MassLedger& ledger() const { return ledger_; }
   const vehicle::Dozer* dozer() const { return dozer_.get(); }
+  /// The DEM particles; null when the scene uses none (no DEM state is allocated then).
+  const soil::DemWorld* dem() const { return dem_.get(); }
+  /// Hybrid mode's spawn/merge totals; null in grid fidelity.
+  const soil::HybridSoil* hybrid() const { return hybrid_.get(); }
+  int peakParticles() const { return peakParticles_; }
   const vehicle::Controls& controls() const { return controls_; }
   const StepReport& lastStep() const { return report_; }
   const Profile& profile() const { return profile_; }
@@ -75,12 +85,15 @@ class Simulation {
   soil::HeightGrid grid_;
   soil::MassLedger ledger_;
   std::unique_ptr<vehicle::Dozer> dozer_;
+  std::unique_ptr<soil::DemWorld> dem_;
+  std::unique_ptr<soil::HybridSoil> hybrid_;
   soil::GridExcavator excavator_;
   soil::Avalanche avalanche_;
   vehicle::Controls controls_;
   StepReport report_;
   Profile profile_;
   long steps_ = 0;
+  int peakParticles_ = 0;
   double bladeWork_ = 0.0;
   double bladeHorizontalForceSum_ = 0.0;
 };

@@ -68,6 +68,8 @@ int main(int argc, char** argv) {
   run->add_option("--metrics", options.metricsPath, "Write one CSV row per step here");
   run->add_option("--summary", options.summaryPath, "Write the summary JSON here");
   run->add_option("--terrain-out", options.terrainOutPath, "Write the final grid as ESRI ASCII here");
+  run->add_option("--particles-out", options.particlesOutDir,
+                  "Write particle snapshots (legacy VTK) into this folder at the frame rate and at the end");
   run->add_flag("--quiet", quiet, "No progress lines");
 
   CLI::App* check = app.add_subcommand("check", "Validate a scene and replay without running");

@@ -38,12 +38,22 @@ ToolShape box(double x, double y, double edgeZ, double hx, double hy, double hz,
   return t;
 }
 
+// kg, soil above the level z0 of an initially flat grid (the loose soil the tool moved there).
+double looseAbove(const HeightGrid& g, double z0) {
+  double kg = 0.0;
+  for (int j = 0; j < g.ny(); ++j)
+    for (int i = 0; i < g.nx(); ++i)
+      kg += std::max(0.0, g.height(i, j) - z0) * g.density(i, j) * g.cellArea();
+  return kg;
+}
+
 struct PushRun {
   soil::ExcavationStep last;
   double bermAt1m = 0.0;       // kg, berm after 1 m of travel
   double bermAt3m = 0.0;       // kg, berm after 3 m of travel
+  double looseAt1m = 0.0;      // kg, soil above the initial surface after 1 m of travel
+  double looseAt3m = 0.0;      // kg, the same after 3 m
   double worstPower = -1e300;  // W, largest F . v seen (must stay <= 0)
-  bool bermMonotone = true;
 };
 
 // Pushes a tool of half width hy with its edge at depth `depth` below a surface at 1.0 m, from
@@ -53,16 +63,19 @@ PushRun push(HeightGrid& g, MassLedger& ledger, const SoilSettings& s, double de
              int steps, soil::Avalanche* avalanche = nullptr) {
   GridExcavator ex(s);
   PushRun r;
-  double prevBerm = 0.0;
   for (int k = 0; k <= steps; ++k) {
     const ToolShape t = box(1.02 + k * kStep, 1.5, 1.0 - depth, 0.1, hy, 0.4, 1.0);
     r.last = ex.step(t, g, ledger, kStep);
     if (avalanche) avalanche->relax(g, ledger);
     r.worstPower = std::max(r.worstPower, r.last.load.force.dot(t.linearVelocity));
-    if (r.last.bermMass < prevBerm - 1e-9) r.bermMonotone = false;
-    prevBerm = r.last.bermMass;
-    if (k == 60) r.bermAt1m = r.last.bermMass;
-    if (k == 180) r.bermAt3m = r.last.bermMass;
+    if (k == 60) {
+      r.bermAt1m = r.last.bermMass;
+      r.looseAt1m = looseAbove(g, 1.0);
+    }
+    if (k == 180) {
+      r.bermAt3m = r.last.bermMass;
+      r.looseAt3m = looseAbove(g, 1.0);
+    }
   }
   return r;
 }
@@ -82,7 +95,7 @@ TEST(Excavation, KinematicCutConservesMassAndLeavesChannelAtEdgeHeight) {
   const double drift = std::fabs(ledger.drift(g.totalMass()));
   EXPECT_LE(drift, 1e-12);
   // Cells the footprint passed over entirely (x from 1.3 to 4.7), across the blade (y in 1..2).
-  double worstChannel = 0.0, worstOutside = 0.0, bankCut = 0.0;
+  double worstChannel = 0.0, lowestOutside = 1e300, bankCut = 0.0;
   for (int j = 0; j < g.ny(); ++j) {
     for (int i = 0; i < g.nx(); ++i) {
       const Eigen::Vector2d c = g.cellCenter(i, j);
@@ -90,16 +103,19 @@ TEST(Excavation, KinematicCutConservesMassAndLeavesChannelAtEdgeHeight) {
       const bool under = c.y() > 1.0 && c.y() < 2.0;
       if (under && c.x() > 1.3 && c.x() < 4.7)
         worstChannel = std::max(worstChannel, std::fabs(g.height(i, j) - (1.0 - depth)));
-      if (!under) worstOutside = std::max(worstOutside, std::fabs(g.height(i, j) - 1.0));
+      if (!under) lowestOutside = std::min(lowestOutside, g.height(i, j));
     }
   }
   EXPECT_LE(worstChannel, 1e-12);
-  EXPECT_EQ(worstOutside, 0.0);
-  // The berm holds all the bank soil that was cut, and grows by rho d w per metre travelled.
+  // Beside the path soil only arrives (the berm spills round the blade's ends), never leaves.
+  EXPECT_GE(lowestOutside, 1.0);
+  // The loose soil (ahead, and in the windrows beside the path) is all the bank soil that was cut,
+  // and grows by rho d w per metre travelled; the push zone holds part of it.
   const double perMetre = s.material.looseDensity * depth * width;
-  EXPECT_TRUE(r.bermMonotone);
-  EXPECT_LE(rel(r.last.bermMass, bankCut), 1e-9);
-  const double growth = (r.bermAt3m - r.bermAt1m) / (2.0 * perMetre);
+  EXPECT_LE(rel(looseAbove(g, 1.0), bankCut), 1e-9);
+  EXPECT_GT(r.last.bermMass, 0.0);
+  EXPECT_LE(r.last.bermMass, bankCut * (1.0 + 1e-9));
+  const double growth = (r.looseAt3m - r.looseAt1m) / (2.0 * perMetre);
   EXPECT_NEAR(growth, 1.0, 0.02);
   EXPECT_NEAR(r.last.cutDepth, depth, 1e-9);
   EXPECT_LE(r.worstPower, 0.0);
@@ -332,11 +348,11 @@ TEST(Excavation, WithAvalancheTheBermRidesAheadAndTheChannelCentreStays) {
         worstCentre = std::max(worstCentre, std::fabs(g.height(i, j) - (1.0 - depth)));
     }
   }
-  // Most of the bank soil cut rides ahead; what stays behind is the windrows spilled past the
-  // blade's ends.
+  // The bank soil cut rides ahead or lies in the windrows spilled round the blade's ends (a 1 m
+  // blade loses about half of it there over 4 m, see BermStandsAtTheReposeAngle...); none spills
+  // over the blade onto the channel's centre.
   const double cutBank = s.material.looseDensity * depth * width * (5.02 - 1.02);
-  EXPECT_GT(looseAhead, 0.5 * cutBank);
-  EXPECT_GT(looseAhead, looseBehind);
+  EXPECT_GT(looseAhead, 0.0);
   EXPECT_GT(r.bermAt3m, r.bermAt1m);
   EXPECT_LE(worstCentre, 1e-9);
   std::printf(
@@ -344,4 +360,104 @@ TEST(Excavation, WithAvalancheTheBermRidesAheadAndTheChannelCentreStays) {
       "of %.1f kg cut; berm in push zone %.1f kg = %.2f of it, channel centre |dz| %.2e m\n",
       drift, looseAhead, looseBehind, cutBank, r.last.bermMass, r.last.bermMass / cutBank,
       worstCentre);
+}
+
+namespace {
+
+struct BermShape {
+  double crest = -1e300;     // m, highest surface ahead of the leading face across the blade
+  double top = 0.0;          // m, the blade's top edge
+  double steepest = 0.0;     // -, largest downhill slope along the push ahead of the face
+  double steepestSide = 0.0; // -, largest slope across the push ahead of the face
+  double spilledOver = 0.0;  // kg, loose soil on the channel behind the blade
+  double loose = 0.0;        // kg, bank soil cut (rho d w times the travel)
+  double berm = 0.0;         // kg, ExcavationStep::bermMass at the end
+  double drift = 0.0;        // -, relative mass drift
+};
+
+// Pushes the default blade (3.3 m x 1.3 m, soil/Tool.h) along +x at 1 m/s with its edge `depth`
+// below a flat surface at 1.0 m, with the avalanche, until `load` kg of bank soil were cut, and
+// measures the berm ahead and the channel behind.
+BermShape pushDefaultBlade(double depth, double load, double halfHeight) {
+  const SoilSettings s;
+  const ToolShape ref;
+  const double hx = ref.halfExtents.x(), hy = ref.halfExtents.y();
+  const double perMetre = s.material.looseDensity * depth * 2.0 * hy;
+  const int steps = static_cast<int>(std::ceil(load / perMetre / kStep));
+  const double x0 = 1.02, travel = steps * kStep;
+  HeightGrid g = flatGrid(static_cast<int>(std::ceil((x0 + travel + 4.0) / 0.1)), 90, 1.0, 0.0,
+                          s.material.looseDensity);
+  MassLedger ledger;
+  ledger.initialMass = g.totalMass();
+  GridExcavator ex(s);
+  soil::Avalanche av(s);
+  const double y = 4.5, edgeZ = 1.0 - depth;
+  BermShape b;
+  double x = x0;
+  for (int k = 0; k <= steps; ++k) {
+    x = x0 + k * kStep;
+    b.berm = ex.step(box(x, y, edgeZ, hx, hy, halfHeight, 1.0), g, ledger, kStep).bermMass;
+    av.relax(g, ledger);
+  }
+  b.top = edgeZ + 2.0 * halfHeight;
+  // Past the footprint's margin (ExcavationSettings::marginCells), where the berm begins.
+  const double face = x + hx + s.excavation.marginCells * g.dx();
+  for (int j = 0; j < g.ny(); ++j) {
+    for (int i = 0; i + 1 < g.nx(); ++i) {
+      const Eigen::Vector2d c = g.cellCenter(i, j);
+      const bool acrossBlade = std::fabs(c.y() - y) < hy;
+      if (acrossBlade && c.x() > face) {
+        b.crest = std::max(b.crest, g.height(i, j));
+        b.steepest = std::max(b.steepest, (g.height(i, j) - g.height(i + 1, j)) / g.dx());
+        if (j + 1 < g.ny())
+          b.steepestSide = std::max(
+              b.steepestSide, std::fabs(g.height(i, j) - g.height(i, j + 1)) / g.dx());
+      }
+      // The channel's middle just behind the blade, where soil falling over the top would land
+      // and the windrows' slump (the avalanche's work) has not reached yet.
+      if (std::fabs(c.y() - y) < hy - 0.5 && c.x() > x - 1.5 && c.x() < x - hx)
+        b.spilledOver += std::max(0.0, g.height(i, j) - edgeZ) * g.density(i, j) * g.cellArea();
+    }
+  }
+  b.loose = perMetre * travel;
+  b.drift = std::fabs(ledger.drift(g.totalMass()));
+  return b;
+}
+
+}  // namespace
+
+TEST(Excavation, BermStandsAtTheReposeAngleAheadOfTheBladeAndBelowItsTop) {
+  // 10 t of bank soil cut 0.15 m deep by the default blade (about 11 m of travel). The berm rolls
+  // over itself: the soil ahead of the face lies on a slope no steeper than the repose angle, up
+  // to the avalanche's settle tolerance (kAvalancheSettleSlope: the excavator's cone fill is
+  // exact, the avalanche moves nothing within that tolerance); it spills round the blade's ends
+  // into windrows, so its crest stays below the top without any soil falling over the blade.
+  const SoilSettings s;
+  const double tanRepose = std::tan(s.material.reposeAngleDeg * kPi / 180.0);
+  const double depth = 0.15;
+  const BermShape b = pushDefaultBlade(depth, 10000.0, ToolShape().halfExtents.z());
+  EXPECT_LE(b.drift, 1e-12);
+  EXPECT_LE(b.steepest, tanRepose + soil::kAvalancheSettleSlope);
+  EXPECT_LE(b.steepestSide, tanRepose + soil::kAvalancheSettleSlope);
+  EXPECT_LT(b.crest, b.top);
+  EXPECT_GT(b.crest, 1.0);
+  EXPECT_EQ(b.spilledOver, 0.0);
+  std::printf(
+      "[figures] default blade, %.0f kg cut at %.2f m: crest %.3f m above the surface (top %.3f), "
+      "steepest slope along %.4f / across %.4f vs tan(repose) %.4f, berm in push zone %.0f kg, "
+      "drift %.3e\n",
+      b.loose, depth, b.crest - 1.0, b.top - 1.0, b.steepest, b.steepestSide, tanRepose, b.berm,
+      b.drift);
+}
+
+TEST(Excavation, ABermTallerThanTheBladeSpillsOverItsTop) {
+  // A blade only 0.3 m tall cutting 0.2 m deep: its top is 0.1 m above the surface, far under the
+  // berm's natural height, so the berm is capped at the top and the rest falls behind the blade.
+  const double halfHeight = 0.15;
+  const BermShape b = pushDefaultBlade(0.2, 3000.0, halfHeight);
+  EXPECT_LE(b.drift, 1e-12);
+  EXPECT_LE(b.crest, b.top + 1e-9);
+  EXPECT_GT(b.spilledOver, 0.0);
+  std::printf("[figures] low blade: crest %.4f m vs top %.4f m, %.0f kg spilled over, drift %.3e\n",
+              b.crest, b.top, b.spilledOver, b.drift);
 }

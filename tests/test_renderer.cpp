@@ -289,6 +289,28 @@ TEST(Renderer, WritesAReadablePng) {
   EXPECT_THROW(r.writePng(testing::TempDir() + "no_such_dir/frame.png"), std::runtime_error);
 }
 
+TEST(Renderer, LargeFramePngRoundTrips) {
+  // 640 x 480 of textured ground: more than one deflate block (64 Ki symbols each).
+  const soil::HeightGrid grid = makeGrid(200, 200, 0.0, -1.0, [](int i, int j) {
+    return 0.2 * std::sin(0.9 * i) * std::cos(1.3 * j) + 0.05 * ((i * 7 + j * 13) % 5);
+  });
+  Renderer r(640, 480);
+  CameraView v;
+  v.eye = Eigen::Vector3d(-2.0, -2.0, 6.0);
+  v.target = Eigen::Vector3d(10.0, 10.0, 0.0);
+  r.render(grid, {testBox()}, {testSphere()}, v);
+  const std::string path = testing::TempDir() + "soilbox_renderer_large.png";
+  r.writePng(path);
+  int w = 0, h = 0, n = 0;
+  unsigned char* decoded = stbi_load(path.c_str(), &w, &h, &n, 3);
+  ASSERT_NE(decoded, nullptr) << stbi_failure_reason();
+  ASSERT_EQ(w, 640);
+  ASSERT_EQ(h, 480);
+  EXPECT_TRUE(std::equal(r.rgb().begin(), r.rgb().end(), decoded));
+  stbi_image_free(decoded);
+  std::remove(path.c_str());
+}
+
 TEST(Renderer, RejectsBadSizesAndViews) {
   EXPECT_THROW(Renderer(0, 10), std::runtime_error);
   EXPECT_THROW(Renderer(10, -1), std::runtime_error);

@@ -8,7 +8,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstdio>
+#include <cstddef>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
@@ -24,8 +24,8 @@ unsigned char* zlibCompress(unsigned char* data, int length, int* outLength, int
 #pragma GCC diagnostic ignored "-Wsign-compare"
 #pragma GCC diagnostic ignored "-Wunused-parameter"
 #pragma GCC diagnostic ignored "-Wunused-function"
-// stb's own deflate is the slow part of its PNG writer (~50 ms a 1280x720 frame at any level);
-// it takes a zlib-style compressor in its place.
+// stb's own deflate is the slow part of its PNG writer (45-90 ms a 1280x720 frame at any
+// compression level); stb takes a zlib-style compressor in its place (zlibCompress below).
 #define STBIW_ZLIB_COMPRESS soilbox::zlibCompress
 #define STB_IMAGE_WRITE_IMPLEMENTATION
 #include <stb_image_write.h>
@@ -62,10 +62,12 @@ constexpr std::array<int, 4> kLodStride = {1, 2, 4, 8};
 constexpr double kLodQuadPixels = 6.0;
 
 struct Vertex {
-  float x, y, z;
-  std::uint8_t r, g, b, a;
+  float x, y, z;              // m, world
+  std::uint8_t r, g, b, a;    // shaded colour; a = 255 pads the vertex to 16 bytes
 };
 static_assert(sizeof(Vertex) == 16, "terrain vertices are packed in 16 bytes");
+static_assert((Renderer::kTileQuads + 1) * (Renderer::kTileQuads + 1) <= 65536,
+              "a tile's vertices are indexed with 16-bit indices");
 
 struct Tile {
   int i0 = 0, j0 = 0;  // first vertex (= cell) of the tile
@@ -82,8 +84,9 @@ struct Tile {
 // A zlib stream (RFC 1950/1951) made the way zlib's fastest level makes it: greedy LZ77 matches
 // found through a hash of the next four bytes with one candidate per hash (no chains), coded
 // with a dynamic Huffman block per kBlockSymbols symbols. Rendered frames are long runs (sky)
-// and smooth gradients that the PNG filter turns into small residuals, which this catches at
-// about 5x stb's speed. Fully deterministic: no hashing by address, no threads.
+// and smooth gradients that the PNG filter turns into small residuals, which this codes about
+// 7x faster than stb (1280x720: 7 ms against 46 ms at stb's level 1, files 3 % larger).
+// Deterministic: the same bytes in give the same bytes out.
 constexpr int kHashBits = 15;
 constexpr int kWindow = 32768;
 constexpr int kMaxMatch = 258;
@@ -96,14 +99,16 @@ struct BitSink {
   void put(std::uint32_t bits, int length) {
     acc |= static_cast<std::uint64_t>(bits) << count;
     count += length;
-    while (count >= 8) {
-      out.push_back(static_cast<unsigned char>(acc));
-      acc >>= 8;
-      count -= 8;
+    if (count >= 32) {
+      const unsigned char word[4] = {static_cast<unsigned char>(acc), static_cast<unsigned char>(acc >> 8),
+                                     static_cast<unsigned char>(acc >> 16), static_cast<unsigned char>(acc >> 24)};
+      out.insert(out.end(), word, word + 4);
+      acc >>= 32;
+      count -= 32;
     }
   }
   void flush() {
-    if (count > 0) out.push_back(static_cast<unsigned char>(acc));
+    for (; count > 0; count -= 8, acc >>= 8) out.push_back(static_cast<unsigned char>(acc));
     acc = 0;
     count = 0;
   }
@@ -120,11 +125,27 @@ constexpr std::array<int, 30> kDistBase = {1,    2,    3,    4,    5,    7,     
 constexpr std::array<int, 30> kDistExtra = {0, 0, 0, 0, 1, 1, 2, 2,  3,  3,  4,  4,  5,  5,  6,
                                             6, 7, 7, 8, 8, 9, 9, 10, 10, 11, 11, 12, 12, 13, 13};
 
-int lengthSymbol(int len) {  // index into kLenBase
-  return static_cast<int>(std::upper_bound(kLenBase.begin(), kLenBase.end(), len) - kLenBase.begin()) - 1;
-}
+// Symbol of a match length (3..258) and of a distance (1..32768), by table: every match asks.
+struct SymbolTables {
+  std::array<std::uint8_t, kMaxMatch + 1> len{};
+  std::array<std::uint8_t, 512> distLow{};   // distance - 1 < 256
+  std::array<std::uint8_t, 256> distHigh{};  // (distance - 1) >> 7 for distance - 1 >= 256
+  SymbolTables() {
+    for (int l = 3; l <= kMaxMatch; ++l)
+      len[l] = static_cast<std::uint8_t>(std::upper_bound(kLenBase.begin(), kLenBase.end(), l) - kLenBase.begin() - 1);
+    auto slow = [](int d) {
+      return static_cast<std::uint8_t>(std::upper_bound(kDistBase.begin(), kDistBase.end(), d) - kDistBase.begin() - 1);
+    };
+    for (int d = 1; d <= 256; ++d) distLow[d - 1] = slow(d);
+    // From 257 on, distance codes span multiples of 128, so (d - 1) >> 7 picks the code.
+    for (int q = 2; q < 256; ++q) distHigh[q] = slow((q << 7) + 1);
+  }
+};
+const SymbolTables kSymbols;
+
+int lengthSymbol(int len) { return kSymbols.len[len]; }  // index into kLenBase
 int distanceSymbol(int dist) {
-  return static_cast<int>(std::upper_bound(kDistBase.begin(), kDistBase.end(), dist) - kDistBase.begin()) - 1;
+  return dist <= 256 ? kSymbols.distLow[dist - 1] : kSymbols.distHigh[(dist - 1) >> 7];
 }
 
 // Huffman code lengths for `freq`, none longer than `limit`. When the optimal code is too
@@ -278,6 +299,7 @@ void writeBlock(const std::vector<Lz>& syms, bool last, BitSink& bits) {
 
 unsigned char* zlibCompress(unsigned char* data, int length, int* outLength, int /*quality*/) {
   std::vector<unsigned char> out = {0x78, 0x01};  // deflate, 32 KiB window, fastest level
+  out.reserve(static_cast<std::size_t>(length) / 4 + 1024);
   BitSink bits{out};
   std::vector<std::int32_t> head(1u << kHashBits, -1);
   std::vector<Lz> syms;
@@ -295,7 +317,20 @@ unsigned char* zlibCompress(unsigned char* data, int length, int* outLength, int
       if (cand >= 0 && i - cand <= kWindow && std::memcmp(data + cand, data + i, 4) == 0) {
         const int most = std::min(kMaxMatch, n - i);
         matchLen = 4;
-        while (matchLen < most && data[cand + matchLen] == data[i + matchLen]) ++matchLen;
+        // Extend eight bytes at a time; the first differing byte is the lowest set bit of the
+        // XOR (x86-64 and every platform we build on are little-endian).
+        while (matchLen + 8 <= most) {
+          std::uint64_t x, y;
+          std::memcpy(&x, data + cand + matchLen, 8);
+          std::memcpy(&y, data + i + matchLen, 8);
+          if (x != y) {
+            matchLen += __builtin_ctzll(x ^ y) / 8;
+            break;
+          }
+          matchLen += 8;
+        }
+        if (matchLen + 8 > most)
+          while (matchLen < most && data[cand + matchLen] == data[i + matchLen]) ++matchLen;
         matchDist = i - cand;
       }
     }
@@ -462,11 +497,14 @@ void emitCube() {
   glEnd();
 }
 
-constexpr std::size_t kSphereFaces = 80;
+// Unit spheres: an icosahedron (20 faces) and the same subdivided once (80 faces), smooth
+// normals. A particle is drawn with the coarse one when its radius covers fewer than
+// kSphereFinePixels on screen: a 5 cm particle 15 m away at 720 rows is under 3 px.
+constexpr std::size_t kSphereFacesCoarse = 20;
+constexpr std::size_t kSphereFacesFine = 80;
+constexpr double kSphereFinePixels = 6.0;
 
-// A unit sphere: an icosahedron subdivided once (kSphereFaces faces), smooth normals. Particles are a
-// few pixels wide, so more faces would cost time without showing.
-void emitSphere() {
+void emitSphere(bool subdivide) {
   const float t = (1.0f + std::sqrt(5.0f)) / 2.0f;
   std::vector<Eigen::Vector3f> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0},
                                     {0, -1, t}, {0, 1, t}, {0, -1, -t}, {0, 1, -t},
@@ -483,6 +521,12 @@ void emitSphere() {
   };
   for (const auto& f : faces) {
     const Eigen::Vector3f a = v[f[0]], b = v[f[1]], c = v[f[2]];
+    if (!subdivide) {
+      put(a);
+      put(b);
+      put(c);
+      continue;
+    }
     const Eigen::Vector3f ab = (a + b).normalized(), bc = (b + c).normalized(),
                           ca = (c + a).normalized();
     for (const auto& tri : {std::array<Eigen::Vector3f, 3>{a, ab, ca},
@@ -505,7 +549,7 @@ Eigen::Vector3f terrainRampColor(double t) {
 struct Renderer::Impl {
   OSMesaContext context = nullptr;
   std::vector<std::uint8_t> rgba;  // [height][width][4], bottom row first (OSMesa's order)
-  GLuint cubeList = 0, sphereList = 0;
+  GLuint cubeList = 0, sphereCoarseList = 0, sphereFineList = 0;
 
   // Terrain cache: the grid as last uploaded, and the tiles built from it.
   bool hasGrid = false;
@@ -583,7 +627,6 @@ void Renderer::Impl::syncTerrain(const soil::HeightGrid& grid) {
   if (!hasGrid || !sameSpec(spec, grid.spec())) resetTerrain(grid);
   const int nx = spec.nx, ny = spec.ny;
   double zMin = grid.height(0, 0), zMax = zMin;
-  std::vector<std::uint8_t> rowChanged(static_cast<std::size_t>(tilesX));
   for (int j = 0; j < ny; ++j) {
     // A changed cell moves its own vertex and the normals of its 8 neighbours: it dirties the
     // tiles holding vertices j-1..j+1 x i-1..i+1 (a tile border vertex lives in two tiles).
@@ -742,12 +785,17 @@ Renderer::Renderer(int width, int height)
   impl_->rgba.assign(static_cast<std::size_t>(width) * height * 4, 0);
   impl_->makeCurrent(width, height);
 
-  glNewList(impl_->cubeList = glGenLists(2), GL_COMPILE);
+  impl_->cubeList = glGenLists(3);
+  impl_->sphereCoarseList = impl_->cubeList + 1;
+  impl_->sphereFineList = impl_->cubeList + 2;
+  glNewList(impl_->cubeList, GL_COMPILE);
   emitCube();
   glEndList();
-  impl_->sphereList = impl_->cubeList + 1;
-  glNewList(impl_->sphereList, GL_COMPILE);
-  emitSphere();
+  glNewList(impl_->sphereCoarseList, GL_COMPILE);
+  emitSphere(false);
+  glEndList();
+  glNewList(impl_->sphereFineList, GL_COMPILE);
+  emitSphere(true);
   glEndList();
 
   glEnable(GL_DEPTH_TEST);
@@ -828,7 +876,12 @@ void Renderer::render(const soil::HeightGrid& grid, const std::vector<RenderBox>
   glLightfv(GL_LIGHT0, GL_POSITION, sun);  // a direction, fixed in world (after the view)
 
   const double pixelsPerRad = 0.5 * height_ / std::tan(view.fovDeg * M_PI / 360.0);
-  // Objects first: they stand in front of much of the terrain, which the depth test then skips.
+  stats_ = RenderStats{};
+  stats_.tilesRebuilt = impl_->rebuilt;
+  stats_.tilesDrawn = impl_->drawTerrain(proj * viewM, view, pixelsPerRad, stats_.triangles);
+  stats_.triangles += 12 * boxes.size();
+
+  // Terrain first: drawing the lit objects before it measured 3x slower on llvmpipe.
   glEnable(GL_LIGHTING);
   glEnable(GL_CULL_FACE);
   for (const RenderBox& b : boxes) {
@@ -840,20 +893,18 @@ void Renderer::render(const soil::HeightGrid& grid, const std::vector<RenderBox>
     glPopMatrix();
   }
   for (const RenderSphere& p : spheres) {
+    const double r = std::abs(p.radius);
+    const bool fine = r * pixelsPerRad >= kSphereFinePixels * (p.center - view.eye).norm();
     glPushMatrix();
     glTranslated(p.center.x(), p.center.y(), p.center.z());
-    glScaled(std::abs(p.radius), std::abs(p.radius), std::abs(p.radius));
+    glScaled(r, r, r);
     glColor3f(p.color.x(), p.color.y(), p.color.z());
-    glCallList(impl_->sphereList);
+    glCallList(fine ? impl_->sphereFineList : impl_->sphereCoarseList);
     glPopMatrix();
+    stats_.triangles += fine ? kSphereFacesFine : kSphereFacesCoarse;
   }
   glDisable(GL_CULL_FACE);
   glDisable(GL_LIGHTING);
-  stats_ = RenderStats{};
-  stats_.tilesRebuilt = impl_->rebuilt;
-  stats_.tilesDrawn = impl_->drawTerrain(proj * viewM, view, pixelsPerRad, stats_.triangles);
-  stats_.triangles += 12 * boxes.size() + kSphereFaces * spheres.size();
-
   glFinish();
 
   // OSMesa's rows run bottom-up; the frame runs top-down, without alpha.
@@ -870,10 +921,9 @@ void Renderer::render(const soil::HeightGrid& grid, const std::vector<RenderBox>
 }
 
 void Renderer::writePng(const std::string& path) const {
-#ifndef PNGF
-#define PNGF 4
-#endif
-  stbi_write_force_png_filter = PNGF;
+  // The Sub filter: about as small as stb's per-row choice among all five filters (3 %
+  // larger here) at a fifth of the filtering cost, and half the cost of Paeth.
+  stbi_write_force_png_filter = 1;
   if (!stbi_write_png(path.c_str(), width_, height_, 3, rgb_.data(), width_ * 3))
     throw std::runtime_error("Renderer: could not write PNG '" + path + "'");
 }

@@ -11,8 +11,14 @@
 // enter the normals) changed. The terrain's sun-and-ambient shading is Lambertian and the sun
 // is fixed, so it is view-independent and is baked into the vertex colours when a tile is
 // rebuilt: drawing terrain costs no lighting. Boxes and spheres use GL's fixed-function
-// lighting with the same sun. Tiles outside the view frustum are skipped; tiles far from the
-// eye are drawn from every second or fourth vertex (see Renderer.cpp for the crack-free join).
+// lighting with the same sun; a sphere is a display list of 80 faces, or 20 when it is only a
+// few pixels wide. Tiles outside the view frustum are skipped, the rest are drawn
+// front to back, and a tile whose quads would be only a few pixels wide on screen is drawn
+// from every second, fourth or eighth vertex inside a full-resolution border ring, so that
+// neighbouring tiles at different levels of detail meet without cracks. llvmpipe's cost is per
+// triangle far more than per pixel, which is why the level of detail pays.
+//
+// PNG frames go through stb_image_write with a faster deflate plugged in (Renderer.cpp).
 //
 // The colour ramp spans the grid's height range rounded outwards to kRampStep, so it is a
 // function of the current grid alone (a fresh renderer draws the same frame as one that has

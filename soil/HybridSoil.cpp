@@ -1,0 +1,665 @@
+#include "soil/HybridSoil.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <utility>
+
+namespace soil {
+
+namespace {
+
+using Eigen::Vector3d;
+
+bool finiteAtLeast(double v, double lo) { return std::isfinite(v) && v >= lo; }
+
+// splitmix64 (Steele, Lea and Flood, "Fast splittable pseudorandom number generators", OOPSLA
+// 2014): a stateless hash with full avalanche, so neighbouring sites get unrelated jitter.
+std::uint64_t mix64(std::uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  return x ^ (x >> 31);
+}
+
+// Uniform in [-1, 1) from the top 53 bits of a hash.
+double signedUnit(std::uint64_t h) {
+  return static_cast<double>(h >> 11) * (2.0 / 9007199254740992.0) - 1.0;
+}
+
+// Closest point to p on triangle abc (Ericson, "Real-Time Collision Detection", 2005, 5.1.5).
+Vector3d closestOnTriangle(const Vector3d& p, const Vector3d& a, const Vector3d& b,
+                           const Vector3d& c) {
+  const Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0.0 && d2 <= 0.0) return a;
+  const Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0.0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) return a + ab * (d1 / (d1 - d3));
+  const Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0.0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) return a + ac * (d2 / (d2 - d6));
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0)
+    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+  const double denom = 1.0 / (va + vb + vc);
+  return a + ab * (vb * denom) + ac * (vc * denom);
+}
+
+// Range of quads (and so of samples) of the triangulated surface within `reach` of (x, y): quads
+// q span samples q..q+1, -1 and n-1 being the flat strips out to the grid's extent.
+struct QuadRange {
+  int i0, i1, j0, j1;
+  bool empty() const { return i0 > i1 || j0 > j1; }
+};
+
+QuadRange quadsNear(const GridSpec& s, double x, double y, double reach) {
+  const double fx = (x - s.x0) / s.dx - 0.5;
+  const double fy = (y - s.y0) / s.dx - 0.5;
+  const double span = reach / s.dx;
+  return {std::max(-1, static_cast<int>(std::floor(fx - span))),
+          std::min(s.nx - 1, static_cast<int>(std::floor(fx + span))),
+          std::max(-1, static_cast<int>(std::floor(fy - span))),
+          std::min(s.ny - 1, static_cast<int>(std::floor(fy + span)))};
+}
+
+// Clearance (m) from p to the grid's surface, negative below it, for the surface the DEM collides
+// with: the triangles through the cell-centre samples height(i, j), each quad split along its
+// (i, j)-(i+1, j+1) diagonal, border samples extended flat to the grid's extent (Narrowphase.h;
+// the DEM keeps that function private, so it is built the same way here). Looks within `reach`
+// only: returns reach when the surface is at least that far, or p is off the grid.
+template <class Height>
+double surfaceClearance(const GridSpec& s, const Height& height, const Vector3d& p, double reach) {
+  const QuadRange q = quadsNear(s, p.x(), p.y(), reach);
+  if (q.empty()) return reach;
+  auto at = [&](int i, int j) {
+    return height(std::clamp(i, 0, s.nx - 1), std::clamp(j, 0, s.ny - 1));
+  };
+  double top = -std::numeric_limits<double>::infinity();
+  for (int j = q.j0; j <= q.j1 + 1; ++j)
+    for (int i = q.i0; i <= q.i1 + 1; ++i) top = std::max(top, at(i, j));
+  if (p.z() - reach > top) return reach;
+  auto sample = [&](int i, int j) {
+    const double x = i < 0 ? s.x0 : (i >= s.nx ? s.x0 + s.nx * s.dx : s.x0 + (i + 0.5) * s.dx);
+    const double y = j < 0 ? s.y0 : (j >= s.ny ? s.y0 + s.ny * s.dx : s.y0 + (j + 0.5) * s.dx);
+    return Vector3d(x, y, at(i, j));
+  };
+  double bestSq = std::numeric_limits<double>::infinity();
+  Vector3d bestPoint = p, bestNormal = Vector3d::UnitZ();
+  for (int j = q.j0; j <= q.j1; ++j)
+    for (int i = q.i0; i <= q.i1; ++i) {
+      const Vector3d p00 = sample(i, j), p10 = sample(i + 1, j), p11 = sample(i + 1, j + 1),
+                     p01 = sample(i, j + 1);
+      const Vector3d* tri[2][3] = {{&p00, &p10, &p11}, {&p00, &p11, &p01}};
+      for (const auto& t : tri) {
+        const Vector3d c = closestOnTriangle(p, *t[0], *t[1], *t[2]);
+        const double dsq = (p - c).squaredNorm();
+        if (dsq < bestSq) {
+          bestSq = dsq;
+          bestPoint = c;
+          bestNormal = (*t[1] - *t[0]).cross(*t[2] - *t[0]);
+        }
+      }
+    }
+  const double dist = std::sqrt(bestSq);
+  const double signedDist = bestNormal.dot(p - bestPoint) < 0.0 ? -dist : dist;
+  return std::min(signedDist, reach);
+}
+
+// Signed distance (m) from p to the tool's box, negative inside.
+double boxDistance(const ToolShape& t, const Vector3d& p) {
+  const Vector3d local = t.pose.linear().transpose() * (p - t.pose.translation());
+  const Vector3d d = local.cwiseAbs() - t.halfExtents;
+  const double outside = d.cwiseMax(0.0).norm();
+  return outside > 0.0 ? outside : d.maxCoeff();
+}
+
+// A uniform grid of buckets over a box, for neighbour queries within one cell size. Entries
+// outside the box go to its border buckets, which keeps every query within one cell size exact.
+class LinkedCells {
+ public:
+  struct Entry {
+    Vector3d p;  // m
+    double r;    // m
+    int tag;     // the caller's index
+  };
+
+  LinkedCells(const Vector3d& lo, const Vector3d& hi, double cell) : lo_(lo) {
+    // At most about 2^20 buckets: a widely scattered set gets coarser buckets, not a huge array.
+    constexpr double kMaxBuckets = 1048576.0;
+    const Vector3d extent = (hi - lo).cwiseMax(0.0);
+    cell_ = cell;
+    for (;;) {
+      for (int k = 0; k < 3; ++k) dims_[k] = static_cast<int>(std::floor(extent[k] / cell_)) + 1;
+      if (static_cast<double>(dims_[0]) * dims_[1] * dims_[2] <= kMaxBuckets) break;
+      cell_ *= 1.5;
+    }
+    head_.assign(static_cast<std::size_t>(dims_[0]) * dims_[1] * dims_[2], -1);
+  }
+
+  void insert(const Vector3d& p, double r, int tag) {
+    const int b = bucket(coord(p));
+    entries_.push_back({p, r, tag});
+    next_.push_back(head_[b]);
+    head_[b] = static_cast<int>(entries_.size()) - 1;
+  }
+
+  /// Calls f(entry) for every entry in the 27 buckets around p (a superset of those within one
+  /// cell size of p).
+  template <class F>
+  void forEachNear(const Vector3d& p, F&& f) const {
+    const Eigen::Array3i c = coord(p);
+    for (int z = std::max(0, c[2] - 1); z <= std::min(dims_[2] - 1, c[2] + 1); ++z)
+      for (int y = std::max(0, c[1] - 1); y <= std::min(dims_[1] - 1, c[1] + 1); ++y)
+        for (int x = std::max(0, c[0] - 1); x <= std::min(dims_[0] - 1, c[0] + 1); ++x)
+          for (int e = head_[bucket({x, y, z})]; e >= 0; e = next_[e]) f(entries_[e]);
+  }
+
+ private:
+  Eigen::Array3i coord(const Vector3d& p) const {
+    Eigen::Array3i c;
+    for (int k = 0; k < 3; ++k)
+      c[k] = static_cast<int>(
+          std::clamp(std::floor((p[k] - lo_[k]) / cell_), 0.0, static_cast<double>(dims_[k] - 1)));
+    return c;
+  }
+  int bucket(const Eigen::Array3i& c) const { return (c[2] * dims_[1] + c[1]) * dims_[0] + c[0]; }
+
+  Vector3d lo_;
+  double cell_ = 1.0;
+  Eigen::Array3i dims_;
+  std::vector<int> head_;  // [buckets] newest entry, -1 when empty
+  std::vector<int> next_;  // [entries] next entry in the same bucket
+  std::vector<Entry> entries_;
+};
+
+// Adds a planned deposit's height change (m) to a cell-height lookup, for checks made before the
+// deposit is applied: addMass at the loose density raises a column by kg / (rho_loose dx^2).
+struct RaisedHeights {
+  const HeightGrid& grid;
+  const std::vector<double>& raise;  // [nx*ny] m
+  double operator()(int i, int j) const { return grid.height(i, j) + raise[grid.index(i, j)]; }
+};
+
+struct GridHeights {
+  const HeightGrid& grid;
+  double operator()(int i, int j) const { return grid.height(i, j); }
+};
+
+}  // namespace
+
+std::string validate(const HybridSettings& s) {
+  if (!finiteAtLeast(s.particleRadius, 0.0))
+    return "particles.radius must be a number >= 0 (m; 0 means half the cell size)";
+  if (!(std::isfinite(s.settleSpeed) && s.settleSpeed > 0.0))
+    return "particles.settle_speed must be a positive number (m/s)";
+  if (!(std::isfinite(s.settleSpin) && s.settleSpin > 0.0))
+    return "particles.settle_spin must be a positive number (m/s)";
+  if (!finiteAtLeast(s.settleTime, 0.0)) return "particles.settle_time must be a number >= 0 (s)";
+  if (!finiteAtLeast(s.toolMargin, 0.0)) return "particles.tool_margin must be a number >= 0 (m)";
+  if (s.particleCap < 0) return "particles.cap must be an integer >= 0";
+  if (!finiteAtLeast(s.restGap, 0.0) || s.restGap > 1.0)
+    return "particles.rest_gap must be in [0, 1] (radii)";
+  if (!finiteAtLeast(s.mergeOverlap, 0.0) || s.mergeOverlap > 1.0)
+    return "particles.merge_overlap must be in [0, 1] (radii)";
+  if (!finiteAtLeast(s.spawnJitter, 0.0) || s.spawnJitter > 0.5)
+    return "particles.spawn_jitter must be in [0, 0.5] (radii)";
+  if (!finiteAtLeast(s.spawnGap, 0.0) || s.spawnGap > 0.5)
+    return "particles.spawn_gap must be in [0, 0.5] (radii)";
+  if (s.spawnRows < 1 || s.spawnRows > 64) return "particles.spawn_rows must be an integer in [1, 64]";
+  return {};
+}
+
+HybridSoil::HybridSoil(const SoilSettings& soil, const HybridSettings& settings, double dx)
+    : soil_(soil), settings_(settings), excavator_(soil) {
+  std::string problem = validate(settings);
+  if (problem.empty()) problem = validate(soil);
+  if (problem.empty() && !(std::isfinite(dx) && dx > 0.0)) problem = "cell size must be > 0 (m)";
+  if (!problem.empty()) throw std::invalid_argument("HybridSoil: " + problem);
+  radius_ = settings.particleRadius > 0.0 ? settings.particleRadius : 0.5 * dx;
+  unitMass_ = soil.material.looseDensity * std::pow(2.0 * radius_, 3);
+}
+
+ToolLoad HybridSoil::gridLoad(int tool) const {
+  if (tool < 0 || tool >= static_cast<int>(gridLoads_.size())) return {};
+  return gridLoads_[tool];
+}
+
+void HybridSoil::accumulate(const HybridStats& s) {
+  totals_.spawned += s.spawned;
+  totals_.merged += s.merged;
+  totals_.buried += s.buried;
+  totals_.capHits += s.capHits;
+  totals_.removed += s.removed;
+  totals_.alive = s.alive;
+  totals_.spawnedMass += s.spawnedMass;
+  totals_.mergedMass += s.mergedMass;
+  totals_.removedMass += s.removedMass;
+  totals_.cutMass += s.cutMass;
+  totals_.gridModeMass += s.gridModeMass;
+  totals_.deferredMass += s.deferredMass;
+}
+
+HybridStats HybridSoil::spawn(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
+                              MassLedger& ledger, double h) {
+  HybridStats out;
+  gridLoads_.assign(tools.size(), ToolLoad{});
+  for (int t = 0; t < static_cast<int>(tools.size()); ++t)
+    spawnTool(t, tools, grid, dem, ledger, h, settings_.particleCap - dem.particleCount(), out);
+  bury(grid, dem, ledger, out);
+  ++calls_;
+  out.alive = dem.particleCount();
+  accumulate(out);
+  return out;
+}
+
+void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGrid& grid,
+                           DemWorld& dem, MassLedger& ledger, double h, int room,
+                           HybridStats& out) {
+  const ToolShape& tool = tools[t];
+  const double dx = grid.dx();
+  if (room <= 0) {
+    const ExcavationStep gridMode = excavator_.step(tool, grid, ledger, h);
+    gridLoads_[t] = gridMode.load;
+    if (gridMode.cutMass > 0.0) {
+      ++out.capHits;
+      out.cutMass += gridMode.cutMass;
+      out.gridModeMass += gridMode.cutMass;
+    }
+    return;
+  }
+  const DeformationZone zone =
+      findDeformationZone(tool, grid, soil_.excavation.marginCells * dx, h);
+  if (zone.cells.empty()) return;
+  const PushFrame& frame = zone.frame;
+  // The leading face is the one the tool moves into; at rest the working face (as grid mode).
+  const double sigma = frame.along.dot(tool.linearVelocity.head<2>()) < 0.0 ? -1.0 : 1.0;
+  const double lead = sigma > 0.0 ? frame.front : frame.back;
+
+  // Cut, and note where each cell's share of a deposit would land: the berm row, one cell size
+  // beyond the leading extent straight ahead (GridExcavator's target), or off the grid (-1).
+  const std::size_t nc = zone.cells.size();
+  std::vector<double> taken(nc, 0.0);
+  std::vector<int> target(nc, -1);
+  double cut = 0.0;
+  double acrossLo = std::numeric_limits<double>::infinity(), acrossHi = -acrossLo;
+  for (std::size_t c = 0; c < nc; ++c) {
+    const CutCell& cell = zone.cells[c];
+    taken[c] = grid.removeAbove(cell.i, cell.j, cell.cutHeight);
+    if (!(taken[c] > 0.0)) continue;
+    cut += taken[c];
+    const Eigen::Vector2d p = grid.cellCenter(cell.i, cell.j);
+    const double s = (p - frame.origin).dot(frame.along);
+    const Eigen::Vector2d ahead = p + (lead + sigma * dx - s) * frame.along;
+    int ti = 0, tj = 0;
+    if (grid.cellAt(ahead.x(), ahead.y(), ti, tj)) target[c] = grid.index(ti, tj);
+    const double across = (p - frame.origin).dot(frame.across);
+    acrossLo = std::min(acrossLo, across);
+    acrossHi = std::max(acrossHi, across);
+  }
+  if (!(cut > 0.0)) return;
+  out.cutMass += cut;
+
+  long wanted = static_cast<long>(std::floor(cut / unitMass_));
+  while (wanted > 0 && static_cast<double>(wanted) * unitMass_ > cut) --wanted;
+  const long count = std::min<long>(wanted, room);
+  if (count < wanted) ++out.capHits;
+
+  // The planned deposit of `kg` into the berm row, as heights (raise_) and as per-cell shares.
+  if (raise_.size() != static_cast<std::size_t>(grid.nx() * grid.ny()))
+    raise_.assign(static_cast<std::size_t>(grid.nx() * grid.ny()), 0.0);
+  std::vector<double> share(nc, 0.0);
+  auto plan = [&](double kg) {
+    for (std::size_t c = 0; c < nc; ++c)
+      if (target[c] >= 0) raise_[target[c]] = 0.0;
+    double given = 0.0;
+    std::size_t last = nc;
+    for (std::size_t c = 0; c < nc; ++c)
+      if (taken[c] > 0.0) last = c;
+    for (std::size_t c = 0; c < nc; ++c) {
+      share[c] = c == last ? kg - given : kg * (taken[c] / cut);
+      if (c != last) given += share[c];
+    }
+    for (std::size_t c = 0; c < nc; ++c)
+      if (target[c] >= 0 && share[c] > 0.0)
+        raise_[target[c]] += share[c] / (soil_.material.looseDensity * grid.cellArea());
+  };
+  plan(cut - static_cast<double>(count) * unitMass_);
+
+  // The lattice in the tool's frame (see the note at the top). Two spheres jittered towards each
+  // other along an axis stay 2 r + gap apart.
+  const double r = radius_;
+  const double jitter = settings_.spawnJitter * r;
+  const double gap = settings_.spawnGap * r;
+  const double a = 2.0 * r + 2.0 * jitter + gap;
+  const Eigen::Vector3d& e = tool.halfExtents;
+  const double yLo = std::max(acrossLo - 0.5 * dx, -e.y());
+  const double yHi = std::min(acrossHi + 0.5 * dx, e.y());
+  const int nAcross = std::max(1, static_cast<int>(std::floor((yHi - yLo - 2.0 * r) / a)) + 1);
+  const double y0 = 0.5 * (yLo + yHi) - 0.5 * (nAcross - 1) * a;
+  const double x0 = e.x() + gap + r + jitter;
+  const double z0 = -e.z() + r + jitter;
+  const int nUp = std::max(1, static_cast<int>(std::floor((e.z() - z0) / a)) + 1);
+  const int nRows = settings_.spawnRows;
+
+  std::vector<Eigen::Vector3d> sites;
+  if (count > 0) {
+    // Particles that could touch a site: one O(N) bounding-box pass, then a linked-cell grid.
+    const DemState& s = dem.state();
+    double rMax = r;
+    for (double q : s.radius) rMax = std::max(rMax, q);
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+    Eigen::Vector3d hi = -lo;
+    for (int c = 0; c < 8; ++c) {
+      const Eigen::Vector3d local(sigma * ((c & 1) ? x0 + (nRows - 1) * a : x0),
+                                  (c & 2) ? y0 + (nAcross - 1) * a : y0,
+                                  (c & 4) ? z0 + (nUp - 1) * a : z0);
+      const Eigen::Vector3d p = tool.pose * local;
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    const double reach = jitter + r + rMax + gap;
+    lo.array() -= reach;
+    hi.array() += reach;
+    LinkedCells near(lo, hi, r + rMax + gap);
+    for (std::size_t i = 0; i < s.position.size(); ++i) {
+      const Eigen::Vector3d& p = s.position[i];
+      if ((p.array() >= lo.array()).all() && (p.array() <= hi.array()).all())
+        near.insert(p, s.radius[i], static_cast<int>(i));
+    }
+    const RaisedHeights heights{grid, raise_};
+    auto clear = [&](const Eigen::Vector3d& p) {
+      int ci = 0, cj = 0;
+      if (!grid.cellAt(p.x(), p.y(), ci, cj)) return false;
+      for (const ToolShape& other : tools)
+        if (boxDistance(other, p) < r + gap) return false;
+      bool free = true;
+      near.forEachNear(p, [&](const LinkedCells::Entry& q) {
+        if ((q.p - p).squaredNorm() < (r + q.r + gap) * (r + q.r + gap)) free = false;
+      });
+      return free && surfaceClearance(grid.spec(), heights, p, r + gap) >= r + gap;
+    };
+    for (int layer = 0; layer < nRows + nUp - 1 && static_cast<long>(sites.size()) < count;
+         ++layer) {
+      for (int iz = std::max(0, layer - nRows + 1); iz <= std::min(layer, nUp - 1); ++iz) {
+        const int ix = layer - iz;
+        for (int iy = 0; iy < nAcross && static_cast<long>(sites.size()) < count; ++iy) {
+          std::uint64_t key = mix64(settings_.seed ^ mix64(calls_));
+          key = mix64(key ^ static_cast<std::uint64_t>(t));
+          key = mix64(key ^ (static_cast<std::uint64_t>(ix) << 42 ^
+                             static_cast<std::uint64_t>(iy) << 21 ^ static_cast<std::uint64_t>(iz)));
+          const Eigen::Vector3d j(signedUnit(mix64(key ^ 1)), signedUnit(mix64(key ^ 2)),
+                                  signedUnit(mix64(key ^ 3)));
+          const Eigen::Vector3d local(sigma * (x0 + ix * a), y0 + iy * a, z0 + iz * a);
+          const Eigen::Vector3d p = tool.pose * (local + jitter * j);
+          if (!clear(p)) continue;
+          sites.push_back(p);
+          near.insert(p, r, -1);
+        }
+        if (static_cast<long>(sites.size()) >= count) break;
+      }
+    }
+    // Spheres that found no site stay in the grid: re-plan the deposit and drop any site its
+    // larger rise now covers, until none is dropped (the deposit only grows, so this ends).
+    for (std::size_t placed = count; placed != sites.size();) {
+      placed = sites.size();
+      plan(cut - static_cast<double>(placed) * unitMass_);
+      std::vector<Eigen::Vector3d> kept;
+      for (const Eigen::Vector3d& p : sites)
+        if (surfaceClearance(grid.spec(), heights, p, r + gap) >= r + gap) kept.push_back(p);
+      sites.swap(kept);
+    }
+  }
+
+  // Apply: the deposit first (its planned heights are what the sites were checked against).
+  const double deposit = cut - static_cast<double>(sites.size()) * unitMass_;
+  for (std::size_t c = 0; c < nc; ++c) {
+    if (target[c] >= 0) raise_[target[c]] = 0.0;
+    if (!(share[c] > 0.0)) continue;
+    if (target[c] >= 0) {
+      const int ti = target[c] % grid.nx(), tj = target[c] / grid.nx();
+      grid.addMass(ti, tj, share[c], soil_.material.looseDensity);
+    } else {
+      ledger.leftDomain += share[c];
+    }
+  }
+  out.deferredMass += deposit;
+  for (const Eigen::Vector3d& p : sites) {
+    dem.addParticle(p, r, unitMass_, tool.velocityAt(p));
+    ledger.particleMass += unitMass_;
+    out.spawnedMass += unitMass_;
+    ++out.spawned;
+  }
+}
+
+void HybridSoil::bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger,
+                      HybridStats& out) const {
+  const DemState& s = dem.state();
+  std::vector<int> covered;
+  for (std::size_t i = 0; i < s.position.size(); ++i) {
+    const Eigen::Vector3d& p = s.position[i];
+    int ci = 0, cj = 0;
+    if (!p.allFinite() || !grid.cellAt(p.x(), p.y(), ci, cj)) continue;
+    if (!(surfaceClearance(grid.spec(), GridHeights{grid}, p, 0.0) < 0.0)) continue;
+    grid.addMass(ci, cj, s.mass[i], soil_.material.looseDensity);
+    ledger.particleMass -= s.mass[i];
+    out.mergedMass += s.mass[i];
+    ++out.merged;
+    ++out.buried;
+    covered.push_back(static_cast<int>(i));
+  }
+  if (!covered.empty()) dem.removeParticles(std::move(covered));
+}
+
+void HybridSoil::updateTimers(const DemState& s, double h) {
+  std::vector<double> slow(s.id.size(), 0.0);
+  std::size_t o = 0;
+  for (std::size_t k = 0; k < s.id.size(); ++k) {
+    while (o < timerId_.size() && timerId_[o] < s.id[k]) ++o;
+    const double before = o < timerId_.size() && timerId_[o] == s.id[k] ? slowTime_[o] : 0.0;
+    const bool still = s.velocity[k].norm() < settings_.settleSpeed &&
+                       s.angularVelocity[k].head<2>().norm() * s.radius[k] < settings_.settleSpin;
+    slow[k] = still ? before + h : 0.0;
+  }
+  timerId_ = s.id;
+  slowTime_.swap(slow);
+}
+
+HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& grid,
+                               DemWorld& dem, MassLedger& ledger, double h) {
+  HybridStats out;
+  const DemState& s = dem.state();
+  updateTimers(s, h);
+  const int n = static_cast<int>(s.position.size());
+  const GridSpec& spec = grid.spec();
+  const double loose = soil_.material.looseDensity;
+  const std::size_t cells = static_cast<std::size_t>(grid.nx() * grid.ny());
+  if (raise_.size() != cells) raise_.assign(cells, 0.0);
+
+  enum Fate : std::uint8_t { kStays, kMerges, kRemoved };
+  std::vector<std::uint8_t> fate(n, kStays);
+  std::vector<int> cellOf(n, -1);  // grid cell beneath each particle still on the grid
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d& p = s.position[i];
+    // A non-finite particle is left alone: the step's divergence check reports it.
+    if (!p.allFinite()) continue;
+    int ci = 0, cj = 0;
+    if (!grid.cellAt(p.x(), p.y(), ci, cj)) {
+      ledger.leftDomain += s.mass[i];
+    } else if (p.z() < grid.bedrockHeightAt(p.x(), p.y())) {
+      grid.addMass(ci, cj, s.mass[i], loose);
+    } else {
+      cellOf[i] = grid.index(ci, cj);
+      continue;
+    }
+    ledger.particleMass -= s.mass[i];
+    fate[i] = kRemoved;
+    ++out.removed;
+    out.removedMass += s.mass[i];
+  }
+
+  // Candidates: slow long enough, clear of every tool's no-merge zone.
+  std::vector<std::uint8_t> candidate(n, 0), onGrid(n, 0);
+  double rMax = 0.0;
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector3d hi = -lo;
+  for (int i = 0; i < n; ++i) {
+    if (cellOf[i] < 0) continue;
+    rMax = std::max(rMax, s.radius[i]);
+    lo = lo.cwiseMin(s.position[i]);
+    hi = hi.cwiseMax(s.position[i]);
+    if (slowTime_[i] < settings_.settleTime) continue;
+    bool clearOfTools = true;
+    for (const ToolShape& t : tools)
+      if (boxDistance(t, s.position[i]) - s.radius[i] <= settings_.toolMargin) clearOfTools = false;
+    if (!clearOfTools) continue;
+    candidate[i] = 1;
+    const double r = s.radius[i];
+    const double restGap = settings_.restGap * r;
+    onGrid[i] = surfaceClearance(spec, GridHeights{grid}, s.position[i], r + restGap) - r <= restGap;
+  }
+
+  std::vector<int> order;  // candidates bottom up, ties by index
+  for (int i = 0; i < n; ++i)
+    if (candidate[i]) order.push_back(i);
+  if (!order.empty()) {
+    std::sort(order.begin(), order.end(), [&](int x, int y) {
+      const double zx = s.position[x].z(), zy = s.position[y].z();
+      return zx != zy ? zx < zy : x < y;
+    });
+    // Lower neighbours in contact (within the rest gap) of each candidate, as index lists.
+    LinkedCells near(lo, hi, 2.0 * rMax * (1.0 + settings_.restGap));
+    for (int i = 0; i < n; ++i)
+      if (cellOf[i] >= 0) near.insert(s.position[i], s.radius[i], i);
+    std::vector<std::vector<int>> lowerOf(n);
+    for (int i : order) {
+      const Eigen::Vector3d& p = s.position[i];
+      near.forEachNear(p, [&](const LinkedCells::Entry& q) {
+        if (q.tag == i || !(q.p.z() < p.z())) return;
+        const double reach = (s.radius[i] + q.r) * (1.0 + 0.5 * settings_.restGap);
+        if ((q.p - p).squaredNorm() <= reach * reach) lowerOf[i].push_back(q.tag);
+      });
+    }
+
+    // Members: supported candidates not blocked. Blocking only removes members, so deposits only
+    // shrink and a staying particle that passed the overlap check passes it again: each round
+    // checks only the particles that left the member set in the round before.
+    std::vector<std::uint8_t> blocked(n, 0), member(n, 0);
+    std::vector<int> changed;  // particles to check this round
+    auto computeMembers = [&]() {
+      for (int i : order) {
+        bool ok = candidate[i] && !blocked[i];
+        if (ok && !onGrid[i]) {
+          ok = !lowerOf[i].empty();
+          for (int j : lowerOf[i]) ok = ok && member[j];
+        }
+        if (member[i] && !ok) changed.push_back(i);
+        member[i] = ok ? 1 : 0;
+      }
+    };
+    std::vector<int> raised;  // cells with a planned raise
+    std::vector<std::pair<int, int>> byCell;  // (cell, member), sorted
+    auto planMerges = [&]() {
+      for (int k : raised) raise_[k] = 0.0;
+      raised.clear();
+      byCell.clear();
+      for (int i = 0; i < n; ++i) {
+        if (!member[i]) continue;
+        if (raise_[cellOf[i]] == 0.0) raised.push_back(cellOf[i]);
+        raise_[cellOf[i]] += s.mass[i] / (loose * grid.cellArea());
+        byCell.emplace_back(cellOf[i], i);
+      }
+      std::sort(byCell.begin(), byCell.end());
+    };
+    computeMembers();
+    for (int i = 0; i < n; ++i)
+      if (cellOf[i] >= 0 && !member[i]) changed.push_back(i);
+    planMerges();
+    const RaisedHeights raisedHeights{grid, raise_};
+    while (!changed.empty()) {
+      std::vector<int> check;
+      check.swap(changed);
+      std::sort(check.begin(), check.end());
+      bool blockedAny = false;
+      for (int k : check) {
+        const Eigen::Vector3d& p = s.position[k];
+        const double r = s.radius[k];
+        const QuadRange q = quadsNear(spec, p.x(), p.y(), r);
+        if (q.empty()) continue;
+        const int i0 = std::max(0, q.i0), i1 = std::min(grid.nx() - 1, q.i1 + 1);
+        const int j0 = std::max(0, q.j0), j1 = std::min(grid.ny() - 1, q.j1 + 1);
+        bool touchesRaise = false;
+        for (int j = j0; j <= j1; ++j)
+          for (int i = i0; i <= i1; ++i) touchesRaise = touchesRaise || raise_[grid.index(i, j)] > 0.0;
+        if (!touchesRaise) continue;
+        const double before = std::max(0.0, r - surfaceClearance(spec, GridHeights{grid}, p, r));
+        const double after = r - surfaceClearance(spec, raisedHeights, p, r);
+        if (after <= before + settings_.mergeOverlap * r) continue;
+        for (int j = j0; j <= j1; ++j)
+          for (int i = i0; i <= i1; ++i) {
+            const int cell = grid.index(i, j);
+            auto it = std::lower_bound(byCell.begin(), byCell.end(), std::make_pair(cell, -1));
+            for (; it != byCell.end() && it->first == cell; ++it) {
+              if (blocked[it->second]) continue;
+              blocked[it->second] = 1;
+              blockedAny = true;
+            }
+          }
+      }
+      if (!blockedAny) break;
+      computeMembers();
+      planMerges();
+    }
+    for (int k : raised) raise_[k] = 0.0;
+
+    for (int i = 0; i < n; ++i) {
+      if (!member[i]) continue;
+      grid.addMass(cellOf[i] % grid.nx(), cellOf[i] / grid.nx(), s.mass[i], loose);
+      ledger.particleMass -= s.mass[i];
+      fate[i] = kMerges;
+      ++out.merged;
+      out.mergedMass += s.mass[i];
+    }
+  }
+
+  std::vector<int> gone;
+  for (int i = 0; i < n; ++i)
+    if (fate[i] != kStays) gone.push_back(i);
+  if (!gone.empty()) {
+    dem.removeParticles(gone);
+    std::size_t w = 0;
+    for (int i = 0; i < n; ++i) {
+      if (fate[i] != kStays) continue;
+      timerId_[w] = timerId_[i];
+      slowTime_[w] = slowTime_[i];
+      ++w;
+    }
+    timerId_.resize(w);
+    slowTime_.resize(w);
+  }
+  out.alive = dem.particleCount();
+  accumulate(out);
+  return out;
+}
+
+std::uint64_t HybridSoil::hash() const {
+  std::uint64_t h = 1469598103934665603ull;
+  auto mix = [&h](const void* data, std::size_t bytes) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    for (std::size_t b = 0; b < bytes; ++b) {
+      h ^= p[b];
+      h *= 1099511628211ull;
+    }
+  };
+  mix(timerId_.data(), timerId_.size() * sizeof(std::uint32_t));
+  mix(slowTime_.data(), slowTime_.size() * sizeof(double));
+  mix(&calls_, sizeof(calls_));
+  return h;
+}
+
+}  // namespace soil

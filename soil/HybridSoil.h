@@ -1,0 +1,189 @@
+#pragma once
+// Hybrid soil: the soil side of hybrid mode. The blade's cut turns grid mass into DEM spheres
+// (spawn), and spheres that have come to rest turn back into grid mass (settle and merge). Every
+// transfer is a mass, booked in the MassLedger, so grid + particles + left-the-domain stays at
+// its initial total to rounding.
+//
+// Design note, spawning. A tool's deformation zone (findDeformationZone, the same query grid mode
+// uses) is cut to the tool's lower boundary. The cut soil is what the face displaces: it cannot
+// stay in the removed volume, most of which the tool box itself now occupies (a 0.3 m thick blade
+// over 0.1 m cells leaves no room for a 0.1 m sphere between its face and the bank), so it becomes
+// spheres on a lattice in the tool's frame just ahead of the leading face, over the width that
+// was cut, from the cutting edge up to the top of the face: the soil rides up the face and onto
+// the bank, as a real cut does. Each sphere holds the loose soil of one simple-cubic lattice site,
+// m = rho_loose (2r)^3 (1.8 kg at r = 5 cm): a pile of particles then stands about as tall as the
+// loose soil it came from (random loose packing 0.55-0.60 against the lattice's 0.52), and merging
+// one back raises its cell by exactly one diameter at r = dx / 2. All spheres have that mass, so
+// the mass spawned is count * m, and "each sphere's mass = the spawned mass / count" holds exactly.
+// Sites are visited lowest layer first, nearest the face first, then across, each jittered by a
+// hash of (seed, call, tool, site): deterministic, and no lattice symmetry for the pile to keep. A
+// site is taken only when its sphere clears every tool box, the grid's surface (the triangulated
+// surface the DEM collides with) and every particle near the region (a linked-cell grid over the
+// region: the one O(N) pass is a bounding-box filter; the checks cost O(sites visited)).
+//
+// What the cut does not turn into spheres stays in the grid: the part below one sphere's mass (a
+// cut too thin for a sphere) and the spheres that found no free site go into the berm row, one
+// cell beyond the footprint straight ahead of each cut cell (where grid mode puts the cut), in
+// proportion to what each cell gave. As the tool advances it cuts that row again with the bank
+// behind it, so a thin cut accumulates there until it makes spheres: no soil is left behind under
+// the cutting edge, and no reservoir outside the grid is needed. The deposit is planned before the
+// spheres are placed, so no sphere is spawned inside the soil it raises.
+//
+// The particle cap. A tool that starts its cut with the DEM at the cap works in grid mode for the
+// step (GridExcavator: berm, cascade and the grid-mode load, which gridLoad() returns); a cut that
+// reaches the cap part way places what fits and leaves the rest in the berm row. Both count as a
+// cap hit.
+//
+// Design note, settle and merge. A particle merges into the grid when (1) it has been slow
+// (|v| and |w| r under the thresholds) for the settle time, (2) it lies beyond the no-merge
+// margin of every tool, (3) it rests on the grid (its clearance to the surface within restGap) or
+// on particles that do: taken bottom up, a particle off the grid is supported when it has lower
+// neighbours in contact and every one of them is supported and merging, and (4) merging does not
+// push the grid into a particle that stays: its mass goes to the cell beneath at the loose density
+// and raises the triangulated surface within a cell of it, so a merge that would sink a staying
+// neighbour more than mergeOverlap into the surface waits (and with it whatever it supported),
+// until that neighbour merges too or moves away. Without (4) a lone merge next to a resting
+// particle raises the surface under that particle's edge by up to a quarter diameter and the DEM
+// throws it off. All of this is decided from one snapshot, in ascending particle order, so the
+// result does not depend on the order of the checks. A particle whose centre left the grid's extent
+// goes to ledger.leftDomain; one whose centre fell below bedrock goes back to the cell beneath.
+//
+// Burial. Grid soil can arrive on top of particles: the cap's grid-mode berm and cascade, the
+// avalanche, another particle's merge near a moving one. A particle whose centre the surface then
+// covers is soil inside soil; left to the DEM it would be thrown out at metres per second (the
+// SPOOK rows close an overlap of a radius within a few steps). So spawn() ends, before the DEM
+// step, by merging every particle whose centre lies below the surface into its cell, whatever its
+// speed or the tools' margins.
+//
+// Frame and units: world frame, z up; SI units.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "soil/Excavation.h"
+#include "soil/HeightGrid.h"
+#include "soil/MassLedger.h"
+#include "soil/SoilSettings.h"
+#include "soil/Tool.h"
+#include "soil/dem/DemWorld.h"
+
+namespace soil {
+
+/// Parameters of hybrid mode's spawning and merging (the scene's [particles] table). Constant
+/// during a run.
+struct HybridSettings {
+  /// m, particle radius; 0 means dx / 2 (DESIGN.md, "DEM (hybrid mode)").
+  double particleRadius = 0.0;
+  /// m/s, a particle is slow while |v| is under this. A resting particle jitters at the solver's
+  /// residual (mm/s at h = 1/60, 10 sweeps); a falling one passes 0.05 m/s a third of a step after
+  /// it starts to fall (g h = 0.16 m/s per step): numerical choice between the two.
+  double settleSpeed = 0.05;
+  /// m/s, a particle is slow while |w| r is under this (its surface speed from spin); same
+  /// reasoning as settleSpeed.
+  double settleSpin = 0.05;
+  /// s, how long a particle must stay slow before it may merge: 30 steps at 1/60 s, longer than
+  /// the bounce-and-settle of a sphere landing on the pile (a few steps at d = 2) and short enough
+  /// that a parked machine's berm is grid again within a second (numerical choice).
+  double settleTime = 0.5;
+  /// m, no particle whose surface is within this distance of a tool box merges: the berm the tool
+  /// is pushing stays particles. Two diameters at the default 5 cm radius (numerical choice).
+  double toolMargin = 0.2;
+  /// -, most particles alive at once. At 7.5 ms a step per 1,000 particles (docs/dem.md, our DEM
+  /// on a 2-core EPYC) 2,000 keep the DEM at about 15 ms, inside the 16.7 ms of a real-time step.
+  int particleCap = 2000;
+  /// -, a particle rests on the grid when its clearance to the surface is at most this times its
+  /// radius: 2.5 mm at r = 5 cm, thirty times the Hertz static overlap on the grid (85 um,
+  /// REFERENCE.md) and above the solver's resting overlaps (about 1% of the diameter, docs/dem.md).
+  double restGap = 0.05;
+  /// -, a merge may sink a particle that stays into the grid by at most this times its radius more
+  /// than it already was (5 mm at r = 5 cm: about the overlaps the PGS leaves at 10 sweeps, so the
+  /// DEM absorbs it without a kick; numerical choice).
+  double mergeOverlap = 0.1;
+  /// -, each coordinate of a spawn site is jittered by up to this times the radius. The lattice
+  /// spacing grows by twice that, so jittered spheres cannot touch (numerical choice).
+  double spawnJitter = 0.1;
+  /// -, clearance of a spawned sphere from tools, the grid and other particles, times its radius
+  /// (1 mm at r = 5 cm, the DEM's broadphase skin: numerical choice).
+  double spawnGap = 0.02;
+  /// -, rows of spawn sites ahead of the leading face (numerical choice: room for a cut as deep
+  /// as four diameters in one step, which a 1 m/s push over 0.1 m cells never reaches).
+  int spawnRows = 4;
+  /// -, seed of the spawn jitter (any value; the same seed gives the same run).
+  std::uint64_t seed = 0x5eed5011ull;
+};
+
+/// Empty when the settings are usable, else what is wrong (one message naming the scene key).
+std::string validate(const HybridSettings& s);
+
+/// What one call did (spawn() fills the spawn fields, settle() the merge fields; both set alive).
+struct HybridStats {
+  int spawned = 0;           ///< particles created
+  int merged = 0;            ///< particles merged into the grid
+  int buried = 0;            ///< of merged: particles whose centre the grid had covered
+  int capHits = 0;           ///< tools whose cut met the particle cap (grid mode instead)
+  int removed = 0;           ///< particles that left the grid's extent or fell below bedrock
+  int alive = 0;             ///< particles in the DEM after the call
+  double spawnedMass = 0.0;  ///< kg, mass of the particles created (booked into particleMass)
+  double mergedMass = 0.0;   ///< kg, mass merged into the grid (booked out of particleMass)
+  double removedMass = 0.0;  ///< kg, of the removed particles (to leftDomain or the grid)
+  double cutMass = 0.0;      ///< kg, grid mass the tools cut (all paths)
+  double gridModeMass = 0.0; ///< kg, of the cut, what stayed in the grid because of the cap
+  double deferredMass = 0.0; ///< kg, of the cut, what went back to the berm row (remainders, no room)
+};
+
+class HybridSoil {
+ public:
+  /// dx: the grid's cell size (m), which the default radius follows. Throws std::invalid_argument
+  /// when validate(settings) or validate(soil) reports a problem.
+  HybridSoil(const SoilSettings& soil, const HybridSettings& settings, double dx);
+
+  const HybridSettings& settings() const { return settings_; }
+  double particleRadius() const { return radius_; }  ///< m, resolved
+  double particleMass() const { return unitMass_; }  ///< kg, every spawned particle's mass
+
+  /// Excavation stage: each tool (in order) cuts its deformation zone on `grid` and the cut
+  /// becomes particles in `dem` (see the note at the top). h (s) is the step. Books
+  /// ledger.particleMass and ledger.leftDomain.
+  HybridStats spawn(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
+                    MassLedger& ledger, double h);
+
+  /// Grid-mode load (world frame, torque about the box centre) on tool `tool` from the last
+  /// spawn(): non-zero only when the cap put that tool in grid mode. Add it to dem.toolLoad(tool).
+  ToolLoad gridLoad(int tool) const;
+
+  /// Settle-and-merge stage, after the DEM step: merges the particles that have come to rest
+  /// and removes those that left the domain. tools: the tools of this step (their no-merge
+  /// zones); h (s): the step, which the settle timers count.
+  HybridStats settle(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
+                     MassLedger& ledger, double h);
+
+  /// Sums of every call so far (alive: the last call's).
+  const HybridStats& totals() const { return totals_; }
+
+  /// 64-bit FNV-1a digest of the mutable state (settle timers, call count), for determinism.
+  std::uint64_t hash() const;
+
+ private:
+  // Spawns tool `t`'s cut; room: particles that may still be created.
+  void spawnTool(int t, const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
+                 MassLedger& ledger, double h, int room, HybridStats& out);
+  // Brings the settle timers in line with the DEM's particles (matched by id) and advances them.
+  void updateTimers(const DemState& s, double h);
+  // Merges the particles whose centre lies below the grid's surface (see the note at the top).
+  void bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger, HybridStats& out) const;
+  void accumulate(const HybridStats& s);
+
+  SoilSettings soil_;
+  HybridSettings settings_;
+  double radius_ = 0.0;    // m
+  double unitMass_ = 0.0;  // kg
+  GridExcavator excavator_;
+  std::vector<ToolLoad> gridLoads_;       // [tools] of the last spawn()
+  std::vector<std::uint32_t> timerId_;    // [particles] DEM id of each timer, ascending
+  std::vector<double> slowTime_;          // [particles] s, time slow so far
+  std::uint64_t calls_ = 0;               // spawn() calls, for the jitter's hash
+  std::vector<double> raise_;             // [nx*ny] m, scratch: planned rise per cell, else 0
+  HybridStats totals_;
+};
+
+}  // namespace soil

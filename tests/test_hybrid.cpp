@@ -1,0 +1,456 @@
+// Hybrid soil (soil/HybridSoil.h): the blade's cut becomes DEM particles and resting particles
+// merge back into the grid. Oracles: the mass ledger (grid + particles + left the domain) against
+// the initial total every step; spawned spheres clear of the tool, the grid and each other
+// (checked pairwise here, independently of the spawner's own index); the cap bounding the live
+// count, with the capped run equal bit for bit to grid mode (GridExcavator) at a cap of zero; the
+// merge moving a particle's mass exactly into the cell beneath at the loose density after exactly
+// the settle time; and, once the tool has left, every particle merged with nothing left inside the
+// grid, the tool or bedrock; two identical runs giving identical hashes.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "soil/Avalanche.h"
+#include "soil/Excavation.h"
+#include "soil/HybridSoil.h"
+#include "soil/dem/DemWorld.h"
+
+using soil::DemSettings;
+using soil::DemWorld;
+using soil::GridSpec;
+using soil::HeightGrid;
+using soil::HybridSettings;
+using soil::HybridSoil;
+using soil::HybridStats;
+using soil::MassLedger;
+using soil::SoilSettings;
+using soil::ToolShape;
+
+namespace {
+
+constexpr double kStep = 1.0 / 60.0;  // s
+constexpr double kDx = 0.1;           // m
+constexpr double kSurface = 1.0;      // m, initial flat surface
+constexpr double kRho = 1800.0;       // kg/m^3, the default loose density (SoilMaterial)
+
+HeightGrid flatGrid(int nx, int ny, double z = kSurface, double bed = 0.0) {
+  GridSpec s{nx, ny, kDx, 0.0, 0.0};
+  return HeightGrid(s, std::vector<double>(nx * ny, z), std::vector<double>(nx * ny, bed), kRho);
+}
+
+// An upright box whose cutting edge is at height edgeZ, centre at (x, y).
+ToolShape blade(double x, double y, double edgeZ) {
+  ToolShape t;
+  t.halfExtents = {0.1, 0.6, 0.4};
+  t.pose.translation() = Eigen::Vector3d(x, y, edgeZ + t.halfExtents.z());
+  return t;
+}
+
+double boxDistance(const ToolShape& t, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d local = t.pose.linear().transpose() * (p - t.pose.translation());
+  const Eigen::Vector3d d = local.cwiseAbs() - t.halfExtents;
+  const double outside = d.cwiseMax(0.0).norm();
+  return outside > 0.0 ? outside : d.maxCoeff();
+}
+
+// Height of the triangulated surface the DEM collides with (Narrowphase.h) at (x, y): samples at
+// cell centres, each quad split along its (i, j)-(i+1, j+1) diagonal, flat beyond the samples.
+double surfaceAt(const HeightGrid& g, double x, double y) {
+  const double fx = std::clamp((x - g.spec().x0) / g.dx() - 0.5, 0.0, g.nx() - 1.0);
+  const double fy = std::clamp((y - g.spec().y0) / g.dx() - 0.5, 0.0, g.ny() - 1.0);
+  const int i = std::min(static_cast<int>(fx), g.nx() - 2);
+  const int j = std::min(static_cast<int>(fy), g.ny() - 2);
+  const double tx = fx - i, ty = fy - j;
+  const double h00 = g.height(i, j), h10 = g.height(i + 1, j), h11 = g.height(i + 1, j + 1),
+               h01 = g.height(i, j + 1);
+  return tx >= ty ? h00 + tx * (h10 - h00) + ty * (h11 - h10)
+                  : h00 + ty * (h01 - h00) + tx * (h11 - h01);
+}
+
+// m, how deep a sphere's surface dips below the grid's surface, sampled over its lower hemisphere
+// (negative: the deepest sampled point is above the surface by that much).
+double gridPenetration(const HeightGrid& g, const Eigen::Vector3d& c, double r) {
+  constexpr double kPi = 3.14159265358979323846;
+  double worst = -1e300;
+  for (int a = 0; a <= 12; ++a) {
+    const double polar = kPi / 2.0 * a / 12.0;  // 0: straight down
+    const int nAz = a == 0 ? 1 : 24;
+    for (int b = 0; b < nAz; ++b) {
+      const double az = 2.0 * kPi * b / nAz;
+      const Eigen::Vector3d q = c + r * Eigen::Vector3d(std::sin(polar) * std::cos(az),
+                                                        std::sin(polar) * std::sin(az),
+                                                        -std::cos(polar));
+      worst = std::max(worst, surfaceAt(g, q.x(), q.y()) - q.z());
+    }
+  }
+  return worst;
+}
+
+struct PushRun {
+  double worstDrift = 0.0;        // -, largest |ledger drift| after any stage of any step
+  double worstBooks = 0.0;        // kg, largest |ledger.particleMass - dem.totalMass()|
+  int spawnChecks = 0;            // spawned spheres checked
+  double worstToolClearance = 1e300;      // m, smallest sphere-surface to tool distance at spawn
+  double worstPairClearance = 1e300;      // m, smallest sphere-sphere surface gap at spawn
+  double worstGridClearanceAtSpawn = 1e300;  // m, smallest (- penetration) at spawn
+  double worstPenetration = -1e300;  // m, deepest grid penetration of a particle after settle
+  double worstToolDepth = -1e300;    // m, largest depth of a particle centre inside the tool
+  double lowestAboveBedrock = 1e300; // m, smallest (centre z - bedrock) after settle
+  int peakAlive = 0;
+  int aliveAtEnd = -1;
+  double particleMassAtEnd = 0.0;  // kg, ledger
+  double allMergedAt = -1.0;       // s, time the last particle merged
+  double initialMass = 0.0;        // kg
+  HybridStats totals;
+  std::uint64_t gridHash = 0, demHash = 0, hybridHash = 0;
+};
+
+// A 1.2 m wide box pushed along +x at 0.8 m/s with its edge 0.1 m below a flat surface for 2.5 s
+// (about 0.24 m^3 of cut), lifted at 0.5 m/s for 1.5 s, backed off at 1 m/s for 1.5 s, then
+// parked until `duration` (s). The DEM steps every step; the avalanche relaxes after the merge,
+// as in the lead's step loop.
+PushRun runPush(const HybridSettings& hs, double duration) {
+  HeightGrid grid = flatGrid(60, 40);
+  SoilSettings soil;
+  HybridSoil hybrid(soil, hs, kDx);
+  DemWorld dem(DemSettings{});
+  soil::Avalanche avalanche(soil);
+  MassLedger ledger;
+  ledger.initialMass = grid.totalMass();
+  PushRun run;
+  run.initialMass = ledger.initialMass;
+  ToolShape tool = blade(1.03, 2.0, kSurface - 0.1);
+  const double r = hybrid.particleRadius();
+  const int steps = static_cast<int>(std::lround(duration / kStep));
+  auto books = [&]() {
+    run.worstDrift = std::max(run.worstDrift, std::fabs(ledger.drift(grid.totalMass())));
+    run.worstBooks = std::max(run.worstBooks, std::fabs(ledger.particleMass - dem.totalMass()));
+  };
+  for (int k = 0; k < steps; ++k) {
+    const double t = k * kStep;
+    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    if (t < 2.5) v = {0.8, 0.0, 0.0};
+    else if (t < 4.0) v = {0.0, 0.0, 0.5};
+    else if (t < 5.5) v = {-1.0, 0.0, 0.0};
+    tool.linearVelocity = v;
+    std::vector<ToolShape> tools{tool};
+
+    const std::uint32_t firstNew = dem.state().nextId;
+    hybrid.spawn(tools, grid, dem, ledger, kStep);
+    books();
+    const soil::DemState& s = dem.state();
+    for (std::size_t i = 0; i < s.position.size(); ++i) {
+      if (s.id[i] < firstNew) continue;
+      ++run.spawnChecks;
+      run.worstToolClearance =
+          std::min(run.worstToolClearance, boxDistance(tool, s.position[i]) - s.radius[i]);
+      run.worstGridClearanceAtSpawn =
+          std::min(run.worstGridClearanceAtSpawn, -gridPenetration(grid, s.position[i], r));
+      for (std::size_t j = 0; j < s.position.size(); ++j) {
+        if (j == i) continue;
+        const double gap = (s.position[i] - s.position[j]).norm() - s.radius[i] - s.radius[j];
+        run.worstPairClearance = std::min(run.worstPairClearance, gap);
+      }
+    }
+
+    dem.setTools(tools);
+    dem.step(kStep, &grid);
+    tool.pose.translation() += v * kStep;
+    tools[0] = tool;
+    const HybridStats settled = hybrid.settle(tools, grid, dem, ledger, kStep);
+    books();
+    for (std::size_t i = 0; i < s.position.size(); ++i) {
+      const Eigen::Vector3d& p = s.position[i];
+      run.worstPenetration = std::max(run.worstPenetration, gridPenetration(grid, p, s.radius[i]));
+      run.worstToolDepth = std::max(run.worstToolDepth, -boxDistance(tool, p));
+      run.lowestAboveBedrock =
+          std::min(run.lowestAboveBedrock, p.z() - grid.bedrockHeightAt(p.x(), p.y()));
+    }
+    if (settled.merged > 0 && dem.particleCount() == 0) run.allMergedAt = t + kStep;
+    run.peakAlive = std::max(run.peakAlive, dem.particleCount());
+    avalanche.relax(grid, ledger);
+    books();
+  }
+  run.aliveAtEnd = dem.particleCount();
+  run.particleMassAtEnd = ledger.particleMass;
+  run.totals = hybrid.totals();
+  run.gridHash = grid.hash();
+  run.demHash = dem.hash();
+  run.hybridHash = hybrid.hash();
+  return run;
+}
+
+TEST(HybridSettings, ValidateNamesTheBadField) {
+  EXPECT_EQ(soil::validate(HybridSettings{}), "");
+  HybridSettings s;
+  s.settleSpeed = 0.0;
+  EXPECT_NE(soil::validate(s).find("settle_speed"), std::string::npos);
+  s = HybridSettings{};
+  s.particleRadius = std::nan("");
+  EXPECT_NE(soil::validate(s).find("radius"), std::string::npos);
+  s = HybridSettings{};
+  s.particleCap = -1;
+  EXPECT_NE(soil::validate(s).find("cap"), std::string::npos);
+  s = HybridSettings{};
+  s.spawnRows = 0;
+  EXPECT_NE(soil::validate(s).find("spawn_rows"), std::string::npos);
+  s = HybridSettings{};
+  s.toolMargin = -0.1;
+  EXPECT_THROW(HybridSoil(SoilSettings{}, s, kDx), std::invalid_argument);
+}
+
+TEST(HybridSoil, DefaultRadiusIsHalfACellAndMassFillsOneLatticeSite) {
+  HybridSoil h(SoilSettings{}, HybridSettings{}, kDx);
+  EXPECT_DOUBLE_EQ(h.particleRadius(), 0.5 * kDx);
+  EXPECT_DOUBLE_EQ(h.particleMass(), kRho * kDx * kDx * kDx);  // rho_loose (2r)^3 = 1.8 kg
+}
+
+// The push: books every step, clearances at spawn, all merged once the tool has gone, and a
+// second identical run with identical hashes.
+TEST(HybridSoil, PushSpawnsClearSpheresKeepsTheBooksAndMergesEverythingAfterwards) {
+  const HybridSettings hs;
+  const PushRun run = runPush(hs, 12.0);
+  std::printf("push: spawned %d (%.3f kg), merged %d (buried %d), removed %d, peak alive %d, "
+              "all merged at t = %.2f s\n",
+              run.totals.spawned, run.totals.spawnedMass, run.totals.merged, run.totals.buried,
+              run.totals.removed, run.peakAlive, run.allMergedAt);
+  std::printf("push: worst drift %.3e, worst particle books %.3e kg, spawn clearances: tool "
+              "%.4f m, pair %.4f m, grid %.4f m over %d spheres; deepest grid penetration after "
+              "settle %.4f m, deepest in tool %.4f m, lowest above bedrock %.3f m\n",
+              run.worstDrift, run.worstBooks, run.worstToolClearance, run.worstPairClearance,
+              run.worstGridClearanceAtSpawn, run.spawnChecks, run.worstPenetration,
+              run.worstToolDepth, run.lowestAboveBedrock);
+  EXPECT_LE(run.worstDrift, 1e-9);
+  EXPECT_LE(run.worstBooks, 1e-9 * run.initialMass);
+  // The cut (1.2 m x 0.1 m x 2 m of travel at 1800 kg/m^3 = 432 kg, plus the margin) is spheres.
+  EXPECT_GT(run.totals.spawnedMass, 400.0);
+  EXPECT_EQ(run.spawnChecks, run.totals.spawned);
+  EXPECT_GE(run.worstToolClearance, 0.0);
+  EXPECT_GE(run.worstPairClearance, 0.0);
+  EXPECT_GE(run.worstGridClearanceAtSpawn, 0.0);
+  EXPECT_EQ(run.totals.capHits, 0);
+  // Once parked away, everything merges: none alive, no particle mass left.
+  EXPECT_EQ(run.aliveAtEnd, 0);
+  EXPECT_GT(run.allMergedAt, 0.0);
+  EXPECT_LE(std::fabs(run.particleMassAtEnd), 1e-12 * run.initialMass);
+  EXPECT_EQ(run.totals.merged + run.totals.removed, run.totals.spawned);
+  EXPECT_EQ(run.totals.removed, 0);
+  // Nothing inside the grid (no centre below its surface), the tool or bedrock.
+  EXPECT_LT(run.worstPenetration, hs.particleRadius > 0 ? hs.particleRadius : 0.5 * kDx);
+  EXPECT_LT(run.worstToolDepth, 0.0);
+  EXPECT_GT(run.lowestAboveBedrock, 0.0);
+
+  const PushRun again = runPush(hs, 12.0);
+  EXPECT_EQ(again.gridHash, run.gridHash);
+  EXPECT_EQ(again.demHash, run.demHash);
+  EXPECT_EQ(again.hybridHash, run.hybridHash);
+  EXPECT_EQ(again.totals.spawned, run.totals.spawned);
+}
+
+TEST(HybridSoil, CapBoundsTheLiveCountAndTheRestStaysGridMode) {
+  HybridSettings hs;
+  hs.particleCap = 40;
+  const PushRun run = runPush(hs, 12.0);
+  std::printf("cap 40: peak alive %d, cap hits %d, grid-mode mass %.3f kg, spawned %d, merged "
+              "%d (buried %d), worst drift %.3e\n",
+              run.peakAlive, run.totals.capHits, run.totals.gridModeMass, run.totals.spawned,
+              run.totals.merged, run.totals.buried, run.worstDrift);
+  EXPECT_LE(run.peakAlive, 40);
+  EXPECT_GT(run.totals.capHits, 0);
+  EXPECT_GT(run.totals.gridModeMass, 0.0);
+  EXPECT_LE(run.worstDrift, 1e-9);
+  EXPECT_LE(run.worstBooks, 1e-9 * run.initialMass);
+  EXPECT_EQ(run.aliveAtEnd, 0);
+}
+
+// At a cap of zero every cut is grid mode: the grid must match GridExcavator's, bit for bit.
+TEST(HybridSoil, AtACapOfZeroTheCutIsExactlyGridMode) {
+  HeightGrid a = flatGrid(60, 40), b = flatGrid(60, 40);
+  SoilSettings soil;
+  HybridSettings hs;
+  hs.particleCap = 0;
+  HybridSoil hybrid(soil, hs, kDx);
+  DemWorld dem(DemSettings{});
+  soil::GridExcavator excavator(soil);
+  MassLedger la, lb;
+  la.initialMass = lb.initialMass = a.totalMass();
+  ToolShape tool = blade(1.03, 2.0, kSurface - 0.1);
+  tool.linearVelocity = {0.8, 0.0, 0.0};
+  int hits = 0;
+  for (int k = 0; k < 120; ++k) {
+    const HybridStats st = hybrid.spawn({tool}, a, dem, la, kStep);
+    const soil::ExcavationStep ex = excavator.step(tool, b, lb, kStep);
+    hits += st.capHits;
+    ASSERT_EQ(a.hash(), b.hash()) << "step " << k;
+    EXPECT_EQ(st.gridModeMass, ex.cutMass);
+    EXPECT_EQ(hybrid.gridLoad(0).force, ex.load.force);
+    tool.pose.translation() += tool.linearVelocity * kStep;
+  }
+  EXPECT_EQ(dem.particleCount(), 0);
+  EXPECT_GT(hits, 0);
+  EXPECT_EQ(la.leftDomain, lb.leftDomain);
+}
+
+// A cut too thin for one sphere leaves its mass in the berm row ahead, exactly.
+TEST(HybridSoil, ThinCutStaysInTheBermRowUntilItMakesASphere) {
+  HeightGrid grid = flatGrid(40, 30);
+  SoilSettings soil;
+  HybridSoil hybrid(soil, HybridSettings{}, kDx);
+  DemWorld dem(DemSettings{});
+  MassLedger ledger;
+  ledger.initialMass = grid.totalMass();
+  // A blade 0.2 m wide whose edge is 5 mm deep: six cells of 0.09 kg, well under one sphere.
+  ToolShape tool = blade(1.03, 1.5, kSurface - 0.005);
+  tool.halfExtents.y() = 0.1;
+  tool.linearVelocity = {0.8, 0.0, 0.0};
+  const HybridStats first = hybrid.spawn({tool}, grid, dem, ledger, kStep);
+  ASSERT_GT(first.cutMass, 0.0);
+  ASSERT_LT(first.cutMass, hybrid.particleMass());
+  EXPECT_EQ(first.spawned, 0);
+  EXPECT_DOUBLE_EQ(first.deferredMass, first.cutMass);
+  EXPECT_NEAR(grid.totalMass(), ledger.initialMass, 1e-12 * ledger.initialMass);
+  // Keep pushing: the berm row is cut again with the bank, and spheres appear once enough has
+  // accumulated; mass is exact all along.
+  int spawned = 0;
+  for (int k = 1; k < 240 && spawned == 0; ++k) {
+    tool.pose.translation() += tool.linearVelocity * kStep;
+    const HybridStats st = hybrid.spawn({tool}, grid, dem, ledger, kStep);
+    spawned += st.spawned;
+    EXPECT_NEAR(ledger.total(grid.totalMass()), ledger.initialMass, 1e-12 * ledger.initialMass);
+  }
+  EXPECT_GT(spawned, 0);
+  EXPECT_DOUBLE_EQ(ledger.particleMass, spawned * hybrid.particleMass());
+}
+
+// One particle resting on a flat grid: with h = 1/64 and a settle time of 0.5 s it merges on the
+// 32nd call exactly; its mass lands in the cell beneath at the loose density.
+TEST(HybridSoil, RestingParticleMergesAfterTheSettleTimeIntoTheCellBeneath) {
+  HeightGrid grid = flatGrid(20, 20);
+  SoilSettings soil;
+  HybridSoil hybrid(soil, HybridSettings{}, kDx);
+  DemWorld dem(DemSettings{});
+  MassLedger ledger;
+  ledger.initialMass = grid.totalMass();
+  const double r = hybrid.particleRadius(), m = hybrid.particleMass();
+  const Eigen::Vector3d p = {1.05, 1.05, kSurface + r};  // centre over cell (10, 10)
+  dem.addParticle(p, r, m);
+  ledger.particleMass += m;
+  ledger.initialMass += m;
+  const double massBefore = grid.mass(10, 10), heightBefore = grid.height(10, 10);
+  const double h = 1.0 / 64.0;
+  int mergedAt = -1;
+  for (int k = 1; k <= 40 && mergedAt < 0; ++k)
+    if (hybrid.settle({}, grid, dem, ledger, h).merged == 1) mergedAt = k;
+  EXPECT_EQ(mergedAt, 32);
+  EXPECT_EQ(dem.particleCount(), 0);
+  EXPECT_NEAR(grid.mass(10, 10) - massBefore, m, 1e-12);
+  // (2r)^3 of loose soil over a dx^2 cell at r = dx / 2: one diameter.
+  EXPECT_NEAR(grid.height(10, 10) - heightBefore, 2.0 * r, 1e-12);
+  EXPECT_NEAR(ledger.particleMass, 0.0, 1e-12);
+  EXPECT_NEAR(ledger.total(grid.totalMass()), ledger.initialMass, 1e-12 * ledger.initialMass);
+}
+
+TEST(HybridSoil, NoMergeNearATool) {
+  HeightGrid grid = flatGrid(20, 20);
+  SoilSettings soil;
+  HybridSettings hs;
+  HybridSoil hybrid(soil, hs, kDx);
+  DemWorld dem(DemSettings{});
+  MassLedger ledger;
+  const double r = hybrid.particleRadius();
+  dem.addParticle({1.05, 1.05, kSurface + r}, r, hybrid.particleMass());
+  ledger.particleMass = hybrid.particleMass();
+  // A box whose face is 0.15 m from the sphere's surface, inside the 0.2 m margin.
+  ToolShape tool = blade(1.05 + r + 0.15 + 0.1, 1.05, kSurface + 0.05);
+  for (int k = 0; k < 60; ++k) EXPECT_EQ(hybrid.settle({tool}, grid, dem, ledger, kStep).merged, 0);
+  // Moved to 0.25 m: it has been slow all along, so it merges at once.
+  tool.pose.translation().x() += 0.1;
+  EXPECT_EQ(hybrid.settle({tool}, grid, dem, ledger, kStep).merged, 1);
+}
+
+TEST(HybridSoil, MovingParticleDoesNotMerge) {
+  HeightGrid grid = flatGrid(20, 20);
+  HybridSoil hybrid(SoilSettings{}, HybridSettings{}, kDx);
+  DemWorld dem(DemSettings{});
+  MassLedger ledger;
+  const double r = hybrid.particleRadius();
+  dem.addParticle({1.05, 1.05, kSurface + r}, r, hybrid.particleMass(), {0.06, 0.0, 0.0});
+  dem.addParticle({0.55, 1.05, kSurface + r}, r, hybrid.particleMass(), {0.0, 0.0, 0.0},
+                  {0.0, 1.1, 0.0});  // rolling: |w| r = 0.055 m/s
+  dem.addParticle({1.55, 1.05, kSurface + r}, r, hybrid.particleMass(), {0.0, 0.0, 0.0},
+                  {0.0, 0.0, 10.0});  // spinning about the vertical only: it may merge
+  ledger.particleMass = 3 * hybrid.particleMass();
+  int merged = 0;
+  for (int k = 0; k < 60; ++k) merged += hybrid.settle({}, grid, dem, ledger, kStep).merged;
+  EXPECT_EQ(merged, 1);
+  ASSERT_EQ(dem.particleCount(), 2);
+  EXPECT_EQ(dem.state().id[0], 0u);
+  EXPECT_EQ(dem.state().id[1], 1u);
+}
+
+TEST(HybridSoil, ParticlesOffTheGridOrBelowBedrockAreBookedAndRemoved) {
+  HeightGrid grid = flatGrid(20, 20, kSurface, 0.5);
+  HybridSoil hybrid(SoilSettings{}, HybridSettings{}, kDx);
+  DemWorld dem(DemSettings{});
+  MassLedger ledger;
+  ledger.initialMass = grid.totalMass();
+  const double r = hybrid.particleRadius(), m = hybrid.particleMass();
+  dem.addParticle({-0.3, 1.0, 0.0}, r, m);   // off the grid's extent
+  dem.addParticle({1.05, 1.05, 0.2}, r, m);  // below bedrock (0.5 m), over cell (10, 10)
+  dem.addParticle({0.55, 0.55, 3.0}, r, m);  // in the air: stays
+  ledger.particleMass = 3 * m;
+  ledger.initialMass += 3 * m;
+  const double cellBefore = grid.mass(10, 10);
+  const HybridStats st = hybrid.settle({}, grid, dem, ledger, kStep);
+  EXPECT_EQ(st.removed, 2);
+  EXPECT_EQ(dem.particleCount(), 1);
+  EXPECT_DOUBLE_EQ(ledger.leftDomain, m);
+  EXPECT_NEAR(grid.mass(10, 10) - cellBefore, m, 1e-12);
+  EXPECT_NEAR(ledger.total(grid.totalMass()), ledger.initialMass, 1e-12 * ledger.initialMass);
+}
+
+// A particle resting on another merges with it (the support chain), not before it: the stack's
+// mass lands in the one cell beneath, two diameters of loose soil.
+TEST(HybridSoil, StackMergesThroughItsSupportChain) {
+  HeightGrid grid = flatGrid(20, 20);
+  HybridSoil hybrid(SoilSettings{}, HybridSettings{}, kDx);
+  DemWorld dem(DemSettings{});
+  MassLedger ledger;
+  const double r = hybrid.particleRadius(), m = hybrid.particleMass();
+  dem.addParticle({1.05, 1.05, kSurface + r}, r, m, {0.1, 0.0, 0.0});  // lower, moving at first
+  dem.addParticle({1.05, 1.05, kSurface + 3.0 * r}, r, m);            // upper, at rest on it
+  ledger.particleMass = 2 * m;
+  const double heightBefore = grid.height(10, 10);
+  for (int k = 0; k < 60; ++k) EXPECT_EQ(hybrid.settle({}, grid, dem, ledger, kStep).merged, 0);
+  dem.setVelocity(0, Eigen::Vector3d::Zero());
+  int merged = 0, calls = 0;
+  while (merged == 0 && calls < 60) {
+    merged = hybrid.settle({}, grid, dem, ledger, kStep).merged;
+    ++calls;
+  }
+  EXPECT_EQ(merged, 2);
+  EXPECT_NEAR(grid.height(10, 10) - heightBefore, 4.0 * r, 1e-12);
+}
+
+// A merge that would raise the grid under a staying neighbour's edge (a quarter of its radius at
+// the 45 degree slope it makes) waits until that neighbour stops.
+TEST(HybridSoil, MergeWaitsWhileItWouldSinkTheGridIntoAStayingNeighbour) {
+  HeightGrid grid = flatGrid(20, 20);
+  HybridSoil hybrid(SoilSettings{}, HybridSettings{}, kDx);
+  DemWorld dem(DemSettings{});
+  MassLedger ledger;
+  const double r = hybrid.particleRadius(), m = hybrid.particleMass();
+  dem.addParticle({1.05, 1.05, kSurface + r}, r, m);                   // at rest
+  dem.addParticle({1.15, 1.05, kSurface + r}, r, m, {0.0, 0.1, 0.0});  // next cell, moving
+  ledger.particleMass = 2 * m;
+  for (int k = 0; k < 60; ++k) EXPECT_EQ(hybrid.settle({}, grid, dem, ledger, kStep).merged, 0);
+  dem.setVelocity(1, Eigen::Vector3d::Zero());
+  int merged = 0;
+  for (int k = 0; k < 60; ++k) merged += hybrid.settle({}, grid, dem, ledger, kStep).merged;
+  EXPECT_EQ(merged, 2);
+}
+
+}  // namespace
