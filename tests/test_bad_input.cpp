@@ -44,6 +44,13 @@ void PrintTo(const BadCase& c, std::ostream* os) { *os << c.name; }
 
 const std::vector<BadCase>& cases() {
   static const std::vector<BadCase> kCases = {
+      {"ParticleBlockInsideOut",
+       "[vehicle]\nenabled = false\n[[particles.block]]\nlower = [0, 0, 0]\nupper = [1, -1, 1]\n", "",
+       Names::Scene, 5, "'upper' in [particles.block]: expected every coordinate of 'upper' above 'lower'"},
+      {"UnknownWallKey", "[vehicle]\nenabled = false\n[[particles.wall]]\nkind = \"plane\"\nremove_after = 1.0\n",
+       "", Names::Scene, 5, "unknown key 'remove_after' in [particles.wall]; did you mean 'remove_at'?"},
+      {"ZeroIterations", "[particles]\niterations = 0\n", "", Names::Scene, 2,
+       "'iterations' in [particles]: expected an integer in [1, 100000] (PGS sweeps per step), got 0"},
       {"MalformedToml", "[terrain]\nsize_x = 4.0\ncell_size = = 0.1\n", "", Names::Scene, 3, "malformed TOML"},
       {"UnterminatedString", "name = \"oops\n", "", Names::Scene, 1, "malformed TOML"},
       {"UnknownKey", "[terrain]\ncell_sise = 0.1\n", "", Names::Scene, 2,

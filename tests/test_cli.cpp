@@ -109,3 +109,37 @@ TEST(Cli, RegressPassesItsCasesAndCatchesAWrongGolden) {
   bad.close();
   EXPECT_EQ(runCli("regress " + (d / "bad.toml").string()), 4);
 }
+
+// A particle scene from the command line: a column of spheres in a cylinder that is removed at
+// 0.5 s. Snapshots come at the frame rate and at the end as legacy VTK, their point count is the
+// summary's, the DEM stage is timed, and mass is exact.
+TEST(Cli, ParticleSceneWritesVtkSnapshots) {
+  const fs::path d = freshDir("particles");
+  ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) + "/assets/scenes/column.toml --duration 1 "
+                   "--fps 4 --quiet --particles-out " + (d / "p").string() + " --summary " +
+                   (d / "s.json").string()),
+            0);
+  const nlohmann::json s = readJson(d / "s.json");
+  const int alive = s["particles"]["alive"].get<int>();
+  EXPECT_GT(alive, 100);
+  EXPECT_GT(s["timing"]["dem"].get<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(s["timing"]["vehicle"].get<double>(), 0.0);  // no vehicle: no Bullet work
+  EXPECT_LE(std::fabs(s["mass_drift_rel"].get<double>()), 1e-12);
+  for (const char* name : {"particles_000000.vtk", "particles_000004.vtk", "particles_final.vtk"}) {
+    std::ifstream f(d / "p" / name);
+    ASSERT_TRUE(f) << name;
+    std::string line, dataset, points;
+    std::getline(f, line);
+    EXPECT_EQ(line, "# vtk DataFile Version 3.0");
+    std::getline(f, line);
+    std::getline(f, line);
+    EXPECT_EQ(line, "ASCII");
+    std::getline(f, dataset);
+    EXPECT_EQ(dataset, "DATASET POLYDATA");
+    int n = 0;
+    f >> points >> n;
+    EXPECT_EQ(points, "POINTS");
+    EXPECT_EQ(n, alive) << name;
+  }
+  EXPECT_FALSE(fs::exists(d / "p" / "particles_000005.vtk"));  // 1 s at 4 per second: 0..4
+}
