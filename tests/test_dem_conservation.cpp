@@ -5,10 +5,10 @@
 
 #include <cmath>
 #include <cstdio>
-#include <random>
 
 #include "soil/HeightGrid.h"
 #include "soil/dem/DemWorld.h"
+#include "soil/dem/ParticleBlocks.h"
 
 namespace {
 
@@ -17,15 +17,22 @@ constexpr double kR = 0.05;
 
 // A jittered lattice of nx*ny*nz spheres from a fixed seed, spacing `gap` between surfaces.
 void addBlock(soil::DemWorld& world, const Vector3d& corner, int nx, int ny, int nz, double gap,
-              double speed, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
+              double speed, std::uint64_t seed) {
+  soil::SplitMix64 rng(seed);
+  // One draw per statement: the evaluation order of constructor arguments is unspecified.
+  auto draw = [&rng] {
+    Vector3d d;
+    d.x() = rng.uniform(-1.0, 1.0);
+    d.y() = rng.uniform(-1.0, 1.0);
+    d.z() = rng.uniform(-1.0, 1.0);
+    return d;
+  };
   const double pitch = 2.0 * kR + gap;
   for (int k = 0; k < nz; ++k)
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i) {
-        const Vector3d jitter(u(rng), u(rng), u(rng));
-        const Vector3d v(u(rng), u(rng), u(rng));
+        const Vector3d jitter = draw();
+        const Vector3d v = draw();
         world.addParticleOfDensity(corner + Vector3d(i, j, k) * pitch + 0.2 * gap * jitter, kR);
         world.setVelocity(world.particleCount() - 1, speed * v);
       }

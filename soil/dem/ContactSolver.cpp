@@ -9,180 +9,188 @@ namespace {
 
 using Eigen::Vector3d;
 
-struct Velocities {
-  std::vector<Vector3d>& v;
-  std::vector<Vector3d>& w;
-  const std::vector<double>& invMass;
-  const std::vector<double>& invInertia;
+// Projects v onto the disk |v| <= limit.
+[[gnu::always_inline]] inline void projectDisk(Vector3d& v, double limit) {
+  const double sq = v.squaredNorm();
+  if (sq > limit * limit) v *= limit / std::sqrt(sq);
+}
 
-  double linear(const ContactRows& r, const Vector3d& dir, const Vector3d& ja,
-                const Vector3d& jb) const {
-    double s = dir.dot(v[r.a]) + ja.dot(w[r.a]);
-    if (r.b >= 0) s -= dir.dot(v[r.b]) + jb.dot(w[r.b]);
-    return s;
-  }
-  void applyLinear(const ContactRows& r, const Vector3d& dir, const Vector3d& ja,
-                   const Vector3d& jb, double impulse) {
-    v[r.a] += (invMass[r.a] * impulse) * dir;
-    w[r.a] += (invInertia[r.a] * impulse) * ja;
-    if (r.b >= 0) {
-      v[r.b] -= (invMass[r.b] * impulse) * dir;
-      w[r.b] -= (invInertia[r.b] * impulse) * jb;
-    }
-  }
-  double angular(const ContactRows& r, const Vector3d& dir) const {
-    double s = dir.dot(w[r.a]);
-    if (r.b >= 0) s -= dir.dot(w[r.b]);
-    return s;
-  }
-  void applyAngular(const ContactRows& r, const Vector3d& dir, double impulse) {
-    w[r.a] += (invInertia[r.a] * impulse) * dir;
-    if (r.b >= 0) w[r.b] -= (invInertia[r.b] * impulse) * dir;
-  }
-};
+[[gnu::always_inline]] inline Vector3d inPlane(const Vector3d& v, const Vector3d& n) { return v - n * n.dot(v); }
 
-// Projects (x, y) onto the disk of radius limit.
-void projectDisk(double& x, double& y, double limit) {
-  const double sq = x * x + y * y;
-  if (sq > limit * limit) {
-    const double s = limit / std::sqrt(sq);
-    x *= s;
-    y *= s;
+// Slip velocity of a's contact point against the other side's, in the contact plane (see the
+// layout note in ContactSolver.h: the point is x_a - l_a n, so w x r_a = l_a n x w).
+[[gnu::always_inline]] inline Vector3d slip(const ContactRows& r, const SolverBody& a, const SolverBody* b,
+              const BoundaryMotion* m) {
+  Vector3d u = a.v, lw = r.la * a.w;
+  if (b) {
+    u -= b->v;
+    lw -= r.lb * b->w;
+  } else if (m) {
+    u -= m->v;
   }
+  return inPlane(u + r.n.cross(lw), r.n);
+}
+
+// Applies a friction impulse P and a rolling impulse L (both in the plane) to a (and, reversed, b).
+[[gnu::always_inline]] inline void applyTangent(const ContactRows& r, SolverBody& a, SolverBody* b, const Vector3d& p,
+                  const Vector3d& l) {
+  const Vector3d np = r.n.cross(p);
+  a.v += a.invMass * p;
+  a.w += a.invInertia * (l - r.la * np);
+  if (b) {
+    b->v -= b->invMass * p;
+    b->w -= b->invInertia * (l - r.lb * np);
+  }
+}
+
+[[gnu::always_inline]] inline void applyNormal(const ContactRows& r, SolverBody& a, SolverBody* b, double impulse) {
+  a.v += (a.invMass * impulse) * r.n;
+  if (b) b->v -= (b->invMass * impulse) * r.n;
 }
 
 }  // namespace
 
 void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolShape>& tools,
-                 double h, const DemSettings& settings, DemState& state,
-                 std::vector<ContactRows>& rows) {
+                 double h, const DemSettings& settings, const DemState& state,
+                 SolverScratch& scratch) {
   const double ups = 1.0 / (1.0 + 4.0 * settings.damping);
   const auto& x = state.position;
-  const auto& v = state.velocity;
-  const auto& w = state.angularVelocity;
   const auto& im = state.inverseMass;
   const auto& ii = state.inverseInertia;
+  const std::size_t n = x.size();
+
+  // Bodies: start-of-step velocities (the rows' right sides use them), gravity added after.
+  auto& bodies = scratch.bodies;
+  bodies.resize(n);
+  for (std::size_t i = 0; i < n; ++i)
+    bodies[i] = SolverBody{state.velocity[i], im[i], state.angularVelocity[i], ii[i]};
+
+  auto& rows = scratch.rows;
+  auto& motions = scratch.motions;
   rows.resize(contacts.size());
+  motions.clear();
   for (std::size_t k = 0; k < contacts.size(); ++k) {
     const Contact& c = contacts[k];
     ContactRows& r = rows[k];
     r.a = c.a;
     r.b = c.b;
-    r.tool = c.tool;
-    r.key = c.key;
-    r.point = c.point;
+    r.other = static_cast<std::uint32_t>(c.key);
     r.n = c.normal;
-    r.t1 = c.normal.unitOrthogonal();
-    r.t2 = c.normal.cross(r.t1);
-    const Vector3d ra = c.point - x[c.a];
-    r.raN = ra.cross(r.n);
-    r.raT1 = ra.cross(r.t1);
-    r.raT2 = ra.cross(r.t2);
-    double kN = im[c.a] + ii[c.a] * r.raN.squaredNorm();
-    double kT1 = im[c.a] + ii[c.a] * r.raT1.squaredNorm();
-    double kT2 = im[c.a] + ii[c.a] * r.raT2.squaredNorm();
-    double kR = ii[c.a];
-    Vector3d relV = v[c.a] + w[c.a].cross(ra);
-    Vector3d otherV = Vector3d::Zero(), otherW = Vector3d::Zero();
+    // Lever arms along the normal; a contact point off the normal line (a centre below a grid
+    // edge) keeps only its normal component, so a normal force never spins a sphere.
+    r.la = -r.n.dot(c.point - x[c.a]);
+    const SolverBody& a = bodies[c.a];
+    double kN = a.invMass, kT = a.invMass + a.invInertia * r.la * r.la, kR = a.invInertia;
+    Vector3d rel = a.v + r.n.cross(r.la * a.w);
+    double boundaryNormalSpeed = 0.0;
+    r.motion = -1;
     if (c.b >= 0) {
-      const Vector3d rb = c.point - x[c.b];
-      r.rbN = rb.cross(r.n);
-      r.rbT1 = rb.cross(r.t1);
-      r.rbT2 = rb.cross(r.t2);
-      kN += im[c.b] + ii[c.b] * r.rbN.squaredNorm();
-      kT1 += im[c.b] + ii[c.b] * r.rbT1.squaredNorm();
-      kT2 += im[c.b] + ii[c.b] * r.rbT2.squaredNorm();
-      kR += ii[c.b];
-      relV -= v[c.b] + w[c.b].cross(rb);
+      const SolverBody& b = bodies[c.b];
+      r.lb = -r.n.dot(c.point - x[c.b]);
+      kN += b.invMass;
+      kT += b.invMass + b.invInertia * r.lb * r.lb;
+      kR += b.invInertia;
+      rel -= b.v + r.n.cross(r.lb * b.w);
     } else {
-      r.rbN = r.rbT1 = r.rbT2 = Vector3d::Zero();
+      r.lb = 0.0;
       if (c.tool >= 0) {
-        otherV = tools[c.tool].velocityAt(c.point);
-        otherW = tools[c.tool].angularVelocity;
+        BoundaryMotion m;
+        m.v = tools[c.tool].velocityAt(c.point);
+        m.w = tools[c.tool].angularVelocity;
+        m.normalSpeed = r.n.dot(m.v);
+        m.tool = c.tool;
+        r.motion = static_cast<int>(motions.size());
+        motions.push_back(m);
+        rel -= m.v;
+        boundaryNormalSpeed = m.normalSpeed;
       }
     }
-    relV -= otherV;
-    const double gv = r.n.dot(relV);  // separation speed at the start of the step
-    r.speculativeGap = -1.0;
+    const double gv = r.n.dot(rel);  // separation speed at the start of the step
     if (c.overlap > 0.0) {
       // Compliance at the overlap the step is heading for (see the header): a closing contact
       // gets min(delta + u h, delta_reach), a resting or opening one its current overlap.
+      // delta_reach needs two pow calls; it is computed only where it can be the smaller, i.e.
+      // where delta_reach^(5/2) < (delta + u h)^(5/2) (both sides by sqrt).
       const double u = std::max(0.0, -gv);
-      const double reach = std::pow(std::pow(c.overlap, 2.5) + 1.25 * u * u / (kN * c.stiffness), 0.4);
-      const double target = std::max(settings.overlapFloor, std::min(c.overlap - gv * h, reach));
+      const double ahead = c.overlap + u * h;
+      double target = ahead;
+      if (u > 0.0) {
+        const double reach52 = c.overlap * c.overlap * std::sqrt(c.overlap) + 1.25 * u * u / (kN * c.stiffness);
+        if (reach52 < ahead * ahead * std::sqrt(ahead)) target = std::pow(reach52, 0.4);
+      }
+      target = std::max(settings.overlapFloor, target);
       const double epsD = 0.8 / (c.stiffness * std::sqrt(target));
       r.sigma = 4.0 * epsD * ups / (h * h);
-      r.rhsN = (4.0 / h) * ups * 0.8 * c.overlap + ups * gv;
+      r.rhsN = (4.0 / h) * ups * 0.8 * c.overlap + ups * gv + boundaryNormalSpeed;
+      r.gap = -1.0;
+      r.hertzImpulse = 0.0;
     } else {
       // Speculative: backward Euler on the Hertz force, solved per sweep (header).
       r.sigma = 0.0;
-      r.rhsN = 0.0;
-      r.speculativeGap = -c.overlap;
+      r.rhsN = boundaryNormalSpeed;
+      r.gap = -c.overlap;
       r.hertzImpulse = h * c.stiffness;
-      r.h = h;
     }
-    r.rhsNormalBoundary = r.n.dot(otherV);
-    r.rhsN += r.rhsNormalBoundary;
-    r.inverseMassN = kN;
     r.massN = 1.0 / (kN + r.sigma);
-    r.massT1 = 1.0 / kT1;
-    r.massT2 = 1.0 / kT2;
+    r.massT = 1.0 / kT;
     r.massR = 1.0 / kR;
-    r.rhsT1 = r.t1.dot(otherV);
-    r.rhsT2 = r.t2.dot(otherV);
-    r.rhsR1 = r.t1.dot(otherW);
-    r.rhsR2 = r.t2.dot(otherW);
-    r.frictionLimit = settings.friction;
     r.rollingLimit = settings.rollingResistance * c.radiusStar;
-    r.lambdaN = r.lambdaT1 = r.lambdaT2 = r.lambdaR1 = r.lambdaR2 = 0.0;
+    r.lambdaN = 0.0;
+    r.lambdaT.setZero();
+    r.lambdaR.setZero();
   }
 
-  const Eigen::Vector3d g(0.0, 0.0, -settings.gravity * h);
-  for (std::size_t i = 0; i < state.velocity.size(); ++i) state.velocity[i] += g;
+  const Vector3d g(0.0, 0.0, -settings.gravity * h);
+  for (SolverBody& b : bodies) b.v += g;
 
   if (!settings.warmStart) return;
-  Velocities vel{state.velocity, state.angularVelocity, im, ii};
   const auto& cache = state.warmStart;
+  const double mu = settings.friction;
   std::size_t q = 0;
   for (ContactRows& r : rows) {
-    while (q < cache.size() && cache[q].key < r.key) ++q;
+    const std::uint64_t key = (static_cast<std::uint64_t>(state.id[r.a]) << 32) | r.other;
+    while (q < cache.size() && cache[q].key < key) ++q;
     if (q == cache.size()) break;
-    if (cache[q].key != r.key) continue;
+    if (cache[q].key != key) continue;
     const auto& c = cache[q];
     r.lambdaN = std::max(0.0, c.normal);
-    r.lambdaT1 = r.t1.dot(c.tangent);
-    r.lambdaT2 = r.t2.dot(c.tangent);
-    projectDisk(r.lambdaT1, r.lambdaT2, r.frictionLimit * r.lambdaN);
-    r.lambdaR1 = r.t1.dot(c.rolling);
-    r.lambdaR2 = r.t2.dot(c.rolling);
-    projectDisk(r.lambdaR1, r.lambdaR2, r.rollingLimit * r.lambdaN);
-    vel.applyLinear(r, r.n, r.raN, r.rbN, r.lambdaN);
-    vel.applyLinear(r, r.t1, r.raT1, r.rbT1, r.lambdaT1);
-    vel.applyLinear(r, r.t2, r.raT2, r.rbT2, r.lambdaT2);
-    vel.applyAngular(r, r.t1, r.lambdaR1);
-    vel.applyAngular(r, r.t2, r.lambdaR2);
+    r.lambdaT = inPlane(c.tangent, r.n);
+    projectDisk(r.lambdaT, mu * r.lambdaN);
+    r.lambdaR = inPlane(c.rolling, r.n);
+    projectDisk(r.lambdaR, r.rollingLimit * r.lambdaN);
+    SolverBody* b = r.b >= 0 ? &bodies[r.b] : nullptr;
+    applyNormal(r, bodies[r.a], b, r.lambdaN);
+    applyTangent(r, bodies[r.a], b, r.lambdaT, r.lambdaR);
   }
 }
 
-SolveResult solveRows(std::vector<ContactRows>& rows, const DemSettings& settings,
+SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& settings,
                       DemState& state) {
-  Velocities vel{state.velocity, state.angularVelocity, state.inverseMass, state.inverseInertia};
+  auto& rows = scratch.rows;
+  auto& bodies = scratch.bodies;
+  const auto& motions = scratch.motions;
+  const double mu = settings.friction;
   SolveResult result;
   const std::ptrdiff_t n = static_cast<std::ptrdiff_t>(rows.size());
-  auto solveContact = [&vel](ContactRows& r, double& residual) {
-    const double jv = vel.linear(r, r.n, r.raN, r.rbN);
+  auto solveContact = [&](ContactRows& r, double& residual) {
+    SolverBody& a = bodies[r.a];
+    SolverBody* b = r.b >= 0 ? &bodies[r.b] : nullptr;
+    const BoundaryMotion* m = r.motion >= 0 ? &motions[r.motion] : nullptr;
+    double jv = r.n.dot(a.v);
+    if (b) jv -= r.n.dot(b->v);
     double lambdaN;
-    if (r.speculativeGap < 0.0) {
+    if (r.gap < 0.0) {
       lambdaN = std::max(0.0, r.lambdaN + (r.rhsN - jv - r.sigma * r.lambdaN) * r.massN);
     } else {
       // Overlap at the end of the step without this row's impulse; then the root x of
-      // x + h^2 K k_n x^(3/2) = delta0 (K = G M^-1 G^T) is the end overlap with it.
-      const double free = jv - r.inverseMassN * r.lambdaN - r.rhsNormalBoundary;
-      const double delta0 = -r.speculativeGap - r.h * free;
+      // x + h^2 K k_n x^(3/2) = delta0 (K = G M^-1 G^T = 1 / massN) is the end overlap with it.
+      const double free = jv - r.lambdaN / r.massN - r.rhsN;
+      const double delta0 = -r.gap - h * free;
       lambdaN = 0.0;
       if (delta0 > 0.0) {
-        const double c = r.h * r.inverseMassN * r.hertzImpulse;
-        double x = std::min(delta0, std::pow(delta0 / c, 2.0 / 3.0));
+        const double c = h * r.hertzImpulse / r.massN;
+        // Start above the root: the smaller of delta0 and (delta0 / c)^(2/3).
+        double x = std::min(delta0, std::cbrt((delta0 / c) * (delta0 / c)));
         for (int k = 0; k < 6; ++k) {
           const double sq = std::sqrt(x);
           x -= (x + c * x * sq - delta0) / (1.0 + 1.5 * c * sq);
@@ -191,25 +199,37 @@ SolveResult solveRows(std::vector<ContactRows>& rows, const DemSettings& setting
       }
     }
     const double dN = lambdaN - r.lambdaN;
-    r.lambdaN = lambdaN;
-    vel.applyLinear(r, r.n, r.raN, r.rbN, dN);
-    residual = std::max(residual, std::abs(dN) * (r.inverseMassN + r.sigma));
+    if (dN != 0.0) {
+      r.lambdaN = lambdaN;
+      applyNormal(r, a, b, dN);
+      residual = std::max(residual, std::abs(dN) / r.massN);
+    }
 
-    double t1 = r.lambdaT1 + (r.rhsT1 - vel.linear(r, r.t1, r.raT1, r.rbT1)) * r.massT1;
-    double t2 = r.lambdaT2 + (r.rhsT2 - vel.linear(r, r.t2, r.raT2, r.rbT2)) * r.massT2;
-    projectDisk(t1, t2, r.frictionLimit * lambdaN);
-    vel.applyLinear(r, r.t1, r.raT1, r.rbT1, t1 - r.lambdaT1);
-    vel.applyLinear(r, r.t2, r.raT2, r.rbT2, t2 - r.lambdaT2);
-    r.lambdaT1 = t1;
-    r.lambdaT2 = t2;
-
-    double q1 = r.lambdaR1 + (r.rhsR1 - vel.angular(r, r.t1)) * r.massR;
-    double q2 = r.lambdaR2 + (r.rhsR2 - vel.angular(r, r.t2)) * r.massR;
-    projectDisk(q1, q2, r.rollingLimit * lambdaN);
-    vel.applyAngular(r, r.t1, q1 - r.lambdaR1);
-    vel.applyAngular(r, r.t2, q2 - r.lambdaR2);
-    r.lambdaR1 = q1;
-    r.lambdaR2 = q2;
+    // Friction and rolling: block solves in the plane (decoupled rows of equal mass), each
+    // projected on its disk, from the velocities after the normal update. Without a normal
+    // impulse both disks are points: the impulses go to zero whatever the slip.
+    if (!(lambdaN > 0.0)) {
+      if (r.lambdaT.squaredNorm() > 0.0 || r.lambdaR.squaredNorm() > 0.0) {
+        applyTangent(r, a, b, -r.lambdaT, -r.lambdaR);
+        r.lambdaT.setZero();
+        r.lambdaR.setZero();
+      }
+      return;
+    }
+    Vector3d t = r.lambdaT - r.massT * slip(r, a, b, m);
+    projectDisk(t, mu * lambdaN);
+    const Vector3d dT = t - r.lambdaT;
+    applyTangent(r, a, b, dT, Vector3d::Zero());
+    r.lambdaT = t;
+    Vector3d spin = a.w;
+    if (b) spin -= b->w;
+    else if (m) spin -= m->w;
+    Vector3d q = r.lambdaR - r.massR * inPlane(spin, r.n);
+    projectDisk(q, r.rollingLimit * lambdaN);
+    const Vector3d dR = q - r.lambdaR;
+    a.w += a.invInertia * dR;
+    if (b) b->w -= b->invInertia * dR;
+    r.lambdaR = q;
   };
   for (int it = 0; it < settings.iterations; ++it) {
     double residual = 0.0;
@@ -223,15 +243,19 @@ SolveResult solveRows(std::vector<ContactRows>& rows, const DemSettings& setting
     if (settings.residualTolerance > 0.0 && residual < settings.residualTolerance) break;
   }
 
+  for (std::size_t i = 0; i < bodies.size(); ++i) {
+    state.velocity[i] = bodies[i].v;
+    state.angularVelocity[i] = bodies[i].w;
+  }
   auto& cache = state.warmStart;
   cache.clear();
   for (const ContactRows& r : rows) {
     if (!(r.lambdaN > 0.0)) continue;
     DemState::CachedImpulse c;
-    c.key = r.key;
+    c.key = (static_cast<std::uint64_t>(state.id[r.a]) << 32) | r.other;
     c.normal = r.lambdaN;
-    c.tangent = r.t1 * r.lambdaT1 + r.t2 * r.lambdaT2;
-    c.rolling = r.t1 * r.lambdaR1 + r.t2 * r.lambdaR2;
+    c.tangent = r.lambdaT;
+    c.rolling = r.lambdaR;
     cache.push_back(c);
   }
   return result;

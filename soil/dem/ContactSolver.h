@@ -44,6 +44,15 @@
 //
 // PGS: rows in contact order (sorted by key, see Narrowphase.h); per contact normal, friction,
 // rolling; sweeps alternate direction; warm start from last step's impulses matched by key.
+//
+// Layout. Every contact is a sphere's: its point lies on the normal through the sphere's centre,
+// x_a - l_a n (and x_b - l_b n), so the normal row has no angular part and the tangent and
+// rolling rows are 2-D vectors in the contact plane with equal, decoupled effective masses
+// (K = m_a^-1 + l_a^2 I_a^-1 + ...). A row therefore stores n and two lever arms instead of
+// tangent bases and nine angular Jacobians (176 bytes instead of 440), and the friction and
+// rolling impulses are world vectors in the plane, which is also how the warm start keeps them.
+// The sweeps read the bodies from one 64-byte record each (velocities and inverse masses), not
+// from four arrays. Both keep a sweep's memory traffic small enough for a 10,000-sphere pile.
 #include <vector>
 
 #include "soil/Tool.h"
@@ -55,27 +64,45 @@ namespace soil {
 
 /// One contact's rows, prepared for the sweeps.
 struct ContactRows {
-  int a = 0, b = -1, tool = -1;
-  Eigen::Vector3d n, t1, t2;          // unit normal (towards a) and tangents
-  Eigen::Vector3d raN, raT1, raT2;    // ra x (n, t1, t2): angular Jacobian rows on a
-  Eigen::Vector3d rbN, rbT1, rbT2;    // rb x (n, t1, t2) on b
+  int a = 0, b = -1;                  // particle indices; b = -1 for a boundary
+  int motion = -1;                    // index into SolverScratch::motions (a tool), -1 static
+  std::uint32_t other = 0;            // low half of the key (see Narrowphase.h)
+  Eigen::Vector3d n;                  // unit normal, towards a
+  double la = 0.0, lb = 0.0;          // m, contact point = x_a - la n = x_b - lb n (signed)
   double massN = 0.0;                 // kg, 1 / (G M^-1 G^T + Sigma) of the normal row
-  double inverseMassN = 0.0;          // 1/kg, K = G M^-1 G^T
-  double speculativeGap = -1.0;       // m, gap g of a speculative row; < 0 for a SPOOK row
+  double sigma = 0.0;                 // s/kg, Sigma (SPOOK rows)
+  double rhsN = 0.0;                  // m/s, right side plus the boundary's own normal speed
+  double gap = -1.0;                  // m, gap g of a speculative row; < 0 for a SPOOK row
   double hertzImpulse = 0.0;          // N s / m^1.5, h k_n (speculative rows)
-  double h = 0.0;                     // s, step (speculative rows)
-  double rhsNormalBoundary = 0.0;     // m/s, the boundary's own speed along n
-  double sigma = 0.0;                 // s/kg, Sigma
-  double rhsN = 0.0;                  // m/s, right side minus the boundary's own normal speed
-  double massT1 = 0.0, massT2 = 0.0;  // kg, tangent rows
-  double rhsT1 = 0.0, rhsT2 = 0.0;    // m/s, boundary velocity along t1, t2
-  double massR = 0.0;                 // kg m^2, rolling rows
-  double rhsR1 = 0.0, rhsR2 = 0.0;    // rad/s, boundary angular velocity along t1, t2
-  double frictionLimit = 0.0;         // mu
+  double massT = 0.0;                 // kg, each tangent row
+  double massR = 0.0;                 // kg m^2, each rolling row
   double rollingLimit = 0.0;          // m, mu_r R*
-  double lambdaN = 0.0, lambdaT1 = 0.0, lambdaT2 = 0.0, lambdaR1 = 0.0, lambdaR2 = 0.0;
-  std::uint64_t key = 0;
-  Eigen::Vector3d point;              // m, for the torque on a tool
+  double lambdaN = 0.0;               // N s
+  Eigen::Vector3d lambdaT;            // N s, friction impulse, in the contact plane
+  Eigen::Vector3d lambdaR;            // N m s, rolling impulse, in the contact plane
+};
+
+/// A moving boundary's velocity at one contact (tools only; static boundaries have none).
+struct BoundaryMotion {
+  Eigen::Vector3d v;         // m/s, at the contact point
+  Eigen::Vector3d w;         // rad/s
+  double normalSpeed = 0.0;  // m/s, n . v
+  int tool = 0;
+};
+
+/// A body as the sweeps see it: one cache line.
+struct alignas(64) SolverBody {
+  Eigen::Vector3d v;         // m/s
+  double invMass;            // 1/kg
+  Eigen::Vector3d w;         // rad/s
+  double invInertia;         // 1/(kg m^2)
+};
+
+/// Per-step solver storage, kept by the world to reuse its memory (rebuilt every step).
+struct SolverScratch {
+  std::vector<ContactRows> rows;        // [contacts]
+  std::vector<BoundaryMotion> motions;  // [tool contacts]
+  std::vector<SolverBody> bodies;       // [N]
 };
 
 struct SolveResult {
@@ -84,12 +111,14 @@ struct SolveResult {
 };
 
 /// Builds rows from contacts (velocities in `state` are the start-of-step ones; gravity is not yet
-/// applied), then applies gravity and the warm start to state's velocities.
+/// applied), loads the bodies with those velocities plus gravity, and applies the warm start.
 void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolShape>& tools,
-                 double h, const DemSettings& settings, DemState& state,
-                 std::vector<ContactRows>& rows);
+                 double h, const DemSettings& settings, const DemState& state,
+                 SolverScratch& scratch);
 
-/// Runs the sweeps on state's velocities, then stores the impulses in state.warmStart.
-SolveResult solveRows(std::vector<ContactRows>& rows, const DemSettings& settings, DemState& state);
+/// Runs the sweeps, writes the bodies' velocities back into state and stores the impulses in
+/// state.warmStart.
+SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& settings,
+                      DemState& state);
 
 }  // namespace soil

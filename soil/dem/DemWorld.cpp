@@ -137,25 +137,27 @@ DemStepStats DemWorld::step(double h, const HeightGrid* grid) {
     stats.maxOverlapRatio = std::max(stats.maxOverlapRatio, c.overlap / c.diameter);
 
   // Rows, warm start, solve.
-  prepareRows(contacts_, tools_, h, settings_, s, rows_);
-  const SolveResult solved = solveRows(rows_, settings_, s);
+  prepareRows(contacts_, tools_, h, settings_, s, solver_);
+  const SolveResult solved = solveRows(solver_, h, settings_, s);
   stats.residual = solved.residual;
   stats.iterations = solved.iterations;
-  stats.contacts = static_cast<int>(rows_.size());
+  stats.contacts = static_cast<int>(solver_.rows.size());
+
+  // Reactions on the tools (at the start-of-step contact points): the impulses on the
+  // particles, reversed, divided by h.
+  toolLoads_.assign(tools_.size(), ToolLoad{});
+  for (const ContactRows& r : solver_.rows) {
+    if (r.motion < 0) continue;
+    const int tool = solver_.motions[r.motion].tool;
+    const Eigen::Vector3d p = r.n * r.lambdaN + r.lambdaT;
+    const Eigen::Vector3d point = s.position[r.a] - r.la * r.n;
+    ToolLoad& load = toolLoads_[tool];
+    load.force -= p / h;
+    load.torque -= ((point - tools_[tool].pose.translation()).cross(p) + r.lambdaR) / h;
+  }
 
   // Integrate (symplectic Euler: positions move with the solved velocities).
   for (std::size_t i = 0; i < s.position.size(); ++i) s.position[i] += h * s.velocity[i];
-
-  // Reactions on the tools: the impulses on the particles, reversed, divided by h.
-  toolLoads_.assign(tools_.size(), ToolLoad{});
-  for (const ContactRows& r : rows_) {
-    if (r.tool < 0) continue;
-    const Eigen::Vector3d p = r.n * r.lambdaN + r.t1 * r.lambdaT1 + r.t2 * r.lambdaT2;
-    const Eigen::Vector3d l = r.t1 * r.lambdaR1 + r.t2 * r.lambdaR2;
-    ToolLoad& load = toolLoads_[r.tool];
-    load.force -= p / h;
-    load.torque -= ((r.point - tools_[r.tool].pose.translation()).cross(p) + l) / h;
-  }
 
   s.time += h;
   stats.kineticEnergy = kineticEnergy();

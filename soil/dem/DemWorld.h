@@ -87,7 +87,7 @@ class DemWorld {
   Broadphase broadphase_;
   std::vector<std::pair<int, int>> pairs_;
   std::vector<Contact> contacts_;
-  std::vector<ContactRows> rows_;
+  SolverScratch solver_;
 };
 
 }  // namespace soil

@@ -73,8 +73,10 @@ std::vector<Vector3d> latticeBlock(const BlockRegion& region, double r, Lattice 
         if (!region.containsSphere(c, site)) continue;
         if (jitter > 0.0) {
           Vector3d d;
-          do {
-            d = Vector3d(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+          do {  // one draw per statement: argument evaluation order is unspecified
+            d.x() = rng.uniform(-1.0, 1.0);
+            d.y() = rng.uniform(-1.0, 1.0);
+            d.z() = rng.uniform(-1.0, 1.0);
           } while (d.squaredNorm() > 1.0);
           c += jitter * r * d;
         }
@@ -106,8 +108,10 @@ std::vector<Vector3d> randomLoosePacking(const BlockRegion& region, double r, st
   const double minSq = 4.0 * r * r;
   int misses = 0;
   while (out.size() < maxCount && misses < kMaxMisses) {
-    const Vector3d c(rng.uniform(lo.x(), hi.x()), rng.uniform(lo.y(), hi.y()),
-                     rng.uniform(lo.z(), hi.z()));
+    Vector3d c;  // one draw per statement: argument evaluation order is unspecified
+    c.x() = rng.uniform(lo.x(), hi.x());
+    c.y() = rng.uniform(lo.y(), hi.y());
+    c.z() = rng.uniform(lo.z(), hi.z());
     bool free = region.containsSphere(c, r);
     const Eigen::Array3i q = cellOf(c);
     for (int dz = -1; dz <= 1 && free; ++dz)

@@ -7,12 +7,12 @@
 // bit-exact. Shared by tests/test_dem_stability.cpp (a few cells) and tools/dem-stability (all).
 #include <cmath>
 #include <cstdio>
-#include <random>
 #include <string>
 #include <vector>
 
 #include "soil/HeightGrid.h"
 #include "soil/dem/DemWorld.h"
+#include "soil/dem/ParticleBlocks.h"
 
 namespace soilbox::demstability {
 
@@ -25,6 +25,7 @@ struct Cell {
   double massRatio = 0.0;      ///< -, heavy sphere mass / particle mass; 0: none
   double impactSpeed = 0.0;    ///< m/s, sphere fired down into the block; 0: none
   double duration = 1.0;       ///< s
+  double damping = 2.0;        ///< -, SPOOK d (DemSettings' default)
 };
 
 struct CellResult {
@@ -46,17 +47,20 @@ inline CellResult runCell(const Cell& c) {
   s.friction = c.mu;
   s.rollingResistance = c.muR;
   s.iterations = c.iterations;
+  s.damping = c.damping;
   soil::DemWorld world(s);
   world.addWall(soil::Wall::box(Eigen::Vector3d(0.0, 0.0, 2.0),
                                 Eigen::Vector3d(half, half, 2.0), true));
-  std::mt19937 rng(42);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  soil::SplitMix64 rng(42);
+  auto u = [&rng] { return rng.uniform(-1.0, 1.0); };
   for (int k = 0; k < 4; ++k)
     for (int j = 0; j < 4; ++j)
-      for (int i = 0; i < 4; ++i)
+      for (int i = 0; i < 4; ++i) {
+        const double jx = 1e-3 * u();  // one draw per statement: argument order is unspecified
+        const double jy = 1e-3 * u();
         world.addParticleOfDensity(
-            Eigen::Vector3d(-0.16 + 0.105 * i + 1e-3 * u(rng), -0.16 + 0.105 * j + 1e-3 * u(rng),
-                            0.06 + 0.105 * k), r);
+            Eigen::Vector3d(-0.16 + 0.105 * i + jx, -0.16 + 0.105 * j + jy, 0.06 + 0.105 * k), r);
+      }
   if (c.massRatio > 0.0) {
     const double m = c.massRatio * world.state().mass[0];
     world.addParticle(Eigen::Vector3d(0.0, 0.0, 0.7), 0.1, m);
@@ -92,8 +96,8 @@ inline CellResult runCell(const Cell& c) {
 
 inline std::string describe(const Cell& c) {
   char buf[160];
-  std::snprintf(buf, sizeof buf, "h=%-8.4g E=%-7.0e mu=%-4.2f mu_r=%-3.1f it=%-3d mass=%-6.0e v=%-4.0f",
-                c.h, c.young, c.mu, c.muR, c.iterations, c.massRatio, c.impactSpeed);
+  std::snprintf(buf, sizeof buf, "h=%-8.4g E=%-7.0e mu=%-4.2f mu_r=%-3.1f it=%-3d mass=%-6.0e v=%-4.0f d=%g",
+                c.h, c.young, c.mu, c.muR, c.iterations, c.massRatio, c.impactSpeed, c.damping);
   return buf;
 }
 

@@ -1,14 +1,26 @@
 // Prints the long DEM stability matrix (see StabilityMatrix.h): one line per cell with pass/fail,
 // the worst overlap over diameter and the largest relative energy excursion. Exit code 1 when a
-// cell fails. Usage: dem-stability [--quick]
+// cell fails. Usage: dem-stability [--quick] [--damping D] (SPOOK d for every cell, default 2)
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 
 #include "tools/dem-stability/StabilityMatrix.h"
 
 int main(int argc, char** argv) {
   using namespace soilbox::demstability;
-  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  bool quick = false;
+  double damping = Cell{}.damping;
+  for (int a = 1; a < argc; ++a) {
+    if (std::strcmp(argv[a], "--quick") == 0) {
+      quick = true;
+    } else if (std::strcmp(argv[a], "--damping") == 0 && a + 1 < argc) {
+      damping = std::atof(argv[++a]);
+    } else {
+      std::fprintf(stderr, "usage: dem-stability [--quick] [--damping D]\n");
+      return 2;
+    }
+  }
   std::vector<Cell> cells;
   for (double h : {1e-4, 1e-3, 1.0 / 60.0, 0.05})
     for (double young : {1e5, 7e7, 1e10})
@@ -43,6 +55,7 @@ int main(int argc, char** argv) {
       cells.push_back(c);
     }
   }
+  for (Cell& c : cells) c.damping = damping;
   int failed = 0;
   std::printf("%-78s %-5s %10s %12s  %s\n", "cell", "pass", "overlap/d", "dE/|E0|", "failing");
   for (const Cell& c : cells) {
