@@ -51,8 +51,16 @@ soil::ToolShape toolAt(int step) {
   return tool;
 }
 
+// The settings the golden was made with, spelled out so that a change of the defaults does not
+// move it (the default rolling resistance has since become 0.25).
+soil::DemSettings goldenSettings() {
+  soil::DemSettings d;
+  d.rollingResistance = 0.1;
+  return d;
+}
+
 Scene makeScene() {
-  Scene s{bumpyGrid(), soil::DemWorld(soil::DemSettings{})};
+  Scene s{bumpyGrid(), soil::DemWorld(goldenSettings())};
   const double half = 0.3;
   s.world.addWall(soil::Wall::plane(Vector3d(-half, 0.0, 0.0), Vector3d::UnitX()));
   s.world.addWall(soil::Wall::plane(Vector3d(0.0, -half, 0.0), Vector3d::UnitY()));

@@ -4,8 +4,10 @@
 // DemWorld. SI units; every field states its unit.
 //
 // Defaults: the source thesis's sand (shared REFERENCE.md): 1800 kg/m^3, Poisson 0.33, E = 70 MPa,
-// surface friction 0.91; rolling resistance 0.1 from the 0.1-0.3 range REFERENCE.md gives for
-// spheres standing in for sand; SPOOK damping d = 2 (DESIGN.md, "critical" for the SPOOK stepper).
+// surface friction 0.91; rolling resistance 0.25, inside the 0.1-0.3 range REFERENCE.md gives for
+// spheres standing in for sand, chosen because a DEM pile poured with it stands at 33.3 deg, within
+// 3 deg of the grid avalanche's 31.4 deg for the same mass (tests/test_hybrid.cpp, repose test:
+// 0.1 gives 26.3 deg, a step in the slope wherever particles merge); SPOOK damping d = 2 (DESIGN.md, "critical" for the SPOOK stepper).
 #include <string>
 
 namespace soil {
@@ -21,7 +23,7 @@ struct DemSettings {
   DemMaterial boundary;              ///< material of the grid, bedrock, tools and walls
   double particleDensity = 1800.0;   ///< kg/m^3, used by DemWorld::addParticle when no mass is given
   double friction = 0.91;            ///< -, Coulomb coefficient mu on every contact
-  double rollingResistance = 0.1;    ///< -, mu_r: rolling torque limit mu_r * R* * F_n
+  double rollingResistance = 0.25;   ///< -, mu_r: rolling torque limit mu_r * R* * F_n
   double damping = 2.0;              ///< -, SPOOK damping d = tau / h (relaxation time in steps)
   double gravity = 9.81;             ///< m/s^2, along -z
   int iterations = 10;               ///< -, projected Gauss-Seidel sweeps per step (maximum)
