@@ -73,8 +73,12 @@ QuadRange quadsNear(const GridSpec& s, double x, double y, double reach) {
 // (i, j)-(i+1, j+1) diagonal, border samples extended flat to the grid's extent (Narrowphase.h;
 // the DEM keeps that function private, so it is built the same way here). Looks within `reach`
 // only: returns reach when the surface is at least that far, or p is off the grid.
+// normal, when given, receives the contact normal the DEM would use (towards p), or +z when the
+// surface is beyond reach.
 template <class Height>
-double surfaceClearance(const GridSpec& s, const Height& height, const Vector3d& p, double reach) {
+double surfaceClearance(const GridSpec& s, const Height& height, const Vector3d& p, double reach,
+                        Vector3d* normal = nullptr) {
+  if (normal) *normal = Vector3d::UnitZ();
   const QuadRange q = quadsNear(s, p.x(), p.y(), reach);
   if (q.empty()) return reach;
   auto at = [&](int i, int j) {
@@ -108,7 +112,21 @@ double surfaceClearance(const GridSpec& s, const Height& height, const Vector3d&
     }
   const double dist = std::sqrt(bestSq);
   const double signedDist = bestNormal.dot(p - bestPoint) < 0.0 ? -dist : dist;
+  if (normal)
+    *normal = signedDist > 0.0 ? Vector3d((p - bestPoint) / dist) : Vector3d(bestNormal.normalized());
   return std::min(signedDist, reach);
+}
+
+// Unit normal of the tool's box at its point nearest p, towards p (the DEM's contact normal).
+Vector3d boxNormal(const ToolShape& t, const Vector3d& p) {
+  const Eigen::Matrix3d& rot = t.pose.linear();
+  const Vector3d local = rot.transpose() * (p - t.pose.translation());
+  const Vector3d d = local - local.cwiseMax(-t.halfExtents).cwiseMin(t.halfExtents);
+  if (d.norm() > 0.0) return rot * d.normalized();
+  int k = 0;
+  for (int q = 1; q < 3; ++q)
+    if (t.halfExtents[q] - std::abs(local[q]) < t.halfExtents[k] - std::abs(local[k])) k = q;
+  return rot.col(k) * (local[k] >= 0.0 ? 1.0 : -1.0);
 }
 
 // Signed distance (m) from p to the tool's box, negative inside.
@@ -117,6 +135,16 @@ double boxDistance(const ToolShape& t, const Vector3d& p) {
   const Vector3d d = local.cwiseAbs() - t.halfExtents;
   const double outside = d.cwiseMax(0.0).norm();
   return outside > 0.0 ? outside : d.maxCoeff();
+}
+
+// Whether the tool pushes soil near p: its box centre, or its point nearest p, faster than
+// `speed` (m/s). A parked blade pushes no berm, so what rests against it may merge.
+bool toolMoves(const ToolShape& t, const Vector3d& p, double speed) {
+  const Eigen::Matrix3d& rot = t.pose.linear();
+  const Vector3d local = rot.transpose() * (p - t.pose.translation());
+  const Vector3d nearest =
+      t.pose * Vector3d(local.cwiseMax(-t.halfExtents).cwiseMin(t.halfExtents));
+  return t.linearVelocity.norm() > speed || t.velocityAt(nearest).norm() > speed;
 }
 
 // A uniform grid of buckets over a box, for neighbour queries within one cell size. Entries
@@ -234,6 +262,7 @@ void HybridSoil::accumulate(const HybridStats& s) {
   totals_.spawned += s.spawned;
   totals_.merged += s.merged;
   totals_.buried += s.buried;
+  totals_.jammed += s.jammed;
   totals_.capHits += s.capHits;
   totals_.removed += s.removed;
   totals_.alive = s.alive;
@@ -249,6 +278,7 @@ HybridStats HybridSoil::spawn(const std::vector<ToolShape>& tools, HeightGrid& g
                               MassLedger& ledger, double h) {
   HybridStats out;
   gridLoads_.assign(tools.size(), ToolLoad{});
+  unjam(tools, grid, dem, ledger, out);
   for (int t = 0; t < static_cast<int>(tools.size()); ++t)
     spawnTool(t, tools, grid, dem, ledger, h, settings_.particleCap - dem.particleCount(), out);
   bury(grid, dem, ledger, out);
@@ -437,6 +467,113 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
   }
 }
 
+void HybridSoil::unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
+                       MassLedger& ledger, HybridStats& out) {
+  const DemState& s = dem.state();
+  const int n = static_cast<int>(s.position.size());
+  const GridSpec& spec = grid.spec();
+  std::vector<std::uint8_t> isJammed(n, 0);
+  std::vector<int> jammed;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d& p = s.position[i];
+    const double r = s.radius[i];
+    const double touch = r + settings_.restGap * r;
+    int ci = 0, cj = 0;
+    if (!p.allFinite() || !grid.cellAt(p.x(), p.y(), ci, cj)) continue;
+    for (const ToolShape& t : tools) {
+      const double d = boxDistance(t, p);
+      if (!(d < touch)) continue;
+      Eigen::Vector3d groundNormal;
+      if (d < 0.0 ||
+          (surfaceClearance(spec, GridHeights{grid}, p, touch, &groundNormal) < touch &&
+           boxNormal(t, p).dot(groundNormal) < 0.0)) {
+        isJammed[i] = 1;
+        jammed.push_back(i);
+        break;
+      }
+    }
+  }
+  if (jammed.empty()) return;
+
+  // The particles that stay, in a horizontal linked-cell grid: a deposit raises the surface within
+  // one cell size of its cell's centre, so only those within dx + r of it horizontally can sink.
+  const double dx = grid.dx();
+  double rMax = 0.0;
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector3d hi = -lo;
+  for (int i = 0; i < n; ++i) {
+    if (isJammed[i] || !s.position[i].allFinite()) continue;
+    rMax = std::max(rMax, s.radius[i]);
+    const Eigen::Vector3d flat(s.position[i].x(), s.position[i].y(), 0.0);
+    lo = lo.cwiseMin(flat);
+    hi = hi.cwiseMax(flat);
+  }
+  LinkedCells staying(lo, hi, 1.5 * dx + rMax);
+  for (int i = 0; i < n; ++i)
+    if (!isJammed[i] && s.position[i].allFinite())
+      staying.insert(Eigen::Vector3d(s.position[i].x(), s.position[i].y(), 0.0), s.radius[i], i);
+  const std::size_t cells = static_cast<std::size_t>(grid.nx() * grid.ny());
+  if (raise_.size() != cells) raise_.assign(cells, 0.0);
+  const RaisedHeights raised{grid, raise_};
+  // Whether raising cell (i, j) by `rise` (m) on top of the deposits planned so far keeps every
+  // staying particle within mergeOverlap of the penetration it has now (settle's rule (4)).
+  auto sinksNobody = [&](int i, int j, double rise) {
+    const int k = grid.index(i, j);
+    raise_[k] += rise;
+    const Eigen::Vector2d c = grid.cellCenter(i, j);
+    bool ok = true;
+    staying.forEachNear(Eigen::Vector3d(c.x(), c.y(), 0.0), [&](const LinkedCells::Entry& q) {
+      if (!ok || std::max(std::abs(q.p.x() - c.x()), std::abs(q.p.y() - c.y())) > dx + q.r) return;
+      const Eigen::Vector3d& p = s.position[q.tag];
+      const double before = std::max(0.0, q.r - surfaceClearance(spec, GridHeights{grid}, p, q.r));
+      const double after = q.r - surfaceClearance(spec, raised, p, q.r);
+      ok = after <= before + settings_.mergeOverlap * q.r;
+    });
+    if (!ok) raise_[k] -= rise;
+    return ok;
+  };
+
+  // Each jammed particle's mass goes to the nearest cell within two cells of it whose rise sinks
+  // no staying particle (the cell beneath first). One that finds none stays in the DEM this step.
+  struct Deposit {
+    int cell;
+    int particle;
+  };
+  std::vector<Deposit> deposits;
+  std::vector<std::pair<double, int>> candidates;
+  for (int i : jammed) {
+    const Eigen::Vector3d& p = s.position[i];
+    int ci = 0, cj = 0;
+    grid.cellAt(p.x(), p.y(), ci, cj);
+    candidates.clear();
+    for (int j = std::max(0, cj - 2); j <= std::min(grid.ny() - 1, cj + 2); ++j)
+      for (int k = std::max(0, ci - 2); k <= std::min(grid.nx() - 1, ci + 2); ++k)
+        candidates.emplace_back((grid.cellCenter(k, j) - p.head<2>()).squaredNorm(),
+                                grid.index(k, j));
+    std::sort(candidates.begin(), candidates.end());
+    const double rise = s.mass[i] / (soil_.material.looseDensity * grid.cellArea());
+    for (const auto& [distSq, cell] : candidates)
+      if (sinksNobody(cell % grid.nx(), cell / grid.nx(), rise)) {
+        deposits.push_back({cell, i});
+        break;
+      }
+  }
+  for (const Deposit& d : deposits) raise_[d.cell] = 0.0;
+  if (deposits.empty()) return;
+  std::vector<int> gone;
+  for (const Deposit& d : deposits) {
+    grid.addMass(d.cell % grid.nx(), d.cell / grid.nx(), s.mass[d.particle],
+                 soil_.material.looseDensity);
+    ledger.particleMass -= s.mass[d.particle];
+    out.mergedMass += s.mass[d.particle];
+    ++out.merged;
+    ++out.jammed;
+    gone.push_back(d.particle);
+  }
+  std::sort(gone.begin(), gone.end());
+  dem.removeParticles(std::move(gone));
+}
+
 void HybridSoil::bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger,
                       HybridStats& out) const {
   const DemState& s = dem.state();
@@ -456,14 +593,24 @@ void HybridSoil::bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger,
   if (!covered.empty()) dem.removeParticles(std::move(covered));
 }
 
-void HybridSoil::updateTimers(const DemState& s, double h) {
+void HybridSoil::updateTimers(const DemState& s, const HeightGrid& grid, double h) {
   std::vector<double> slow(s.id.size(), 0.0);
   std::size_t o = 0;
   for (std::size_t k = 0; k < s.id.size(); ++k) {
     while (o < timerId_.size() && timerId_[o] < s.id[k]) ++o;
     const double before = o < timerId_.size() && timerId_[o] == s.id[k] ? slowTime_[o] : 0.0;
+    // Rolling is spin about an axis in the support's tangent plane; spin about the support's
+    // normal (free in the DEM) is left out. The support is the grid when the particle touches it
+    // (its contact normal, tilted wherever a merge has stepped the surface), else the vertical.
+    const double r = s.radius[k];
+    const double touch = r + settings_.restGap * r;
+    Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
+    if (s.position[k].allFinite() &&
+        !(surfaceClearance(grid.spec(), GridHeights{grid}, s.position[k], touch, &n) < touch))
+      n = Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d& w = s.angularVelocity[k];
     const bool still = s.velocity[k].norm() < settings_.settleSpeed &&
-                       s.angularVelocity[k].head<2>().norm() * s.radius[k] < settings_.settleSpin;
+                       (w - w.dot(n) * n).norm() * r < settings_.settleSpin;
     slow[k] = still ? before + h : 0.0;
   }
   timerId_ = s.id;
@@ -474,15 +621,15 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
                                DemWorld& dem, MassLedger& ledger, double h) {
   HybridStats out;
   const DemState& s = dem.state();
-  updateTimers(s, h);
+  updateTimers(s, grid, h);
   const int n = static_cast<int>(s.position.size());
   const GridSpec& spec = grid.spec();
   const double loose = soil_.material.looseDensity;
   const std::size_t cells = static_cast<std::size_t>(grid.nx() * grid.ny());
   if (raise_.size() != cells) raise_.assign(cells, 0.0);
 
-  enum Fate : std::uint8_t { kStays, kMerges, kRemoved };
-  std::vector<std::uint8_t> fate(n, kStays);
+  enum class Fate : std::uint8_t { kStays, kMerges, kRemoved };
+  std::vector<Fate> fate(n, Fate::kStays);
   std::vector<int> cellOf(n, -1);  // grid cell beneath each particle still on the grid
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector3d& p = s.position[i];
@@ -498,7 +645,7 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
       continue;
     }
     ledger.particleMass -= s.mass[i];
-    fate[i] = kRemoved;
+    fate[i] = Fate::kRemoved;
     ++out.removed;
     out.removedMass += s.mass[i];
   }
@@ -516,7 +663,9 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
     if (slowTime_[i] < settings_.settleTime) continue;
     bool clearOfTools = true;
     for (const ToolShape& t : tools)
-      if (boxDistance(t, s.position[i]) - s.radius[i] <= settings_.toolMargin) clearOfTools = false;
+      if (toolMoves(t, s.position[i], settings_.settleSpeed) &&
+          boxDistance(t, s.position[i]) - s.radius[i] <= settings_.toolMargin)
+        clearOfTools = false;
     if (!clearOfTools) continue;
     candidate[i] = 1;
     const double r = s.radius[i];
@@ -621,7 +770,7 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
       if (!member[i]) continue;
       grid.addMass(cellOf[i] % grid.nx(), cellOf[i] / grid.nx(), s.mass[i], loose);
       ledger.particleMass -= s.mass[i];
-      fate[i] = kMerges;
+      fate[i] = Fate::kMerges;
       ++out.merged;
       out.mergedMass += s.mass[i];
     }
@@ -629,12 +778,12 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
 
   std::vector<int> gone;
   for (int i = 0; i < n; ++i)
-    if (fate[i] != kStays) gone.push_back(i);
+    if (fate[i] != Fate::kStays) gone.push_back(i);
   if (!gone.empty()) {
     dem.removeParticles(gone);
     std::size_t w = 0;
     for (int i = 0; i < n; ++i) {
-      if (fate[i] != kStays) continue;
+      if (fate[i] != Fate::kStays) continue;
       timerId_[w] = timerId_[i];
       slowTime_[w] = slowTime_[i];
       ++w;

@@ -35,8 +35,10 @@
 // cap hit.
 //
 // Design note, settle and merge. A particle merges into the grid when (1) it has been slow
-// (|v| and |w| r under the thresholds) for the settle time, (2) it lies beyond the no-merge
-// margin of every tool, (3) it rests on the grid (its clearance to the surface within restGap) or
+// (|v| and the rolling speed about its support under the thresholds) for the settle time, (2) it
+// lies beyond the no-merge margin of every moving tool (its box centre, or its point nearest the
+// particle, faster than settleSpeed: a parked blade pushes no berm, and what rests against it is
+// soil like the rest), (3) it rests on the grid (its clearance to the surface within restGap) or
 // on particles that do: taken bottom up, a particle off the grid is supported when it has lower
 // neighbours in contact and every one of them is supported and merging, and (4) merging does not
 // push the grid into a particle that stays: its mass goes to the cell beneath at the loose density
@@ -54,6 +56,20 @@
 // SPOOK rows close an overlap of a radius within a few steps). So spawn() ends, before the DEM
 // step, by merging every particle whose centre lies below the surface into its cell, whatever its
 // speed or the tools' margins.
+//
+// Jamming. A kinematic tool cannot be stopped by the soil it meets, and the grid cannot move: a
+// particle caught between them (the tool's contact normal opposing the grid's, as under the
+// cutting edge of a blade that pitches down, or in the corner between a face and the bank it
+// advances on) is squeezed in a closing wedge, and the DEM throws it out sideways at many times the
+// tool's speed (measured on the default push before this rule: spheres leaving at 5-33 m/s and
+// landing tens of metres away, 346 of 2003 off the site). The blade would cut or compact that soil,
+// so spawn() first merges every particle that touches a tool and the grid with opposing normals,
+// or whose centre a tool box holds, into the grid; the cut that follows takes what lands in the
+// footprint up again as new spheres clear of everything. The mass goes by merge rule (4): to the
+// nearest cell within two cells of the particle (the cell beneath first) whose rise sinks no
+// particle that stays more than mergeOverlap into the surface; a particle with no such cell stays
+// in the DEM for the step. (Into the cell beneath regardless, the jammed mass beside the blade
+// raised the surface under resting neighbours by up to 0.067 m, 1.3 radii, on the default push.)
 //
 // Frame and units: world frame, z up; SI units.
 #include <cstdint>
@@ -78,15 +94,19 @@ struct HybridSettings {
   /// residual (mm/s at h = 1/60, 10 sweeps); a falling one passes 0.05 m/s a third of a step after
   /// it starts to fall (g h = 0.16 m/s per step): numerical choice between the two.
   double settleSpeed = 0.05;
-  /// m/s, a particle is slow while |w| r is under this (its surface speed from spin); same
-  /// reasoning as settleSpeed.
+  /// m/s, a particle is slow while the surface speed of its rolling, |w - (w.n) n| r with n the
+  /// normal of its contact with the grid (the vertical when it does not touch the grid), is under
+  /// this (same reasoning as settleSpeed). Spin about that normal is left out: it moves nothing, and
+  /// the DEM has no drilling friction to stop it (spheres resting on the grid after a push were
+  /// measured still spinning at |w| r up to 0.8 m/s seconds later).
   double settleSpin = 0.05;
   /// s, how long a particle must stay slow before it may merge: 30 steps at 1/60 s, longer than
   /// the bounce-and-settle of a sphere landing on the pile (a few steps at d = 2) and short enough
   /// that a parked machine's berm is grid again within a second (numerical choice).
   double settleTime = 0.5;
-  /// m, no particle whose surface is within this distance of a tool box merges: the berm the tool
-  /// is pushing stays particles. Two diameters at the default 5 cm radius (numerical choice).
+  /// m, no particle whose surface is within this distance of a moving tool's box merges: the berm
+  /// the tool is pushing stays particles (a tool under settleSpeed has no margin). Two diameters
+  /// at the default 5 cm radius (numerical choice).
   double toolMargin = 0.2;
   /// -, most particles alive at once. At 7.5 ms a step per 1,000 particles (docs/dem.md, our DEM
   /// on a 2-core EPYC) 2,000 keep the DEM at about 15 ms, inside the 16.7 ms of a real-time step.
@@ -120,6 +140,7 @@ struct HybridStats {
   int spawned = 0;           ///< particles created
   int merged = 0;            ///< particles merged into the grid
   int buried = 0;            ///< of merged: particles whose centre the grid had covered
+  int jammed = 0;            ///< of merged: particles a tool pressed into the grid or engulfed
   int capHits = 0;           ///< tools whose cut met the particle cap (grid mode instead)
   int removed = 0;           ///< particles that left the grid's extent or fell below bedrock
   int alive = 0;             ///< particles in the DEM after the call
@@ -168,7 +189,10 @@ class HybridSoil {
   void spawnTool(int t, const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
                  MassLedger& ledger, double h, int room, HybridStats& out);
   // Brings the settle timers in line with the DEM's particles (matched by id) and advances them.
-  void updateTimers(const DemState& s, double h);
+  void updateTimers(const DemState& s, const HeightGrid& grid, double h);
+  // Merges the particles a tool presses into the grid or has engulfed (see the note at the top).
+  void unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
+             MassLedger& ledger, HybridStats& out);
   // Merges the particles whose centre lies below the grid's surface (see the note at the top).
   void bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger, HybridStats& out) const;
   void accumulate(const HybridStats& s);

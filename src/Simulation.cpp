@@ -100,9 +100,11 @@ void Simulation::step() {
   if (hybrid_) {
     StageTimer timer(profile_, Stage::Settle);
     const soil::HybridStats settled = hybrid_->settle(tools, grid_, *dem_, ledger_, h);
-    report_.hybrid.merged = settled.merged;
-    report_.hybrid.mergedMass = settled.mergedMass;
-    report_.hybrid.removed = settled.removed;
+    // spawn() merges particles the grid has covered; settle() merges those at rest.
+    report_.hybrid.merged += settled.merged;
+    report_.hybrid.mergedMass += settled.mergedMass;
+    report_.hybrid.removed += settled.removed;
+    report_.hybrid.removedMass += settled.removedMass;
     report_.hybrid.alive = settled.alive;
   }
   if (dem_) peakParticles_ = std::max(peakParticles_, dem_->particleCount());

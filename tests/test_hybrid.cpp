@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <utility>
 #include <vector>
 
 #include "soil/Avalanche.h"
@@ -100,6 +101,9 @@ struct PushRun {
   double worstToolDepth = -1e300;    // m, largest depth of a particle centre inside the tool
   double lowestAboveBedrock = 1e300; // m, smallest (centre z - bedrock) after settle
   int peakAlive = 0;
+  double fastest = 0.0;            // m/s, largest particle speed after any DEM step
+  double fastestTool = 0.0;        // m/s, largest tool speed of the run
+  double leftDomain = 0.0;         // kg, ledger at the end
   int aliveAtEnd = -1;
   double particleMassAtEnd = 0.0;  // kg, ledger
   double allMergedAt = -1.0;       // s, time the last particle merged
@@ -110,9 +114,12 @@ struct PushRun {
 
 // A 1.2 m wide box pushed along +x at 0.8 m/s with its edge 0.1 m below a flat surface for 2.5 s
 // (about 0.24 m^3 of cut), lifted at 0.5 m/s for 1.5 s, backed off at 1 m/s for 1.5 s, then
-// parked until `duration` (s). The DEM steps every step; the avalanche relaxes after the merge,
+// parked until `duration` (s). pitch (rad) turns the box about +y (positive: its top forward, its
+// face towards the ground) and depth (m) is how far its bottom face's centre starts below the
+// surface. The DEM steps every step; the avalanche relaxes after the merge,
 // as in the lead's step loop.
-PushRun runPush(const HybridSettings& hs, double duration) {
+PushRun runPush(const HybridSettings& hs, double duration, double pitch = 0.0,
+                double depth = 0.1) {
   HeightGrid grid = flatGrid(60, 40);
   SoilSettings soil;
   HybridSoil hybrid(soil, hs, kDx);
@@ -122,7 +129,8 @@ PushRun runPush(const HybridSettings& hs, double duration) {
   ledger.initialMass = grid.totalMass();
   PushRun run;
   run.initialMass = ledger.initialMass;
-  ToolShape tool = blade(1.03, 2.0, kSurface - 0.1);
+  ToolShape tool = blade(1.03, 2.0, kSurface - depth);
+  tool.pose.linear() = Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()).toRotationMatrix();
   const double r = hybrid.particleRadius();
   const int steps = static_cast<int>(std::lround(duration / kStep));
   auto books = [&]() {
@@ -158,6 +166,8 @@ PushRun runPush(const HybridSettings& hs, double duration) {
 
     dem.setTools(tools);
     dem.step(kStep, &grid);
+    run.fastestTool = std::max(run.fastestTool, v.norm());
+    for (const Eigen::Vector3d& pv : s.velocity) run.fastest = std::max(run.fastest, pv.norm());
     tool.pose.translation() += v * kStep;
     tools[0] = tool;
     const HybridStats settled = hybrid.settle(tools, grid, dem, ledger, kStep);
@@ -176,6 +186,7 @@ PushRun runPush(const HybridSettings& hs, double duration) {
   }
   run.aliveAtEnd = dem.particleCount();
   run.particleMassAtEnd = ledger.particleMass;
+  run.leftDomain = ledger.leftDomain;
   run.totals = hybrid.totals();
   run.gridHash = grid.hash();
   run.demHash = dem.hash();
@@ -248,6 +259,34 @@ TEST(HybridSoil, PushSpawnsClearSpheresKeepsTheBooksAndMergesEverythingAfterward
   EXPECT_EQ(again.demHash, run.demHash);
   EXPECT_EQ(again.hybridHash, run.hybridHash);
   EXPECT_EQ(again.totals.spawned, run.totals.spawned);
+}
+
+// The push runs 1.4 m from the grid's sides and 2.5 m from its far end: no soil may leave the
+// domain, and nothing may be thrown. Bound on a particle's speed: the face carries soil at the
+// tool's speed V, and a rigid wall moving at V returns a sphere at no more than 2 V (an elastic
+// bounce in the wall's frame; the DEM's contacts are inelastic, and 3 V leaves room for a sphere
+// caught between the face and a neighbour it carries); the soil lifted onto the face falls at
+// most the blade's height H back to the cut, which adds sqrt(2 g H) (energy). Faster than
+// 3 V + sqrt(2 g H) (about 7 m/s at V = 1 m/s, H = 0.8 m) is soil squeezed out of a wedge. Two
+// pushes: the default one, and a blade pitched 0.3 rad face down cutting 0.2 m deep, whose face
+// closes a wedge on the bank (before unjam() it threw spheres at 17 m/s, 28 of them off the site).
+TEST(HybridSoil, KinematicPushFarFromTheEdgesThrowsNothingOffTheSite) {
+  for (const auto& [pitch, depth] : {std::pair{0.0, 0.1}, std::pair{0.3, 0.2}}) {
+    const PushRun run = runPush(HybridSettings{}, 6.0, pitch, depth);
+    ToolShape tool = blade(0.0, 0.0, 0.0);
+    tool.pose.linear() = Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    const double height = 2.0 * (tool.pose.linear().row(2).cwiseAbs().dot(tool.halfExtents));
+    const double bound = 3.0 * run.fastestTool + std::sqrt(2.0 * 9.81 * height);
+    std::printf("throw (pitch %.1f rad, depth %.1f m): fastest particle %.3f m/s against %.3f m/s "
+                "(tool %.2f m/s, H %.3f m), removed %d, left the domain %.3f kg, spawned %d, "
+                "jammed %d\n",
+                pitch, depth, run.fastest, bound, run.fastestTool, height, run.totals.removed,
+                run.leftDomain, run.totals.spawned, run.totals.jammed);
+    EXPECT_GT(run.totals.spawned, 0);
+    EXPECT_EQ(run.totals.removed, 0);
+    EXPECT_EQ(run.leftDomain, 0.0);
+    EXPECT_LT(run.fastest, bound);
+  }
 }
 
 TEST(HybridSoil, CapBoundsTheLiveCountAndTheRestStaysGridMode) {
@@ -363,12 +402,51 @@ TEST(HybridSoil, NoMergeNearATool) {
   const double r = hybrid.particleRadius();
   dem.addParticle({1.05, 1.05, kSurface + r}, r, hybrid.particleMass());
   ledger.particleMass = hybrid.particleMass();
-  // A box whose face is 0.15 m from the sphere's surface, inside the 0.2 m margin.
+  // A box advancing on it at 0.5 m/s, its face 0.15 m from the sphere's surface, inside the 0.2 m
+  // margin.
   ToolShape tool = blade(1.05 + r + 0.15 + 0.1, 1.05, kSurface + 0.05);
+  tool.linearVelocity = {-0.5, 0.0, 0.0};
   for (int k = 0; k < 60; ++k) EXPECT_EQ(hybrid.settle({tool}, grid, dem, ledger, kStep).merged, 0);
   // Moved to 0.25 m: it has been slow all along, so it merges at once.
   tool.pose.translation().x() += 0.1;
   EXPECT_EQ(hybrid.settle({tool}, grid, dem, ledger, kStep).merged, 1);
+}
+
+// The margin is for a tool that pushes: spheres resting against a parked blade's face (1 mm
+// from it, on the grid) merge after exactly the settle time (h = 1/64: the 32nd call), as they do
+// against one creeping under settle_speed; the same blade sliding past at 0.1 m/s, or turning in
+// place so that its points nearest them move at 0.1 m/s or more, keeps them.
+TEST(HybridSoil, ToolMarginAppliesOnlyToAMovingTool) {
+  const double h = 1.0 / 64.0;
+  auto mergedAt = [&](const ToolShape& tool) {
+    HeightGrid grid = flatGrid(20, 20);
+    HybridSoil hybrid(SoilSettings{}, HybridSettings{}, kDx);
+    DemWorld dem(DemSettings{});
+    MassLedger ledger;
+    const double r = hybrid.particleRadius();
+    const double x = tool.pose.translation().x() - tool.halfExtents.x() - r - 0.001;
+    for (double y : {0.75, 1.05, 1.35})
+      dem.addParticle({x, y, kSurface + r}, r, hybrid.particleMass());
+    ledger.particleMass = 3 * hybrid.particleMass();
+    for (int k = 1; k <= 60; ++k) {
+      const int merged = hybrid.settle({tool}, grid, dem, ledger, h).merged;
+      if (merged > 0) return merged == 3 ? k : -k;
+    }
+    return 0;
+  };
+  ToolShape parked = blade(1.3, 1.05, kSurface + 0.01);
+  EXPECT_EQ(mergedAt(parked), 32);
+  ToolShape creeping = parked;  // under settle_speed (0.05 m/s): at rest as far as merging goes
+  creeping.linearVelocity = {-0.04, 0.0, 0.0};
+  EXPECT_EQ(mergedAt(creeping), 32);
+  ToolShape sliding = parked;
+  sliding.linearVelocity = {0.0, 0.1, 0.0};
+  EXPECT_EQ(mergedAt(sliding), 0);
+  // Turning about its vertical axis at 1 rad/s: the face points nearest the spheres are 0.1 m
+  // (the face's middle) to 0.32 m from the axis, so they move at 0.1 to 0.32 m/s.
+  ToolShape turning = parked;
+  turning.angularVelocity = {0.0, 0.0, 1.0};
+  EXPECT_EQ(mergedAt(turning), 0);
 }
 
 TEST(HybridSoil, MovingParticleDoesNotMerge) {
@@ -451,6 +529,102 @@ TEST(HybridSoil, MergeWaitsWhileItWouldSinkTheGridIntoAStayingNeighbour) {
   int merged = 0;
   for (int k = 0; k < 60; ++k) merged += hybrid.settle({}, grid, dem, ledger, kStep).merged;
   EXPECT_EQ(merged, 2);
+}
+
+// deg, slope of a pile's flank: the upper envelope of (radial distance, height) in bins of `bin`
+// (m), fitted by least squares between 20% and 80% of the peak height.
+double flankAngle(const std::vector<std::pair<double, double>>& points, double bin) {
+  std::vector<double> envelope(400, -1e300);
+  for (const auto& [rho, z] : points) {
+    const int b = static_cast<int>(rho / bin);
+    if (b < 400) envelope[b] = std::max(envelope[b], z);
+  }
+  const double peak = *std::max_element(envelope.begin(), envelope.end());
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  int n = 0;
+  for (int b = 0; b < 400; ++b) {
+    if (!(envelope[b] > 0.2 * peak && envelope[b] < 0.8 * peak)) continue;
+    const double x = (b + 0.5) * bin, y = envelope[b];
+    sx += x, sy += y, sxx += x * x, sxy += x * y, ++n;
+  }
+  const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);
+  return std::atan(-slope) * 180.0 / 3.14159265358979323846;
+}
+
+// Issue 4: the avalanche's repose angle agrees with the angle of a pile the DEM forms of the same
+// material. 600 spheres (r = 5 cm, hybrid mode's 1.8 kg) poured one every 3 steps onto the axis, a
+// sphere diameter above the resting pile, until the pile is still; the same mass put on the grid
+// as a column 0.25 m in radius and relaxed by soil::Avalanche until it stops. Both flanks are
+// measured the same way. Measured (h = 1/60, 10 sweeps, mu = 0.91, soil/dem as of 2026-12-13):
+// mu_r 0.1: 26.3 deg, 0.2: 31.8, 0.25: 33.3, 0.3: 32.9, 0.35: 32.9, 0.4: 38.1, against 31.4 deg
+// for the grid (repose 33 deg, read on the 8-neighbour stencil); rolling resistance 0.2-0.35
+// agrees within 3 degrees, the DEM's default 0.1 does not (5.1 degrees flatter). A pile of 600
+// spheres is about ten layers, so one pour's angle scatters by 1-2 degrees between neighbouring
+// mu_r.
+TEST(HybridSoil, DemPileAngleAgreesWithTheAvalanchesReposeAngle) {
+  const int nx = 40, ny = 40, count = 600;
+  const double z0 = 0.5, cx = 2.0, cy = 2.0;
+  HeightGrid grid = flatGrid(nx, ny, z0);
+  SoilSettings soil;
+  HybridSoil hybrid(soil, HybridSettings{}, kDx);
+  DemSettings ds;
+  ds.rollingResistance = 0.25;
+  DemWorld dem(ds);
+  const double r = hybrid.particleRadius(), m = hybrid.particleMass();
+  std::uint64_t lcg = 12345;  // Knuth's MMIX LCG, a fixed seed: the pour is the same every run
+  auto jitter = [&lcg]() {
+    lcg = lcg * 6364136223846793005ull + 1442695040888963407ull;
+    return static_cast<double>(lcg >> 11) * (2.0 / 9007199254740992.0) - 1.0;
+  };
+  int added = 0, steps = 0;
+  for (; steps < 4000; ++steps) {
+    const soil::DemState& s = dem.state();
+    if (added < count && steps % 3 == 0) {
+      double top = z0;  // top of the resting spheres near the axis
+      for (std::size_t i = 0; i < s.position.size(); ++i)
+        if (std::hypot(s.position[i].x() - cx, s.position[i].y() - cy) < 3.0 * r &&
+            s.velocity[i].norm() < 0.2)
+          top = std::max(top, s.position[i].z() + r);
+      dem.addParticle({cx + r * jitter(), cy + r * jitter(), top + 1.5 * r}, r, m);
+      ++added;
+    }
+    dem.step(kStep, &grid);
+    double vMax = 0.0;
+    for (const Eigen::Vector3d& v : s.velocity) vMax = std::max(vMax, v.norm());
+    if (added == count && vMax < 0.01) break;
+  }
+  std::vector<std::pair<double, double>> spheres;
+  for (const Eigen::Vector3d& p : dem.state().position) {
+    ASSERT_TRUE(p.x() > 0.0 && p.y() > 0.0 && p.x() < nx * kDx && p.y() < ny * kDx);
+    spheres.emplace_back(std::hypot(p.x() - cx, p.y() - cy), p.z() + r - z0);
+  }
+  const double demAngle = flankAngle(spheres, r);
+
+  HeightGrid relaxed = flatGrid(nx, ny, z0);
+  std::vector<std::pair<int, int>> column;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const Eigen::Vector2d c = relaxed.cellCenter(i, j);
+      if (std::hypot(c.x() - cx, c.y() - cy) < 0.25) column.emplace_back(i, j);
+    }
+  for (const auto& [i, j] : column)
+    relaxed.addMass(i, j, count * m / column.size(), soil.material.looseDensity);
+  soil::Avalanche avalanche(soil);
+  MassLedger ledger;
+  int relaxSteps = 0;
+  while (avalanche.relax(relaxed, ledger) > 0 && relaxSteps < 20000) ++relaxSteps;
+  std::vector<std::pair<double, double>> cells;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const Eigen::Vector2d c = relaxed.cellCenter(i, j);
+      cells.emplace_back(std::hypot(c.x() - cx, c.y() - cy), relaxed.height(i, j) - z0);
+    }
+  const double gridAngle = flankAngle(cells, kDx);
+  std::printf("repose: DEM pile %.2f deg (mu_r %.2f, %d steps), grid %.2f deg (%d relax steps)\n",
+              demAngle, ds.rollingResistance, steps, gridAngle, relaxSteps);
+  EXPECT_LT(steps, 4000);
+  EXPECT_LT(relaxSteps, 20000);
+  EXPECT_NEAR(demAngle, gridAngle, 3.0);
 }
 
 }  // namespace

@@ -1,0 +1,114 @@
+// Hybrid fidelity over the whole step on the default push: the ledger holds at every step, two
+// runs are bit-identical, no particle ends inside the grid or below bedrock, and once the dozer has
+// backed off and parked every particle has settled and merged back into the grid.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "src/Replay.h"
+#include "src/SceneLoader.h"
+#include "src/Simulation.h"
+
+using namespace soilbox;
+
+namespace {
+
+SceneConfig hybridScene() {
+  SceneConfig s = defaultScene();
+  s.sim.fidelity = Fidelity::Hybrid;
+  return s;
+}
+
+Replay pushReplay() { return Replay::parse(builtinPushReplay(), "<builtin push>"); }
+
+}  // namespace
+
+TEST(HybridPush, LedgerHoldsAndEveryParticleMergesOnceParked) {
+  Simulation sim(hybridScene(), pushReplay());
+  const long n = std::lround(22.0 / sim.scene().sim.step);  // the replay ends at 15 s: 7 s parked
+  double worst = 0.0, worstPenetration = 0.0;
+  for (long k = 0; k < n; ++k) {
+    sim.step();
+    worst = std::max(worst, std::fabs(sim.lastStep().massDrift));
+    ASSERT_LE(std::fabs(sim.lastStep().massDrift), 1e-9) << "step " << k;
+    const soil::DemState& p = sim.dem()->state();
+    for (std::size_t i = 0; i < p.position.size(); ++i) {
+      const Eigen::Vector3d& x = p.position[i];
+      const double bottom = x.z() - p.radius[i];
+      ASSERT_GE(bottom, sim.grid().bedrockHeightAt(x.x(), x.y()) - 0.5 * p.radius[i])
+          << "particle below bedrock at step " << k;
+      worstPenetration = std::max(worstPenetration, sim.grid().surfaceHeightAt(x.x(), x.y()) - bottom);
+    }
+  }
+  const soil::HybridStats& t = sim.hybrid()->totals();
+  std::printf("hybrid push: spawned %d, merged %d, removed %d, cap hits %d, peak alive %d, worst drift "
+              "%.2e, deepest particle bottom below the surface %.4f m\n",
+              t.spawned, t.merged, t.removed, t.capHits, sim.peakParticles(), worst, worstPenetration);
+  EXPECT_GT(t.spawned, 100) << "the push should turn cut soil into particles";
+  EXPECT_EQ(sim.dem()->particleCount(), 0) << "particles still alive after 7 s parked";
+  EXPECT_NEAR(sim.ledger().particleMass, 0.0, 1e-9 * sim.ledger().initialMass);
+}
+
+TEST(HybridPush, TwoRunsAreBitIdentical) {
+  Simulation a(hybridScene(), pushReplay());
+  Simulation b(hybridScene(), pushReplay());
+  for (int k = 0; k < 300; ++k) {
+    a.step();
+    b.step();
+  }
+  EXPECT_GT(a.dem()->particleCount() + a.hybrid()->totals().merged, 0);
+  EXPECT_EQ(a.grid().hash(), b.grid().hash());
+  EXPECT_EQ(a.stateHash(), b.stateHash());
+}
+
+namespace {
+
+// Mean horizontal soil force (N) on a kinematic blade pushed straight at constant depth and speed
+// through flat sand in hybrid mode, over the last 40% of the push (the steady phase).
+double steadyBladeForce(double depth, double width) {
+  const double dx = 0.1, h = 1.0 / 60.0, speed = 0.8, duration = 5.0;
+  soil::GridSpec spec{120, 60, dx, 0.0, 0.0};
+  const std::size_t n = static_cast<std::size_t>(spec.nx) * spec.ny;
+  soil::HeightGrid grid(spec, std::vector<double>(n, 0.0), std::vector<double>(n, -1.0), 1800.0);
+  soil::SoilSettings soilSettings;
+  soil::HybridSoil hybrid(soilSettings, soil::HybridSettings{}, dx);
+  soil::DemWorld dem(soil::DemSettings{});
+  soil::MassLedger ledger;
+  ledger.initialMass = grid.totalMass();
+  soil::ToolShape blade;
+  blade.halfExtents = {0.15, 0.5 * width, 0.65};
+  blade.linearVelocity = {speed, 0.0, 0.0};
+  const long steps = std::lround(duration / h);
+  double sum = 0.0;
+  int counted = 0;
+  for (long k = 0; k < steps; ++k) {
+    blade.pose.translation() = Eigen::Vector3d(1.0 + speed * h * k, 3.0, -depth + blade.halfExtents.z());
+    const std::vector<soil::ToolShape> tools{blade};
+    hybrid.spawn(tools, grid, dem, ledger, h);
+    dem.setTools(tools);
+    dem.step(h, &grid);
+    hybrid.settle(tools, grid, dem, ledger, h);
+    const soil::ToolLoad load = dem.toolLoad(0), cut = hybrid.gridLoad(0);
+    if (k >= 0.6 * steps) {
+      sum += std::hypot(load.force.x() + cut.force.x(), load.force.y() + cut.force.y());
+      ++counted;
+    }
+    EXPECT_LE(std::fabs(ledger.drift(grid.totalMass())), 1e-9);
+  }
+  return sum / counted;
+}
+
+}  // namespace
+
+// Issue 4: the steady horizontal blade force grows with the cut depth and with the blade width.
+TEST(HybridPush, SteadyBladeForceGrowsWithDepthAndWidth) {
+  const double shallow = steadyBladeForce(0.1, 1.5);
+  const double deep = steadyBladeForce(0.2, 1.5);
+  const double wide = steadyBladeForce(0.1, 3.0);
+  std::printf("steady horizontal blade force, 0.8 m/s: depth 0.1 m width 1.5 m %.0f N; depth 0.2 m "
+              "width 1.5 m %.0f N; depth 0.1 m width 3.0 m %.0f N\n",
+              shallow, deep, wide);
+  EXPECT_GT(shallow, 0.0);
+  EXPECT_GT(deep, 1.2 * shallow);
+  EXPECT_GT(wide, 1.2 * shallow);
+}
