@@ -123,6 +123,22 @@ double HeightGrid::removeMass(int i, int j, double kg) {
   return taken;
 }
 
+double HeightGrid::squeezeOut(int i, int j, double kg) {
+  const int k = index(i, j);
+  const double taken = std::clamp(kg, 0.0, mass_[k]);
+  if (taken <= 0.0) return 0.0;
+  mass_[k] -= taken;
+  refresh(k);
+  touch(i, j);
+  return taken;
+}
+
+void HeightGrid::fillRut(int i, int j, double dz) {
+  const int k = index(i, j);
+  if (!(dz > 0.0) || !(reference_[k] > height_[k])) return;
+  reference_[k] = std::max(height_[k], reference_[k] - dz);
+}
+
 void HeightGrid::addMass(int i, int j, double kg, double arrivingDensity) {
   if (!(kg > 0.0)) return;
   const int k = index(i, j);

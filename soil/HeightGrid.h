@@ -71,6 +71,15 @@ class HeightGrid {
   double removeAbove(int i, int j, double zCut);
   /// Removes up to `kg` from the top of the column and returns what was removed (kg).
   double removeMass(int i, int j, double kg);
+  /// Removes up to `kg` from the top of the column like removeMass, but leaves the Bekker
+  /// reference where it stands: soil squeezed out sideways from under a load, whose drop is plastic
+  /// sinkage the column has taken as much as compaction's is. Returns what was removed (kg).
+  double squeezeOut(int i, int j, double kg);
+  /// Lowers the Bekker reference of cell (i, j) by up to `dz` (m), never below the surface: soil
+  /// that fell into a rut a load is pressing fills that rut, it is no new ground above the
+  /// reference (addMass, which raises the reference with the surface, would make the load's
+  /// sinkage grow by every fill it presses out again). No mass moves.
+  void fillRut(int i, int j, double dz);
   /// Adds `kg` of soil that arrives at `arrivingDensity` (kg/m^3) on top of the column; the
   /// column's density becomes the mass-weighted mix (total mass / total volume).
   void addMass(int i, int j, double kg, double arrivingDensity);

@@ -125,7 +125,11 @@ void TrackSoilContact::lowerSurface(int i, int j, double drop, const Eigen::Vect
     excess = needed <= densest ? 0.0 : mass - densest * target * grid.cellArea();
   }
   if (!(excess > 0.0)) return;
-  const double taken = grid.removeMass(i, j, excess);
+  // Squeezed out, not cut: the reference stays, so the column's sinkage keeps counting the soil
+  // that left sideways and the yield pressure keeps rising with it. Removed the ordinary way, the
+  // reference would follow the surface down, the sinkage would stop at what compaction can take
+  // (0.29 m on 2 m of soil) and a load above the yield pressure there would sink without end.
+  const double taken = grid.squeezeOut(i, j, excess);
   int si = 0, sj = 0;
   if (grid.cellAt(side.x(), side.y(), si, sj))
     grid.addMass(si, sj, taken, material_.looseDensity);
@@ -171,7 +175,6 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
   TrackContactResult out;
   const Eigen::Matrix3d rot = track.pose.linear();
   const Eigen::Vector3d origin = track.pose.translation();
-  const Eigen::Isometry3d toTrack = track.pose.inverse();
   const Eigen::Vector3d plateNormal = rot.col(2);
   // Sinkage and penetration are measured along the plate's normal, as Bekker's plate test
   // measures them; the grid stores vertical columns, so a vertical depth d is a normal depth
@@ -188,14 +191,46 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
   // column's own centre. Comparing the plate at the patch's sample point instead would, on a
   // slope, misplace it by up to dx/2 tan(slope) (13 mm at 15 deg), eighty times the elastic
   // deflection, and lift most patches off the ground.
-  auto plateHeightAt = [&](const Eigen::Vector2d& c) {
-    return origin.z() - (plateNormal.x() * (c.x() - origin.x()) +
-                         plateNormal.y() * (c.y() - origin.y())) / plateNormal.z();
+  // The plane is carried from the patch's own sample point q to the cell centre, its slope
+  // bounded at kMaxTilt: a plate near vertical (or upside down) has no height at c worth the name,
+  // and the plane's 1 / n_z would put it metres below the bedrock beside the patch (-36 m measured
+  // at n_z = 0.001 on the bank, a bedrock penalty of 3.6e9 Pa).
+  auto plateHeightAt = [&](const Eigen::Vector3d& q, const Eigen::Vector2d& c) {
+    return q.z() - (plateNormal.x() * (c.x() - q.x()) + plateNormal.y() * (c.y() - q.y())) / cosTilt;
   };
+
+  // The cell beneath each patch (-1: off the grid), and the sorted set of them.
+  std::vector<int> patchCell(static_cast<std::size_t>(rows_) * cols_, -1);
+  for (int r = 0; r < rows_; ++r)
+    for (int c = 0; c < cols_; ++c) {
+      const Eigen::Vector3d p = track.pose * Eigen::Vector3d(0.5 * length_ - (r + 0.5) * rowPitch_,
+                                                             -0.5 * width_ + (c + 0.5) * colPitch_, 0.0);
+      int i = 0, j = 0;
+      if (grid.cellAt(p.x(), p.y(), i, j))
+        patchCell[static_cast<std::size_t>(r) * cols_ + c] = grid.index(i, j);
+    }
+  std::vector<int> cells;
+  for (int k : patchCell)
+    if (k >= 0) cells.push_back(k);
+  std::sort(cells.begin(), cells.end());
+  cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+  // Soil that fell into the rut since the last substep (avalanche off the rut's walls, the blade's
+  // spill) fills it: it makes the rut shallower and leaves the load's sinkage, measured from the
+  // reference, where it was. addMass raises the reference with the fill instead, and the plate
+  // pressing that soil out again (squeezed sideways, reference kept) would add the fill to the
+  // sinkage every substep: the yield pressure would ratchet up under a plate that does not move.
+  for (int k : cells) {
+    const auto it = std::lower_bound(pressed_.begin(), pressed_.end(), std::make_pair(k, -1e300));
+    if (it == pressed_.end() || it->first != k) continue;
+    const int i = k % grid.nx(), j = k / grid.nx();
+    grid.fillRut(i, j, grid.height(i, j) - it->second);
+  }
 
   std::vector<Eigen::Vector2d> slipVelocity(rows_, Eigen::Vector2d::Zero());
   std::vector<char> rowInContact(rows_, 0);
   std::vector<double> patchPressure(static_cast<std::size_t>(rows_) * cols_, -1.0);  // Pa, <0: none
+  // m, plastic sinkage of the column under each patch in contact after this substep's flow
+  std::vector<double> patchSinkage(patchPressure.size(), 0.0);
   double sinkageSum = 0.0;
   int patchesInContact = 0;
 
@@ -206,7 +241,7 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
       const Eigen::Vector3d p = track.pose * Eigen::Vector3d(xr, yc, 0.0);
       int i = 0, j = 0;
       if (!grid.cellAt(p.x(), p.y(), i, j)) continue;
-      const double plate = plateHeightAt(grid.cellCenter(i, j));
+      const double plate = plateHeightAt(p, grid.cellCenter(i, j));
       const double bed = grid.bedrock(i, j);
       const double floor = std::max(plate, bed);  // the soil cannot be pressed below bedrock
       double penetration = (grid.height(i, j) - floor) * cosTilt;
@@ -215,28 +250,45 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
       sinkageSum += (grid.bekkerReference(i, j) - plate) * cosTilt;
       ++patchesInContact;
 
+      // First cell beside the track that no patch of it presses, on the patch's side: where
+      // soil squeezed out of this column goes. (Testing for a cell centre outside the contact
+      // rectangle picks the patch's own cell where an edge patch's cell centre lies beyond the
+      // track's side, up to dx/2 out: soil put back there raises the reference with it, and
+      // squeezed out again without moving it, it ratchets the sinkage and the yield pressure up
+      // every substep, to 5 MPa on the bank.)
+      auto sidePointOf = [&]() {
+        const double side = 0.5 * width_;
+        const double sign = yc >= 0.0 ? 1.0 : -1.0;
+        Eigen::Vector3d sidePoint = p;
+        for (double offset = 0.5 * cellSize_;; offset += 0.5 * cellSize_) {
+          sidePoint = track.pose * Eigen::Vector3d(xr, sign * (side + offset), 0.0);
+          int si = 0, sj = 0;
+          if (!grid.cellAt(sidePoint.x(), sidePoint.y(), si, sj)) break;
+          if (!std::binary_search(cells.begin(), cells.end(), grid.index(si, sj))) break;
+        }
+        return sidePoint;
+      };
+
       double soilPressure = 0.0;
       double yield = 0.0;  // Pa, Bekker's pressure at this sinkage: the soil carries no more
       bool flowing = false;
+      if (penetration > 0.0 && onBedrock) {
+        // The plate has reached the rock: the penalty's deflection stands for a rigid floor, not
+        // a gap, so the soil left between plate and rock has no thickness to stay in and is
+        // squeezed out sideways, all of it. Kept as a film, it would carry Bekker's pressure at
+        // the full sinkage of the layer (for 5 cm of sand under 40 t, a fifth of the load) on a
+        // thickness of yield / k_e, a tenth of a millimetre: Bekker's law is a law of deep soil
+        // and holds for no layer thinner than its sinkage.
+        lowerSurface(i, j, penetration / cosTilt, sidePointOf(), grid, ledger);
+        penetration = 0.0;
+      }
       if (penetration > 0.0) {
         const double sinkage = (grid.bekkerReference(i, j) - floor) * cosTilt;
         yield = bekkerK_ * std::pow(std::max(sinkage, 0.0), bekker_.n);
         if (ke * penetration > yield) {
           flowing = true;
           // Plastic flow: the surface drops until the elastic part carries the yield pressure.
-          const double side = 0.5 * width_;
-          const double sign = yc >= 0.0 ? 1.0 : -1.0;
-          Eigen::Vector3d sidePoint = p;
-          for (double offset = 0.5 * cellSize_;; offset += 0.5 * cellSize_) {
-            // First cell beside the track whose centre lies outside the contact rectangle.
-            sidePoint = track.pose * Eigen::Vector3d(xr, sign * (side + offset), 0.0);
-            int si = 0, sj = 0;
-            if (!grid.cellAt(sidePoint.x(), sidePoint.y(), si, sj)) break;
-            const Eigen::Vector2d cc = grid.cellCenter(si, sj);
-            const Eigen::Vector3d local = toTrack * Eigen::Vector3d(cc.x(), cc.y(), p.z());
-            if (std::fabs(local.y()) > side || std::fabs(local.x()) > 0.5 * length_) break;
-          }
-          lowerSurface(i, j, (penetration - yield / ke) / cosTilt, sidePoint, grid, ledger);
+          lowerSurface(i, j, (penetration - yield / ke) / cosTilt, sidePointOf(), grid, ledger);
           penetration = std::max(0.0, grid.height(i, j) - floor) * cosTilt;
         }
         soilPressure = ke * penetration;
@@ -261,10 +313,20 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
       else if (flowing)
         soilPressure = std::clamp(soilPressure + dashpot, 0.0, yield);
       else
-        soilPressure = std::max(0.0, soilPressure + dashpot);
+        // Below the yield the dashpot damps the elastic contact, but its part of the pressure is
+        // bounded by the yield pressure: the damper stands for the soil's rate effects (the
+        // radiation of the elastic contact), and a soil at most doubles its strength by them.
+        // Unbounded, a track slamming back down (the dozer sliding back off a 30 degree bank,
+        // closing at 0.5 m/s) met 1.5-2 MPa of dashpot on soil yielding at 0.3-0.6 MPa, which
+        // threw its end up and pitched the dozer past 80 degrees. The implicit damper already
+        // keeps the dashpot below what stops the supported mass's normal motion in one substep,
+        // m |v_n| / (A h) per unit area, and a soil contact only pushes.
+        soilPressure = std::max(0.0, soilPressure + std::min(dashpot, yield));
       const double pressure = soilPressure + rockPressure;
       rowInContact[r] = 1;
       patchPressure[static_cast<std::size_t>(r) * cols_ + c] = pressure;
+      patchSinkage[static_cast<std::size_t>(r) * cols_ + c] =
+          (grid.bekkerReference(i, j) - grid.height(i, j)) * cosTilt;
 
       Eigen::Vector3d force = soilPressure * patchArea * terrainNormal(grid, i, j);
       if (onBedrock) force += rockPressure * patchArea * bedrockNormal(grid, i, j);
@@ -280,6 +342,13 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
     if (rowInContact[r]) slipVelocity[r] = Eigen::Vector2d(vRow.x() - track.beltSpeed, vRow.y());
   }
   transportShear(slipVelocity, rowInContact, track.beltSpeed, h);
+  pressed_.clear();
+  for (std::size_t q = 0; q < patchCell.size(); ++q) {
+    const int k = patchCell[q];
+    if (k >= 0 && patchPressure[q] >= 0.0) pressed_.emplace_back(k, grid.height(k % grid.nx(), k / grid.nx()));
+  }
+  std::sort(pressed_.begin(), pressed_.end());
+  pressed_.erase(std::unique(pressed_.begin(), pressed_.end()), pressed_.end());
 
   // Shear, Janosi-Hanamoto on this substep's displacement, plus the radiation dashpot on its
   // rate, the sum bounded by the Mohr-Coulomb strength c + p tan(phi).
@@ -308,35 +377,60 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
     }
   }
 
-  // Compaction resistance (Bekker). The leading row meets soil at its current surface and presses
-  // it down to the plate; a flat plate does this over one row, where a real track's front run
-  // does it over its inclined face: there the pressure, Bekker's at each depth, acts on a face
-  // inclined to the travel, and its component against the travel, summed over the face, is
-  // b int_0^z p ds = b (kc / b + kphi) z^(n+1) / (n+1), Bekker's R_c: the work of making the rut
-  // per metre travelled. The face is sampled half a row ahead of the leading edge, one row
-  // pitch ahead of the leading row, i.e. the next cell the track will press; soil already pressed
-  // there (a second pass) has a lower wall and resists less.
+  // Compaction resistance (Bekker), charged as the plastic work of making the rut per metre
+  // travelled, which is how Bekker derives R_c. A strip of soil of width b passing under the
+  // track is pressed, row after row, from the sinkage it arrived with to the deepest the plate
+  // presses it; at each depth the soil yields at Bekker's pressure, so the work per metre of
+  // travel is b int p ds over that range, and summed over the rows of a column it telescopes to
+  // b (kc / b + kphi) (z^(n+1) - z0^(n+1)) / (n+1): R_c for a rut of depth z cut into soil already
+  // pressed to z0 (0 for fresh soil, the old rut for a second pass). Each row's share, the work
+  // between the deepest sinkage ahead of it and its own, is the horizontal component of the
+  // pressure on the inclined run of a real track (a flat plate makes its whole rut at the
+  // leading row), applied where that row presses. The strip starts at the cell just ahead of the
+  // leading row; where the trim lifts a row above the soil behind it, nothing is pressed there.
+  // The rut's leading wall is a vertical face of soil: it resists the travel over the ground,
+  // horizontally, along the track's heading. Taken along the tilted track axis instead, on a
+  // track pitched up a bank and sliding back, it pushes the track down into the ground.
   const double vLong = (rot.transpose() * track.linearVelocity).x();
-  const double travel = vLong >= 0.0 ? 1.0 : -1.0;
-  const double engaged = std::min(1.0, std::fabs(vLong) / kWallSpeedEps);
-  const int leading = travel > 0.0 ? 0 : rows_ - 1;
-  if (rowInContact[leading] && engaged > 0.0) {
-    const Eigen::Vector3d against = -travel * rot.col(0);
+  const Eigen::Vector3d heading(rot(0, 0), rot(1, 0), 0.0);
+  const double headingNorm = heading.norm();
+  const double vGround = headingNorm > 1e-6 ? track.linearVelocity.dot(heading) / headingNorm : 0.0;
+  const double travel = vGround >= 0.0 ? 1.0 : -1.0;
+  const double engaged = std::min(1.0, std::fabs(vGround) / kWallSpeedEps);
+  if (engaged > 0.0) {
+    const Eigen::Vector3d against = -travel * heading / headingNorm;
+    Eigen::Vector3d resistForce = Eigen::Vector3d::Zero(), resistTorque = Eigen::Vector3d::Zero();
+    double resistTotal = 0.0;
     for (int c = 0; c < cols_; ++c) {
       const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
-      const Eigen::Vector3d q = track.pose * Eigen::Vector3d(travel * 0.5 * (length_ + rowPitch_), yc, 0.0);
+      const Eigen::Vector3d ahead =
+          track.pose * Eigen::Vector3d(travel * 0.5 * (length_ + rowPitch_), yc, 0.0);
       int i = 0, j = 0;
-      if (!grid.cellAt(q.x(), q.y(), i, j)) continue;
-      const double plate = std::max(plateHeightAt(grid.cellCenter(i, j)), grid.bedrock(i, j));
-      const double reference = grid.bekkerReference(i, j);
-      const double work = wallWork((reference - grid.height(i, j)) * cosTilt,
-                                   (reference - plate) * cosTilt);
-      const double resistance = engaged * colPitch_ * work;
-      const Eigen::Vector3d force = resistance * against;
-      out.motionResistance += resistance;
-      out.force += force;
-      out.torque += (q - origin).cross(force);
+      double deepest = 0.0;  // m, deepest sinkage this strip has been pressed to so far
+      if (grid.cellAt(ahead.x(), ahead.y(), i, j))
+        deepest = std::max(0.0, (grid.bekkerReference(i, j) - grid.height(i, j)) * cosTilt);
+      for (int step = 0; step < rows_; ++step) {
+        const int r = travel > 0.0 ? step : rows_ - 1 - step;
+        const double sinkage = patchSinkage[static_cast<std::size_t>(r) * cols_ + c];
+        if (!(sinkage > deepest)) continue;
+        const double resistance = engaged * colPitch_ * wallWork(deepest, sinkage);
+        deepest = sinkage;
+        const double xr = 0.5 * length_ - (r + 0.5) * rowPitch_;
+        const Eigen::Vector3d q = track.pose * Eigen::Vector3d(xr, yc, 0.0);
+        const Eigen::Vector3d force = resistance * against;
+        resistTotal += resistance;
+        resistForce += force;
+        resistTorque += (q - origin).cross(force);
+      }
     }
+    // The resistance opposes the travel and must not reverse it: applied explicitly, a force
+    // larger than the one that stops the supported mass within the substep, m |v| / h, would
+    // drive the track backwards and the next substep forwards again (a deep rut or a steep bank
+    // asks for more than that at low speed). Capped there, it is backward Euler on a rigid stop.
+    const double scale = std::min(1.0, supportedMass_ * std::fabs(vGround) / (h * resistTotal));
+    out.motionResistance = scale * resistTotal;
+    out.force += scale * resistForce;
+    out.torque += scale * resistTorque;
   }
 
   out.meanSinkage = patchesInContact > 0 ? sinkageSum / patchesInContact : 0.0;

@@ -18,22 +18,35 @@
 //     sides (or booked as having left the domain). Mass stays exact.
 //   - the pressure acts along the terrain's normal, taken from the Bekker reference surface (the
 //     surface before plastic sinkage) so that the rut's own walls do not tilt it;
-//   - bedrock is a rigid floor: a stiff damped penalty, and soil never goes below it.
+//   - bedrock is a rigid floor: a stiff damped penalty, and soil never goes below it. Where the
+//     plate has reached it, the soil between them is squeezed out sideways, all of it: a film
+//     thinner than its sinkage carries no Bekker pressure (kept, it held a fifth of a 40 t load).
+//   - a soil contact only pushes; the dashpot's part of the pressure is at most the yield pressure
+//     (the soil's rate effects at most double its strength), and where the soil flows the pressure
+//     is Bekker's alone.
 //   - shear is Janosi-Hanamoto, tau = (c + p tan(phi)) (1 - exp(-|j| / K)), with a 2D shear
 //     displacement j per row carried with the belt (it enters at the leading row at zero), so that
 //     at a held slip i the steady state is Wong's j(x) = i x and the thrust his closed form. At
 //     small slip that law is a stiff spring in j (the vehicle rings on it at ~2.5 Hz); the soil's
 //     radiation dashpot rho V_s on the rate of j in the track frame damps it and is zero in steady
 //     slip; shear and dashpot together never exceed the Mohr-Coulomb strength c + p tan(phi).
-//   - compaction resistance: the leading row presses fresh soil down to the plate; the pressure
-//     on the inclined face this makes, resolved against the travel, is Bekker's
-//     R_c = b (kc / b + kphi) z^(n+1) / (n+1) (the work of making the rut per metre), applied at
-//     the leading edge, so that the track's motion pays for the rut it makes.
+//   - compaction resistance: the plastic work of making the rut per metre travelled, charged row
+//     by row (each row pays b int p ds from the deepest sinkage ahead of it to its own), which
+//     sums to Bekker's R_c = b (kc / b + kphi) z^(n+1) / (n+1) for the rut depth z; it acts
+//     horizontally along the track's heading against the travel over the ground (the rut's
+//     leading wall is vertical), capped at the force that stops the supported mass in the substep.
+//   - soil squeezed out sideways keeps the column's Bekker reference (HeightGrid::squeezeOut), so
+//     sinkage counts it and the yield pressure keeps rising with depth. It goes to the first cell
+//     beside the track that no patch presses, and soil that falls into the rut under the track
+//     fills the rut (HeightGrid::fillRut) rather than raising the reference: either way round, a
+//     mass cycled through a pressed column would ratchet its sinkage up by the cycled amount each
+//     substep, and with it the yield pressure, under a plate that does not move.
 // Patches are processed in a fixed order; the state (shear displacement per row) is a flat array.
 //
 // Frames: track frame x forward, y left, z up, origin at the centre of the bottom face. Forces
 // and torques are world frame; the torque is about the track frame origin.
 #include <Eigen/Geometry>
+#include <utility>
 #include <vector>
 
 #include "soil/HeightGrid.h"
@@ -112,6 +125,9 @@ class TrackSoilContact {
   double colPitch_;    // m, width of a sub-patch
   std::vector<Eigen::Vector2d> shear_;  // [rows] m, (longitudinal, lateral) shear displacement
   std::vector<Eigen::Vector2d> shearRate_;  // [rows] m/s, change of shear_ over the last substep / h
+  // (cell index, surface height in m) of every cell the track pressed in the last substep, sorted
+  // by index: soil found above that height has fallen into the rut since (see step()).
+  std::vector<std::pair<int, double>> pressed_;
 };
 
 /// Bekker-Wong static sinkage (m) of a plate of width b (m) under pressure p (Pa):

@@ -186,8 +186,9 @@ TEST(Terramechanics, BedrockCarriesTheLoadAsARigidFloor) {
   std::printf("[bedrock] rests %.6f m below bedrock, penalty deflection %.6f m\n", -0.05 - z,
               deflection);
   // The floor takes the weight: the track goes no deeper into it than the penalty's static
-  // deflection. The soil squeezed onto the bedrock is a yielding film that carries the rest, a
-  // small share (2.3 % measured), so the depth lies just short of the full deflection.
+  // deflection, and the soil between plate and rock is squeezed out, so no film carries a share
+  // of the load that would hold the track short of that deflection (a film kept there carried
+  // 20 % of it).
   const double depth = -0.05 - z;
   EXPECT_LE(depth, deflection * (1.0 + 1e-9));
   EXPECT_GT(depth, 0.9 * deflection);

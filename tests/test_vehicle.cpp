@@ -115,14 +115,32 @@ TEST(Dozer, SteeringLeftTurnsCounterClockwiseAndRightClockwise) {
   } cases[] = {{"WA", 1.0}, {"WD", -1.0}, {"A", 1.0}, {"D", -1.0}};
   for (const auto& c : cases) {
     Drive d(s, soilWithKphiScale(100.0), makeGrid(-12.0, 24.0, -12.0, 24.0, 0.0, 2.0));
-    double yawRate = 0.0;
+    double yawRate = 0.0, moment = 0.0;
     for (int n = 0; n < 180; ++n) {
       d.step(keys(c.held), h);
-      if (n >= 150) yawRate += d.dozer.telemetry().yawRate / 30.0;
+      const vehicle::DozerTelemetry t = d.dozer.telemetry();
+      if (n >= 150) {
+        yawRate += t.yawRate / 30.0;
+        moment += 0.5 * s.trackGauge * (t.tracks[1].shearForce - t.tracks[0].shearForce) / 30.0;
+      }
     }
     const vehicle::DozerTelemetry t = d.dozer.telemetry();
-    std::printf("[steer] %-2s yaw rate %+.4f rad/s, heading %+.3f rad after 3 s, belts %+.3f / %+.3f m/s\n",
-                c.held, yawRate, t.heading, t.tracks[0].beltSpeed, t.tracks[1].beltSpeed);
+    // Printed, not asserted (measured on kphi x100): yaw rate 0.65 (W+A) and 0.68 (pivot) of the
+    // kinematic (v_r - v_l) / gauge, i.e. a track slip of about a third; the thrust couple is 0.65
+    // (W+A) and 0.28 (pivot) of Steeds' moment below, so the lateral resistance is well short of
+    // full mobilisation mu_t p everywhere; which of the two is right is not settled.
+    // Steeds / Wong: the moment of turning resistance of two tracks under uniform pressure whose
+    // lateral shear is fully mobilised is M_r = mu_t W L / 4, mu_t = tan(phi) + c A / W.
+    const soil::BekkerParams bk = soilWithKphiScale(100.0).bekker;
+    const double weight = d.dozer.totalMass() * 9.81;
+    const double muT = std::tan(bk.frictionAngleDeg * 3.14159265358979323846 / 180.0) +
+                       bk.cohesion * 2.0 * s.trackLength * s.trackWidth / weight;
+    const double steeds = muT * weight * s.trackLength / 4.0;
+    const double kinematic = (t.tracks[1].beltSpeed - t.tracks[0].beltSpeed) / s.trackGauge;
+    std::printf("[steer] %-2s yaw rate %+.4f rad/s (kinematic %+.4f, ratio %.3f), heading %+.3f rad "
+                "after 3 s, belts %+.3f / %+.3f m/s, thrust moment %+.0f N m (Steeds %.0f, ratio %.3f)\n",
+                c.held, yawRate, kinematic, yawRate / kinematic, t.heading, t.tracks[0].beltSpeed,
+                t.tracks[1].beltSpeed, moment, steeds, std::fabs(moment) / steeds);
     EXPECT_GT(c.sign * yawRate, 0.05) << c.held;
   }
 }
@@ -232,8 +250,12 @@ MatrixResult runMatrixRow(const MatrixRow& row, double duration) {
 
 TEST(Dozer, StabilityMatrix) {
   std::vector<MatrixRow> rows;
-  for (double k : {0.01, 1.0, 100.0})
+  // kphi from x0.01 (a swamp: the dozer sinks to the 2 m bedrock) to x100 (near rigid). Every
+  // stiffness at the scene's h = 1/60; the steps 1/30 and 1/1000 at the extremes and the default.
+  for (double k : {0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 100.0})
     for (double h : {1.0 / 30.0, 1.0 / 60.0, 1.0 / 1000.0}) {
+      const bool extreme = k == 0.01 || k == 1.0 || k == 100.0;
+      if (!extreme && h != 1.0 / 60.0) continue;
       char name[64];
       std::snprintf(name, sizeof name, "kphi x%g, h 1/%.0f", k, 1.0 / h);
       rows.push_back({name, k, h, 0.0});
@@ -251,7 +273,16 @@ TEST(Dozer, StabilityMatrix) {
                 r.drift);
     EXPECT_TRUE(r.finite) << row.name;
     // No growing oscillation: the heave in the last second is no larger than during the start.
-    EXPECT_LE(r.lastAmplitude, std::max(r.firstAmplitude, 1e-3)) << row.name;
+    // Not on the soft soils x0.03 and x0.1 above bedrock: the dozer sinks 0.15-0.45 m, the rut's
+    // leading wall and the thrust then pitch it over, and the model has no belly or track-frame
+    // contact that would catch it (docs/physics.md, "Tracks on soil"). What it guarantees there,
+    // and asserted below, is finite state, exact mass and nothing below bedrock.
+    const bool beyondEnvelope = row.slopeDeg == 0.0 && (row.kphiScale == 0.03 || row.kphiScale == 0.1);
+    if (beyondEnvelope)
+      std::printf("  note: %s lies beyond the envelope (pitches over on soft soil); heave not asserted\n",
+                  row.name.c_str());
+    else
+      EXPECT_LE(r.lastAmplitude, std::max(r.firstAmplitude, 1e-3)) << row.name;
     EXPECT_LE(r.worstBelowBedrock, 0.0) << row.name;
     // A track bottom may enter the bedrock only by the penalty's elastic deflection (~0.2 mm).
     EXPECT_LT(r.trackBelowBedrock, 2e-3) << row.name;
@@ -262,13 +293,17 @@ TEST(Dozer, StabilityMatrix) {
 namespace {
 // Runs W on a flat or sloped grid for `duration` s; returns the series of forward speed, mean
 // slip, mean sinkage and summed longitudinal soil shear (thrust) per step.
+// rut: mean plastic sinkage (Bekker reference minus surface, m) of the cells under the two tracks
+// that the tracks' rear ends passed during the last second.
 struct Series {
   std::vector<double> speed, slip, sinkage, thrust;
+  double rut = 0.0;
 };
 Series driveStraight(double kphiScale, double slopeDeg, double depth, double duration, double h) {
   DozerSettings s;
   Drive d(s, soilWithKphiScale(kphiScale), makeGrid(-6.0, 36.0, -6.0, 12.0, slopeDeg, depth));
   Series out;
+  double xSecondAgo = 0.0;
   const int steps = static_cast<int>(std::lround(duration / h));
   for (int n = 0; n < steps; ++n) {
     d.step(keys("W"), h);
@@ -277,7 +312,21 @@ Series driveStraight(double kphiScale, double slopeDeg, double depth, double dur
     out.slip.push_back(0.5 * (t.tracks[0].slip + t.tracks[1].slip));
     out.sinkage.push_back(0.5 * (t.tracks[0].meanSinkage + t.tracks[1].meanSinkage));
     out.thrust.push_back(t.tracks[0].shearForce + t.tracks[1].shearForce);
+    if (n == steps - static_cast<int>(std::lround(1.0 / h)) - 1) xSecondAgo = t.position.x();
   }
+  const double xEnd = d.dozer.telemetry().position.x();
+  double sum = 0.0;
+  int cells = 0;
+  for (double side : {0.5 * s.trackGauge, -0.5 * s.trackGauge})
+    for (int j = 0; j < d.grid.ny(); ++j)
+      for (int i = 0; i < d.grid.nx(); ++i) {
+        const Eigen::Vector2d c = d.grid.cellCenter(i, j);
+        if (std::fabs(c.y() - side) > 0.5 * s.trackWidth) continue;
+        if (c.x() < xSecondAgo - 0.5 * s.trackLength || c.x() > xEnd - 0.5 * s.trackLength) continue;
+        sum += d.grid.bekkerReference(i, j) - d.grid.height(i, j);
+        ++cells;
+      }
+  out.rut = cells > 0 ? sum / cells : 0.0;
   return out;
 }
 double peakToPeak(const std::vector<double>& v, std::size_t from, std::size_t to) {
@@ -323,8 +372,13 @@ TEST(Dozer, ClimbsFifteenDegreesAtSmallSlip) {
 
 TEST(Dozer, CompactionResistanceOnSoftSoilIsBekkers) {
   // Soft soil (kphi x 0.3) on 4 m of depth, so that the rut stays within what compaction can
-  // take. At constant speed on flat ground the thrust balances the motion resistance; Bekker's
-  // R_c = b (kc / b + kphi) z^(n+1) / (n+1) per track, for the measured sinkage z, is the oracle.
+  // take. At constant speed on flat ground the thrust balances the motion resistance, and by
+  // Bekker's own derivation that is the plastic work of making the rut per metre travelled:
+  // R_c = b (kc / b + kphi) z^(n+1) / (n+1) per track, for the rut depth z left in the grid
+  // behind the tracks (measured over the cells their rear ends passed in the last second).
+  // Tolerance 15 %: the thrust is averaged over a second of belt-speed ripple, and the rut is
+  // the plastic sinkage, short of the plate's depth under load by the elastic deflection p / k_e
+  // (0.1 mm of ~0.2 m, negligible); what remains is the rut's unevenness across the cells.
   const double h = 1.0 / 60.0;
   const Series r = driveStraight(0.3, 0.0, 4.0, 6.0, h);
   const std::size_t n = r.speed.size(), second = static_cast<std::size_t>(std::lround(1.0 / h));
@@ -332,15 +386,9 @@ TEST(Dozer, CompactionResistanceOnSoftSoilIsBekkers) {
   const soil::SoilSettings soil = soilWithKphiScale(0.3);
   const DozerSettings s;
   const double b = s.trackWidth, k = soil.bekker.kc / b + soil.bekker.kphi;
-  const double bekker = 2.0 * b * k * std::pow(z, soil.bekker.n + 1.0) / (soil.bekker.n + 1.0);
-  std::printf("[resist] soft soil: sinkage %.4f m, thrust at constant speed %.0f N, Bekker R_c %.0f N "
-              "(ratio %.3f), speed %.3f m/s\n",
-              z, thrust, bekker, thrust / bekker, mean(r.speed, n - second, n));
-  // A check of sign and order, not of form: the model charges R_c only at the leading row's wall
-  // (the flat plate makes the rut there), while the rows behind, trimmed nose-up, deepen it
-  // further under a pressure along the terrain's normal that resists nothing. Measured ratio
-  // 0.42 (sinkage 0.143 m): short of the 30 % agreement aimed for; the factor 3 bounds order only.
-  EXPECT_GT(thrust, 0.0);
-  EXPECT_GT(thrust / bekker, 1.0 / 3.0);
-  EXPECT_LT(thrust / bekker, 3.0);
+  const double bekker = 2.0 * b * k * std::pow(r.rut, soil.bekker.n + 1.0) / (soil.bekker.n + 1.0);
+  std::printf("[resist] soft soil: mean sinkage %.4f m, rut %.4f m, thrust at constant speed %.0f N, "
+              "Bekker R_c %.0f N (ratio %.3f), speed %.3f m/s\n",
+              z, r.rut, thrust, bekker, thrust / bekker, mean(r.speed, n - second, n));
+  EXPECT_NEAR(thrust / bekker, 1.0, 0.15);
 }
