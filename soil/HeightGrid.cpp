@@ -5,6 +5,8 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "soil/Hash.h"
+
 namespace soil {
 
 void CellRect::include(int i, int j) {
@@ -177,19 +179,12 @@ double HeightGrid::totalVolume() const {
 }
 
 std::uint64_t HeightGrid::hash() const {
-  std::uint64_t h = 1469598103934665603ull;
-  auto mix = [&h](const void* data, std::size_t bytes) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    for (std::size_t b = 0; b < bytes; ++b) {
-      h ^= p[b];
-      h *= 1099511628211ull;
-    }
-  };
-  mix(mass_.data(), mass_.size() * sizeof(double));
-  mix(density_.data(), density_.size() * sizeof(double));
-  mix(reference_.data(), reference_.size() * sizeof(double));
-  mix(disturbed_.data(), disturbed_.size());
-  return h;
+  Fnv1a h;
+  h.mix(mass_);
+  h.mix(density_);
+  h.mix(reference_);
+  h.mix(disturbed_);
+  return h.value();
 }
 
 CellRect HeightGrid::takeTouched() {

@@ -4,8 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <stdexcept>
+
+#include "soil/Hash.h"
 
 namespace vehicle {
 
@@ -368,41 +369,30 @@ std::vector<BodyBox> Dozer::bodyBoxes() const {
 }
 
 namespace {
-struct Fnv {
-  std::uint64_t h = 1469598103934665603ull;
-  void add(double v) {
-    unsigned char bytes[sizeof(double)];
-    std::memcpy(bytes, &v, sizeof(double));
-    for (unsigned char b : bytes) {
-      h ^= b;
-      h *= 1099511628211ull;
-    }
-  }
-  void add(const btVector3& v) {
-    add(v.x());
-    add(v.y());
-    add(v.z());
-  }
-};
+// Adds a Bullet vector to a digest.
+void mixVector(soil::Fnv1a& f, const btVector3& v) {
+  const double xyz[3] = {v.x(), v.y(), v.z()};
+  f.mix(xyz, sizeof xyz);
+}
 }  // namespace
 
 std::uint64_t Dozer::stateHash() const {
-  Fnv f;
+  soil::Fnv1a f;
   for (const auto& b : world_->bodies()) {
     const btTransform& t = b->getWorldTransform();
-    f.add(t.getOrigin());
-    for (int i = 0; i < 3; ++i) f.add(t.getBasis()[i]);
-    f.add(b->getLinearVelocity());
-    f.add(b->getAngularVelocity());
+    mixVector(f, t.getOrigin());
+    for (int i = 0; i < 3; ++i) mixVector(f, t.getBasis()[i]);
+    mixVector(f, b->getLinearVelocity());
+    mixVector(f, b->getAngularVelocity());
   }
-  for (double v : beltSpeed_) f.add(v);
-  f.add(liftSpeed_);
+  f.mix(beltSpeed_.data(), sizeof(double) * beltSpeed_.size());
+  f.mix(&liftSpeed_, sizeof liftSpeed_);
   for (const soil::TrackSoilContact& c : contacts_)
     for (int r = 0; r < c.rows(); ++r) {
-      f.add(c.shearDisplacement(r).x());
-      f.add(c.shearDisplacement(r).y());
+      const Eigen::Vector2d j = c.shearDisplacement(r);
+      f.mix(j.data(), 2 * sizeof(double));
     }
-  return f.h;
+  return f.value();
 }
 
 bool Dozer::finite() const {

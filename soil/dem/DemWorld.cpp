@@ -6,6 +6,7 @@
 
 #include "soil/dem/ContactSolver.h"
 #include "soil/dem/Narrowphase.h"
+#include "soil/Hash.h"
 
 namespace soil {
 
@@ -205,14 +206,8 @@ double DemWorld::elasticEnergy(const HeightGrid* grid) const {
 }
 
 std::uint64_t DemWorld::hash() const {
-  std::uint64_t h = 1469598103934665603ull;
-  auto mix = [&h](const void* data, std::size_t bytes) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    for (std::size_t b = 0; b < bytes; ++b) {
-      h ^= p[b];
-      h *= 1099511628211ull;
-    }
-  };
+  Fnv1a h;
+  const auto mix = [&h](const void* data, std::size_t bytes) { h.mix(data, bytes); };
   const DemState& s = state_;
   auto mixVectors = [&mix](const std::vector<Eigen::Vector3d>& a) {
     for (const auto& v : a) mix(v.data(), 3 * sizeof(double));
@@ -232,7 +227,7 @@ std::uint64_t DemWorld::hash() const {
     mix(c.tangent.data(), 3 * sizeof(double));
     mix(c.rolling.data(), 3 * sizeof(double));
   }
-  return h;
+  return h.value();
 }
 
 }  // namespace soil
