@@ -6,6 +6,9 @@
 #include <stdexcept>
 #include <utility>
 
+#include "soil/Geometry.h"
+#include "soil/Hash.h"
+
 namespace soil {
 
 namespace {
@@ -26,29 +29,6 @@ std::uint64_t mix64(std::uint64_t x) {
 // Uniform in [-1, 1) from the top 53 bits of a hash.
 double signedUnit(std::uint64_t h) {
   return static_cast<double>(h >> 11) * (2.0 / 9007199254740992.0) - 1.0;
-}
-
-// Closest point to p on triangle abc (Ericson, "Real-Time Collision Detection", 2005, 5.1.5).
-Vector3d closestOnTriangle(const Vector3d& p, const Vector3d& a, const Vector3d& b,
-                           const Vector3d& c) {
-  const Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0.0 && d2 <= 0.0) return a;
-  const Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0.0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) return a + ab * (d1 / (d1 - d3));
-  const Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0.0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) return a + ac * (d2 / (d2 - d6));
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0)
-    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-  const double denom = 1.0 / (va + vb + vc);
-  return a + ab * (vb * denom) + ac * (vc * denom);
 }
 
 // Range of quads (and so of samples) of the triangulated surface within `reach` of (x, y): quads
@@ -797,18 +777,11 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
 }
 
 std::uint64_t HybridSoil::hash() const {
-  std::uint64_t h = 1469598103934665603ull;
-  auto mix = [&h](const void* data, std::size_t bytes) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    for (std::size_t b = 0; b < bytes; ++b) {
-      h ^= p[b];
-      h *= 1099511628211ull;
-    }
-  };
-  mix(timerId_.data(), timerId_.size() * sizeof(std::uint32_t));
-  mix(slowTime_.data(), slowTime_.size() * sizeof(double));
-  mix(&calls_, sizeof(calls_));
-  return h;
+  Fnv1a h;
+  h.mix(timerId_);
+  h.mix(slowTime_);
+  h.mix(&calls_, sizeof(calls_));
+  return h.value();
 }
 
 }  // namespace soil
