@@ -108,8 +108,9 @@ struct HybridSettings {
   /// the tool is pushing stays particles (a tool under settleSpeed has no margin). Two diameters
   /// at the default 5 cm radius (numerical choice).
   double toolMargin = 0.2;
-  /// -, most particles alive at once. At 7.5 ms a step per 1,000 particles (docs/dem.md, our DEM
-  /// on a 2-core EPYC) 2,000 keep the DEM at about 15 ms, inside the 16.7 ms of a real-time step.
+  /// -, most particles alive at once. A settled pile costs 1.74 ms a step per 1,000 particles and a
+  /// collapsing one about 7.5 ms (docs/dem.md, our DEM on a 2-core EPYC): 2,000 freshly pushed
+  /// particles keep the DEM at about 15 ms, inside the 16.7 ms of a real-time step.
   int particleCap = 2000;
   /// -, a particle rests on the grid when its clearance to the surface is at most this times its
   /// radius: 2.5 mm at r = 5 cm, thirty times the Hertz static overlap on the grid (85 um,
