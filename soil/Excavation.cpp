@@ -201,15 +201,30 @@ EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, dou
 
 GridExcavator::GridExcavator(const SoilSettings& s) : settings_(s) {}
 
+void GridExcavator::trackBank(const HeightGrid& grid) {
+  const std::size_t n = static_cast<std::size_t>(grid.nx()) * static_cast<std::size_t>(grid.ny());
+  if (bank_.size() == n) return;
+  bank_.resize(n);
+  for (int j = 0; j < grid.ny(); ++j)
+    for (int i = 0; i < grid.nx(); ++i) bank_[grid.index(i, j)] = grid.height(i, j);
+}
+
+ToolLoad GridExcavator::cuttingLoad(const ToolShape& tool, const HeightGrid& grid,
+                                    const DeformationZone& zone) {
+  trackBank(grid);
+  for (const CutCell& cell : zone.cells) {
+    const int k = grid.index(cell.i, cell.j);
+    bank_[k] = std::min(bank_[k], std::min(grid.height(cell.i, cell.j), cell.cutHeight));
+  }
+  const double sigma = zone.frame.along.dot(tool.linearVelocity.head<2>()) < 0.0 ? -1.0 : 1.0;
+  ExcavationStep unused;
+  return resistance(tool, grid, zone.frame, sigma, false, unused);
+}
+
 ExcavationStep GridExcavator::step(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger,
                                    double h) {
   ExcavationStep out;
-  const std::size_t n = static_cast<std::size_t>(grid.nx()) * static_cast<std::size_t>(grid.ny());
-  if (bank_.size() != n) {
-    bank_.resize(n);
-    for (int j = 0; j < grid.ny(); ++j)
-      for (int i = 0; i < grid.nx(); ++i) bank_[grid.index(i, j)] = grid.height(i, j);
-  }
+  trackBank(grid);
   const double dx = grid.dx();
   const DeformationZone zone =
       findDeformationZone(tool, grid, settings_.excavation.marginCells * dx, h);
@@ -249,7 +264,7 @@ ExcavationStep GridExcavator::step(const ToolShape& tool, HeightGrid& grid, Mass
   std::sort(sources.begin(), sources.end());
   sources.erase(std::unique(sources.begin(), sources.end()), sources.end());
   cascade(tool, grid, ledger, frame, sigma, std::move(sources));
-  out.load = resistance(tool, grid, frame, sigma, out);
+  out.load = resistance(tool, grid, frame, sigma, true, out);
   return out;
 }
 
@@ -376,7 +391,7 @@ void GridExcavator::cascade(const ToolShape& tool, HeightGrid& grid, MassLedger&
 }
 
 ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid,
-                                   const PushFrame& frame, double sigma,
+                                   const PushFrame& frame, double sigma, bool withBerm,
                                    ExcavationStep& out) const {
   ToolLoad load;
   const double dx = grid.dx();
@@ -437,7 +452,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
   const double tB =
       ((tool.pose * Eigen::Vector3d(sigma * e.x(), e.y(), -e.z())).head<2>() - frame.origin)
           .dot(frame.across);
-  if (std::fabs(tB - tA) > 1e-9) {
+  if (withBerm && std::fabs(tB - tA) > 1e-9) {
     Eigen::Vector2d lo = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
     Eigen::Vector2d hi = -lo;
     for (double s : {lead, lead + sigma * zoneLength}) {

@@ -142,16 +142,28 @@ class GridExcavator {
   /// footprint also covers the distance the tool moved during it, so a fast tool skips no cell.
   ExcavationStep step(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger, double h);
 
- private:
-  // Rolls the soil above the repose cone off each source (a berm-row cell, see the note at the
-  // top) onto the cells ahead of and beside the blade; what stands above the blade's top edge
-  // falls behind it.
+  /// Hybrid mode's share of the load: the bank-cutting term alone (the berm is particles there and
+  /// loads the tool through the DEM), for the cut `tool` is about to make of `zone` (its
+  /// findDeformationZone on `grid`). Moves no mass; records the cut cells' new level (the tool's
+  /// lower boundary) as their bank.
+  ToolLoad cuttingLoad(const ToolShape& tool, const HeightGrid& grid, const DeformationZone& zone);
+
+  /// Rolls the soil above the repose cone off each source (a berm-row cell index, see the note at
+  /// the top) onto the cells ahead of and beside the blade; what stands above the blade's top edge
+  /// falls behind it. frame: the zone's push frame; sigma: +1 cutting with the working face, -1
+  /// with the back. Soil rolling past the grid's border goes to ledger.leftDomain.
   void cascade(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger, const PushFrame& frame,
                double sigma, std::vector<int> sources) const;
 
-  // Load on the tool cutting with its leading face (sigma = +1 the working face, -1 the back).
+ private:
+  // Sizes bank_ to `grid` and takes its surface as the bank on the first call.
+  void trackBank(const HeightGrid& grid);
+
+
+  // Load on the tool cutting with its leading face (sigma = +1 the working face, -1 the back):
+  // the cutting term, plus the berm term when withBerm.
   ToolLoad resistance(const ToolShape& tool, const HeightGrid& grid, const PushFrame& frame,
-                      double sigma, ExcavationStep& out) const;
+                      double sigma, bool withBerm, ExcavationStep& out) const;
 
   SoilSettings settings_;
   std::vector<double> bank_;  // [nx*ny] m, top of the bank soil per cell as last seen

@@ -245,6 +245,7 @@ void HybridSoil::accumulate(const HybridStats& s) {
   totals_.jammed += s.jammed;
   totals_.capHits += s.capHits;
   totals_.removed += s.removed;
+  totals_.lifted += s.lifted;
   totals_.alive = s.alive;
   totals_.spawnedMass += s.spawnedMass;
   totals_.mergedMass += s.mergedMass;
@@ -285,6 +286,8 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
   }
   const DeformationZone zone =
       findDeformationZone(tool, grid, soil_.excavation.marginCells * dx, h);
+  // The bank resists the cut whether or not the cut soil finds room as spheres.
+  gridLoads_[t] = excavator_.cuttingLoad(tool, grid, zone);
   if (zone.cells.empty()) return;
   const PushFrame& frame = zone.frame;
   // The leading face is the one the tool moves into; at rest the working face (as grid mode).
@@ -317,8 +320,12 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
 
   long wanted = static_cast<long>(std::floor(cut / unitMass_));
   while (wanted > 0 && static_cast<double>(wanted) * unitMass_ > cut) --wanted;
-  const long count = std::min<long>(wanted, room);
-  if (count < wanted) ++out.capHits;
+  // A tool slower than settleSpeed cuts only soil that arrived in its footprint (a merge beside it,
+  // the avalanche): that soil is pushed aside as grid soil, not spawned, or a parked blade would
+  // keep turning the merges of the particles resting against it into particles again.
+  const bool moving = toolMoves(tool, tool.pose.translation(), settings_.settleSpeed);
+  const long count = moving ? std::min<long>(wanted, room) : 0;
+  if (moving && count < wanted) ++out.capHits;
 
   // The planned deposit of `kg` into the berm row, as heights (raise_) and as per-cell shares.
   if (raise_.size() != static_cast<std::size_t>(grid.nx() * grid.ny()))
@@ -426,18 +433,25 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
     }
   }
 
-  // Apply: the deposit first (its planned heights are what the sites were checked against).
+  // Apply: the deposit first (its planned heights are what the sites were checked against), rolled
+  // off the berm row at the repose angle as grid mode does, else a cut that finds no room for its
+  // spheres (a dense berm of particles ahead of the face) would stack them as one column.
   const double deposit = cut - static_cast<double>(sites.size()) * unitMass_;
+  std::vector<int> sources;
   for (std::size_t c = 0; c < nc; ++c) {
     if (target[c] >= 0) raise_[target[c]] = 0.0;
     if (!(share[c] > 0.0)) continue;
     if (target[c] >= 0) {
       const int ti = target[c] % grid.nx(), tj = target[c] / grid.nx();
       grid.addMass(ti, tj, share[c], soil_.material.looseDensity);
+      sources.push_back(target[c]);
     } else {
       ledger.leftDomain += share[c];
     }
   }
+  std::sort(sources.begin(), sources.end());
+  sources.erase(std::unique(sources.begin(), sources.end()), sources.end());
+  excavator_.cascade(tool, grid, ledger, frame, sigma, std::move(sources));
   out.deferredMass += deposit;
   for (const Eigen::Vector3d& p : sites) {
     dem.addParticle(p, r, unitMass_, tool.velocityAt(p));
@@ -575,10 +589,11 @@ void HybridSoil::bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger,
 
 void HybridSoil::updateTimers(const DemState& s, const HeightGrid& grid, double h) {
   std::vector<double> slow(s.id.size(), 0.0);
+  std::vector<Eigen::Vector3d> anchor(s.id.size());
   std::size_t o = 0;
   for (std::size_t k = 0; k < s.id.size(); ++k) {
     while (o < timerId_.size() && timerId_[o] < s.id[k]) ++o;
-    const double before = o < timerId_.size() && timerId_[o] == s.id[k] ? slowTime_[o] : 0.0;
+    const bool timing = o < timerId_.size() && timerId_[o] == s.id[k] && slowTime_[o] > 0.0;
     // Rolling is spin about an axis in the support's tangent plane; spin about the support's
     // normal (free in the DEM) is left out. The support is the grid when the particle touches it
     // (its contact normal, tilted wherever a merge has stepped the surface), else the vertical.
@@ -589,12 +604,21 @@ void HybridSoil::updateTimers(const DemState& s, const HeightGrid& grid, double 
         !(surfaceClearance(grid.spec(), GridHeights{grid}, s.position[k], touch, &n) < touch))
       n = Eigen::Vector3d::UnitZ();
     const Eigen::Vector3d& w = s.angularVelocity[k];
-    const bool still = s.velocity[k].norm() < settings_.settleSpeed &&
-                       (w - w.dot(n) * n).norm() * r < settings_.settleSpin;
-    slow[k] = still ? before + h : 0.0;
+    const bool notRolling = (w - w.dot(n) * n).norm() * r < settings_.settleSpin;
+    // The timer starts when the particle is slow and not rolling; once it runs, what counts is the
+    // mean speed since it started (the displacement from where it started over the time): a
+    // sphere lodged in a crease between merged columns can rattle or rock at a few cm/s, above
+    // the thresholds now and then, while it stays put. A sphere that really moves or rolls away
+    // leaves its starting point at its speed, and a bounce's apex is slow for a step only.
+    const bool still =
+        timing ? (s.position[k] - anchor_[o]).norm() < settings_.settleSpeed * (slowTime_[o] + h)
+               : s.velocity[k].norm() < settings_.settleSpeed && notRolling;
+    slow[k] = still ? (timing ? slowTime_[o] : 0.0) + h : 0.0;
+    anchor[k] = still && timing ? anchor_[o] : s.position[k];
   }
   timerId_ = s.id;
   slowTime_.swap(slow);
+  anchor_.swap(anchor);
 }
 
 HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& grid,
@@ -631,7 +655,8 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
   }
 
   // Candidates: slow long enough, clear of every tool's no-merge zone.
-  std::vector<std::uint8_t> candidate(n, 0), onGrid(n, 0);
+  // Joinable: slow this step and clear of the tools (a merge's rise may pull it in, rule (4)).
+  std::vector<std::uint8_t> candidate(n, 0), joinable(n, 0), onGrid(n, 0);
   double rMax = 0.0;
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
   Eigen::Vector3d hi = -lo;
@@ -640,17 +665,24 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
     rMax = std::max(rMax, s.radius[i]);
     lo = lo.cwiseMin(s.position[i]);
     hi = hi.cwiseMax(s.position[i]);
-    if (slowTime_[i] < settings_.settleTime) continue;
+    if (!(slowTime_[i] > 0.0)) continue;
     bool clearOfTools = true;
     for (const ToolShape& t : tools)
       if (toolMoves(t, s.position[i], settings_.settleSpeed) &&
           boxDistance(t, s.position[i]) - s.radius[i] <= settings_.toolMargin)
         clearOfTools = false;
     if (!clearOfTools) continue;
+    joinable[i] = 1;
+    if (slowTime_[i] < settings_.settleTime) continue;
     candidate[i] = 1;
     const double r = s.radius[i];
     const double restGap = settings_.restGap * r;
     onGrid[i] = surfaceClearance(spec, GridHeights{grid}, s.position[i], r + restGap) - r <= restGap;
+    // Soil that spilled onto a parked tool (resting on a face that looks up) merges as if on the
+    // grid: into the cell beneath, where the tool's next cut pushes it aside as grid soil.
+    for (const ToolShape& t : tools)
+      onGrid[i] = onGrid[i] || (boxDistance(t, s.position[i]) - r <= restGap &&
+                                boxNormal(t, s.position[i]).z() > 0.5);
   }
 
   std::vector<int> order;  // candidates bottom up, ties by index
@@ -665,84 +697,122 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
     LinkedCells near(lo, hi, 2.0 * rMax * (1.0 + settings_.restGap));
     for (int i = 0; i < n; ++i)
       if (cellOf[i] >= 0) near.insert(s.position[i], s.radius[i], i);
+    const double contactReach = 1.0 + 0.5 * settings_.restGap;
     std::vector<std::vector<int>> lowerOf(n);
     for (int i : order) {
       const Eigen::Vector3d& p = s.position[i];
       near.forEachNear(p, [&](const LinkedCells::Entry& q) {
         if (q.tag == i || !(q.p.z() < p.z())) return;
-        const double reach = (s.radius[i] + q.r) * (1.0 + 0.5 * settings_.restGap);
+        const double reach = (s.radius[i] + q.r) * contactReach;
         if ((q.p - p).squaredNorm() <= reach * reach) lowerOf[i].push_back(q.tag);
       });
     }
+    // Members, rule (3): candidates resting on the grid, or on lower members only.
+    std::vector<std::uint8_t> member(n, 0);
+    for (int i : order) {
+      bool ok = onGrid[i] != 0;
+      if (!ok) {
+        ok = !lowerOf[i].empty();
+        for (int j : lowerOf[i]) ok = ok && member[j];
+      }
+      member[i] = ok ? 1 : 0;
+    }
 
-    // Members: supported candidates not blocked. Blocking only removes members, so deposits only
-    // shrink and a staying particle that passed the overlap check passes it again: each round
-    // checks only the particles that left the member set in the round before.
-    std::vector<std::uint8_t> blocked(n, 0), member(n, 0);
-    std::vector<int> changed;  // particles to check this round
-    auto computeMembers = [&]() {
-      for (int i : order) {
-        bool ok = candidate[i] && !blocked[i];
-        if (ok && !onGrid[i]) {
-          ok = !lowerOf[i].empty();
-          for (int j : lowerOf[i]) ok = ok && member[j];
-        }
-        if (member[i] && !ok) changed.push_back(i);
-        member[i] = ok ? 1 : 0;
-      }
-    };
-    std::vector<int> raised;  // cells with a planned raise
-    std::vector<std::pair<int, int>> byCell;  // (cell, member), sorted
-    auto planMerges = [&]() {
-      for (int k : raised) raise_[k] = 0.0;
-      raised.clear();
-      byCell.clear();
-      for (int i = 0; i < n; ++i) {
-        if (!member[i]) continue;
-        if (raise_[cellOf[i]] == 0.0) raised.push_back(cellOf[i]);
-        raise_[cellOf[i]] += s.mass[i] / (loose * grid.cellArea());
-        byCell.emplace_back(cellOf[i], i);
-      }
-      std::sort(byCell.begin(), byCell.end());
-    };
-    computeMembers();
+    // Rule (4) by contagion: a particle that stays and that the planned rise would sink more than
+    // mergeOverlap joins the merge when it is a candidate, so a resting pile merges as a whole; a
+    // moving one is lifted instead (below). The members only grow, so this ends; each round checks
+    // the particles near the cells the round before raised. The checks use the xy positions of
+    // all particles on the grid, in a linked-cell grid of the reach of a cell's rise.
+    Eigen::Vector3d flatLo = lo, flatHi = hi;
+    flatLo.z() = flatHi.z() = 0.0;
+    LinkedCells flat(flatLo, flatHi, 1.5 * grid.dx() + rMax);
     for (int i = 0; i < n; ++i)
-      if (cellOf[i] >= 0 && !member[i]) changed.push_back(i);
-    planMerges();
+      if (cellOf[i] >= 0) flat.insert(Eigen::Vector3d(s.position[i].x(), s.position[i].y(), 0.0), s.radius[i], i);
     const RaisedHeights raisedHeights{grid, raise_};
-    while (!changed.empty()) {
-      std::vector<int> check;
-      check.swap(changed);
-      std::sort(check.begin(), check.end());
-      bool blockedAny = false;
-      for (int k : check) {
-        const Eigen::Vector3d& p = s.position[k];
-        const double r = s.radius[k];
-        const QuadRange q = quadsNear(spec, p.x(), p.y(), r);
-        if (q.empty()) continue;
-        const int i0 = std::max(0, q.i0), i1 = std::min(grid.nx() - 1, q.i1 + 1);
-        const int j0 = std::max(0, q.j0), j1 = std::min(grid.ny() - 1, q.j1 + 1);
-        bool touchesRaise = false;
-        for (int j = j0; j <= j1; ++j)
-          for (int i = i0; i <= i1; ++i) touchesRaise = touchesRaise || raise_[grid.index(i, j)] > 0.0;
-        if (!touchesRaise) continue;
-        const double before = std::max(0.0, r - surfaceClearance(spec, GridHeights{grid}, p, r));
-        const double after = r - surfaceClearance(spec, raisedHeights, p, r);
-        if (after <= before + settings_.mergeOverlap * r) continue;
-        for (int j = j0; j <= j1; ++j)
-          for (int i = i0; i <= i1; ++i) {
-            const int cell = grid.index(i, j);
-            auto it = std::lower_bound(byCell.begin(), byCell.end(), std::make_pair(cell, -1));
-            for (; it != byCell.end() && it->first == cell; ++it) {
-              if (blocked[it->second]) continue;
-              blocked[it->second] = 1;
-              blockedAny = true;
-            }
-          }
+    std::vector<int> raised;  // cells with a planned raise
+    auto raiseCell = [&](int i, std::vector<int>& fresh) {
+      if (raise_[cellOf[i]] == 0.0) raised.push_back(cellOf[i]);
+      raise_[cellOf[i]] += s.mass[i] / (loose * grid.cellArea());
+      fresh.push_back(cellOf[i]);
+    };
+    // m, how much deeper the planned rise sinks particle k, raised by `up` (m), into the surface
+    // than it is now; normal: the raised surface's contact normal there.
+    auto extraSink = [&](int k, double up = 0.0, Eigen::Vector3d* normal = nullptr) {
+      const Eigen::Vector3d& p = s.position[k];
+      const double r = s.radius[k];
+      const double before = std::max(0.0, r - surfaceClearance(spec, GridHeights{grid}, p, r));
+      const double after =
+          r - surfaceClearance(spec, raisedHeights, p + Eigen::Vector3d(0.0, 0.0, up), r, normal);
+      return after - before;
+    };
+    auto nearCells = [&](const std::vector<int>& cells) {
+      std::vector<int> found;
+      for (int c : cells) {
+        const Eigen::Vector2d centre = grid.cellCenter(c % grid.nx(), c / grid.nx());
+        flat.forEachNear(Eigen::Vector3d(centre.x(), centre.y(), 0.0), [&](const LinkedCells::Entry& q) {
+          if (!member[q.tag] &&
+              std::max(std::abs(q.p.x() - centre.x()), std::abs(q.p.y() - centre.y())) <= grid.dx() + q.r)
+            found.push_back(q.tag);
+        });
       }
-      if (!blockedAny) break;
-      computeMembers();
-      planMerges();
+      std::sort(found.begin(), found.end());
+      found.erase(std::unique(found.begin(), found.end()), found.end());
+      return found;
+    };
+    std::vector<int> fresh;
+    for (int i = 0; i < n; ++i)
+      if (member[i]) raiseCell(i, fresh);
+    while (!fresh.empty()) {
+      std::vector<int> cells;
+      cells.swap(fresh);
+      std::sort(cells.begin(), cells.end());
+      cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+      std::vector<int> joining;
+      for (int k : nearCells(cells))
+        if (joinable[k] && extraSink(k) > 0.0) joining.push_back(k);
+      for (int k : joining) {
+        member[k] = 1;
+        raiseCell(k, fresh);
+      }
+    }
+
+    // Lifts: each particle that stays and would sink too far moves up by the excess, and so does
+    // whatever rests on it (bottom up: a particle rises with the highest of its lower contacts),
+    // so the pile above keeps its contacts instead of being thrown off.
+    std::vector<double> lift(n, 0.0);
+    bool anyLift = false;
+    for (int k : nearCells(raised)) {
+      // Vertically, by the extra sink over the normal's vertical part, a few times over: the
+      // nearest point of a stepped surface can change as the particle rises.
+      Eigen::Vector3d normal;
+      for (int pass = 0; pass < 4; ++pass) {
+        const double extra = extraSink(k, lift[k], &normal);
+        if (!(extra > 0.0)) break;
+        lift[k] += extra / std::max(normal.z(), 0.5);
+      }
+      anyLift = anyLift || lift[k] > 0.0;
+    }
+    if (anyLift) {
+      std::vector<int> staying;
+      for (int i = 0; i < n; ++i)
+        if (cellOf[i] >= 0 && !member[i]) staying.push_back(i);
+      std::sort(staying.begin(), staying.end(), [&](int x, int y) {
+        const double zx = s.position[x].z(), zy = s.position[y].z();
+        return zx != zy ? zx < zy : x < y;
+      });
+      for (int k : staying) {
+        const Eigen::Vector3d& p = s.position[k];
+        near.forEachNear(p, [&](const LinkedCells::Entry& q) {
+          if (q.tag == k || member[q.tag] || !(q.p.z() < p.z())) return;
+          const double reach = (s.radius[k] + q.r) * contactReach;
+          if ((q.p - p).squaredNorm() <= reach * reach) lift[k] = std::max(lift[k], lift[q.tag]);
+        });
+      }
+      for (int k : staying)
+        if (lift[k] > 0.0) {
+          dem.setPosition(k, s.position[k] + Eigen::Vector3d(0.0, 0.0, lift[k]));
+          ++out.lifted;
+        }
     }
     for (int k : raised) raise_[k] = 0.0;
 
@@ -766,10 +836,12 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
       if (fate[i] != Fate::kStays) continue;
       timerId_[w] = timerId_[i];
       slowTime_[w] = slowTime_[i];
+      anchor_[w] = anchor_[i];
       ++w;
     }
     timerId_.resize(w);
     slowTime_.resize(w);
+    anchor_.resize(w);
   }
   out.alive = dem.particleCount();
   accumulate(out);
@@ -780,6 +852,7 @@ std::uint64_t HybridSoil::hash() const {
   Fnv1a h;
   h.mix(timerId_);
   h.mix(slowTime_);
+  for (const Eigen::Vector3d& p : anchor_) h.mix(p.data(), sizeof(double) * 3);
   h.mix(&calls_, sizeof(calls_));
   return h.value();
 }

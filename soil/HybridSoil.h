@@ -29,26 +29,46 @@
 // the cutting edge, and no reservoir outside the grid is needed. The deposit is planned before the
 // spheres are placed, so no sphere is spawned inside the soil it raises.
 //
+// The bank's resistance. The spheres carry the berm's load onto the tool through the DEM, but
+// the bank the edge cuts into is grid soil, which the DEM never sees: without it a blade below
+// the surface would slice the ground for free (measured before: the default hybrid push ran on at
+// full speed with the edge 8 cm below the tracks, nose-dived to bedrock and pushed 178 t off the
+// site). So each cut adds grid mode's bank-cutting term (McKyes' earthmoving equation for the
+// bank soil ahead of the edge, GridExcavator::cuttingLoad) to gridLoad(); the berm term is left
+// to the particles.
+//
 // The particle cap. A tool that starts its cut with the DEM at the cap works in grid mode for the
 // step (GridExcavator: berm, cascade and the grid-mode load, which gridLoad() returns); a cut that
 // reaches the cap part way places what fits and leaves the rest in the berm row. Both count as a
 // cap hit.
 //
-// Design note, settle and merge. A particle merges into the grid when (1) it has been slow
-// (|v| and the rolling speed about its support under the thresholds) for the settle time, (2) it
-// lies beyond the no-merge margin of every moving tool (its box centre, or its point nearest the
-// particle, faster than settleSpeed: a parked blade pushes no berm, and what rests against it is
-// soil like the rest), (3) it rests on the grid (its clearance to the surface within restGap) or
-// on particles that do: taken bottom up, a particle off the grid is supported when it has lower
-// neighbours in contact and every one of them is supported and merging, and (4) merging does not
-// push the grid into a particle that stays: its mass goes to the cell beneath at the loose density
-// and raises the triangulated surface within a cell of it, so a merge that would sink a staying
-// neighbour more than mergeOverlap into the surface waits (and with it whatever it supported),
-// until that neighbour merges too or moves away. Without (4) a lone merge next to a resting
-// particle raises the surface under that particle's edge by up to a quarter diameter and the DEM
-// throws it off. All of this is decided from one snapshot, in ascending particle order, so the
-// result does not depend on the order of the checks. A particle whose centre left the grid's extent
-// goes to ledger.leftDomain; one whose centre fell below bedrock goes back to the cell beneath.
+// Design note, settle and merge. A particle merges into the grid when (1) it has been slow for
+// the settle time: the timer starts when |v| and the rolling speed about its support are under
+// the thresholds, and runs while its mean speed since then (its displacement from where the timer
+// started, over the time) stays under settleSpeed, so a sphere rattling or rocking in a crease
+// between merged columns counts as at rest; (2) it lies beyond the no-merge margin of every
+// moving tool (its box centre, or its point nearest the particle, faster than settleSpeed: a
+// parked blade pushes no berm, and what rests against it is soil like the rest); (3) it rests on
+// the grid (its clearance to the surface within restGap), on a parked tool's upward face (soil
+// spilled onto the blade: its mass goes to the cell beneath, which the blade's next cut pushes
+// aside), or on particles that do: taken bottom up, a particle off the grid is supported when it
+// has lower neighbours in contact and every one of them merges; and (4) its mass goes to the cell
+// beneath at the loose density, which raises the triangulated surface within a cell of it: a
+// particle that stays and that this rise would sink deeper than it is now (by up to 0.3 r beside a
+// lone merge at r = dx / 2) joins the merge when it is slow this step and clear of the tools, so a
+// resting pile merges as a whole; one that is moving is lifted straight up until it sinks no
+// deeper than before, and whatever rests on it rises with it (bottom up, by the highest lift among
+// its lower contacts), so the DEM has no overlap to throw it off with. (The rule this replaces
+// made such a merge wait for the neighbour: in a dense pile against a parked blade every merge
+// then waited on another, and 1,978 of 2,000 particles were still alive after 7 s parked.) All of
+// this is decided from one snapshot, in ascending particle order, so the result does not depend on
+// the order of the checks. A particle whose centre left the grid's extent goes to
+// ledger.leftDomain; one whose centre fell below bedrock goes back to the cell beneath.
+//
+// A parked tool spawns nothing. A tool slower than settleSpeed cuts only soil that came into its
+// footprint (a merge beside it, the avalanche); that soil goes to the berm row as grid soil, or a
+// parked blade would turn the merges of the particles resting against it into particles again,
+// for ever (measured: about 200 particles cycling so at the default push's parked blade).
 //
 // Burial. Grid soil can arrive on top of particles: the cap's grid-mode berm and cascade, the
 // avalanche, another particle's merge near a moving one. A particle whose centre the surface then
@@ -65,7 +85,7 @@
 // landing tens of metres away, 346 of 2003 off the site). The blade would cut or compact that soil,
 // so spawn() first merges every particle that touches a tool and the grid with opposing normals,
 // or whose centre a tool box holds, into the grid; the cut that follows takes what lands in the
-// footprint up again as new spheres clear of everything. The mass goes by merge rule (4): to the
+// footprint up again as new spheres clear of everything (while the tool moves). The mass goes to the
 // nearest cell within two cells of the particle (the cell beneath first) whose rise sinks no
 // particle that stays more than mergeOverlap into the surface; a particle with no such cell stays
 // in the DEM for the step. (Into the cell beneath regardless, the jammed mass beside the blade
@@ -116,9 +136,10 @@ struct HybridSettings {
   /// radius: 2.5 mm at r = 5 cm, thirty times the Hertz static overlap on the grid (85 um,
   /// REFERENCE.md) and above the solver's resting overlaps (about 1% of the diameter, docs/dem.md).
   double restGap = 0.05;
-  /// -, a merge may sink a particle that stays into the grid by at most this times its radius more
-  /// than it already was (5 mm at r = 5 cm: about the overlaps the PGS leaves at 10 sweeps, so the
-  /// DEM absorbs it without a kick; numerical choice).
+  /// -, the mass of a particle a tool jams into the grid may sink a particle that stays by at most
+  /// this times its radius more than it already was (5 mm at r = 5 cm: about the overlaps the PGS
+  /// leaves at 10 sweeps, so the DEM absorbs it without a kick; numerical choice). Settle's merges
+  /// lift or take along such neighbours instead (see the note at the top).
   double mergeOverlap = 0.1;
   /// -, each coordinate of a spawn site is jittered by up to this times the radius. The lattice
   /// spacing grows by twice that, so jittered spheres cannot touch (numerical choice).
@@ -144,6 +165,7 @@ struct HybridStats {
   int jammed = 0;            ///< of merged: particles a tool pressed into the grid or engulfed
   int capHits = 0;           ///< tools whose cut met the particle cap (grid mode instead)
   int removed = 0;           ///< particles that left the grid's extent or fell below bedrock
+  int lifted = 0;            ///< particles that stay, moved up by a merge's rise (settle rule 4)
   int alive = 0;             ///< particles in the DEM after the call
   double spawnedMass = 0.0;  ///< kg, mass of the particles created (booked into particleMass)
   double mergedMass = 0.0;   ///< kg, mass merged into the grid (booked out of particleMass)
@@ -169,8 +191,9 @@ class HybridSoil {
   HybridStats spawn(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
                     MassLedger& ledger, double h);
 
-  /// Grid-mode load (world frame, torque about the box centre) on tool `tool` from the last
-  /// spawn(): non-zero only when the cap put that tool in grid mode. Add it to dem.toolLoad(tool).
+  /// Grid-side load (world frame, torque about the box centre) on tool `tool` from the last
+  /// spawn(): the bank-cutting term, or grid mode's whole load when the cap put the tool in grid
+  /// mode. Add it to dem.toolLoad(tool).
   ToolLoad gridLoad(int tool) const;
 
   /// Settle-and-merge stage, after the DEM step: merges the particles that have come to rest
@@ -206,6 +229,7 @@ class HybridSoil {
   std::vector<ToolLoad> gridLoads_;       // [tools] of the last spawn()
   std::vector<std::uint32_t> timerId_;    // [particles] DEM id of each timer, ascending
   std::vector<double> slowTime_;          // [particles] s, time slow so far
+  std::vector<Eigen::Vector3d> anchor_;   // [particles] m, position where the timer started
   std::uint64_t calls_ = 0;               // spawn() calls, for the jitter's hash
   std::vector<double> raise_;             // [nx*ny] m, scratch: planned rise per cell, else 0
   HybridStats totals_;

@@ -277,6 +277,34 @@ TEST(Excavation, SteadyLoadMatchesPassiveEarthPressurePlusBermFriction) {
   }
 }
 
+// Hybrid mode's share of the load: the bank-cutting term alone (the particles carry the berm's),
+// for the cut the tool is about to make. Same oracle as above, Coulomb's passive earth pressure,
+// and no mass moves.
+TEST(Excavation, CuttingLoadIsThePassiveEarthPressureAloneAndMovesNoMass) {
+  for (double deltaDeg : {0.0, 19.0}) {
+    SoilSettings s;
+    s.bekker.cohesion = 0.0;
+    s.excavation.toolFrictionAngleDeg = deltaDeg;
+    HeightGrid g = flatGrid(60, 30, 1.0, 0.0, s.material.looseDensity);
+    const std::uint64_t before = g.hash();
+    GridExcavator ex(s);
+    const double depth = 0.2, width = 1.0;
+    const ToolShape tool = box(2.0, 1.5, 1.0 - depth, 0.1, 0.5 * width, 0.4, 1.0);
+    const soil::DeformationZone zone =
+        soil::findDeformationZone(tool, g, s.excavation.marginCells * g.dx(), kStep);
+    ASSERT_FALSE(zone.cells.empty());
+    const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone);
+    const double phi = s.bekker.frictionAngleDeg * kPi / 180.0, delta = deltaDeg * kPi / 180.0;
+    const double root = std::sqrt(std::sin(phi + delta) * std::sin(phi) / std::cos(delta));
+    const double kp =
+        std::cos(phi) * std::cos(phi) / (std::cos(delta) * (1.0 - root) * (1.0 - root));
+    const double p = 0.5 * s.material.looseDensity * soil::kGravity * depth * depth * kp * width;
+    EXPECT_LE(rel(-load.force.x(), p * std::cos(delta)), 1e-9);
+    EXPECT_LE(std::fabs(load.force.z() - p * std::sin(delta)), 1e-9 * p);
+    EXPECT_EQ(g.hash(), before);
+  }
+}
+
 TEST(Excavation, CornerCutFeelsAYawTorque) {
   // Only the +y half of the blade is in the soil (a trench along y < 1.5 was dug already): the
   // drag acts on that half, so the torque about z turns the tool towards the soil side.

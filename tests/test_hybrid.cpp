@@ -513,22 +513,48 @@ TEST(HybridSoil, StackMergesThroughItsSupportChain) {
   EXPECT_NEAR(grid.height(10, 10) - heightBefore, 4.0 * r, 1e-12);
 }
 
-// A merge that would raise the grid under a staying neighbour's edge (a quarter of its radius at
-// the 45 degree slope it makes) waits until that neighbour stops.
-TEST(HybridSoil, MergeWaitsWhileItWouldSinkTheGridIntoAStayingNeighbour) {
-  HeightGrid grid = flatGrid(20, 20);
-  HybridSoil hybrid(SoilSettings{}, HybridSettings{}, kDx);
-  DemWorld dem(DemSettings{});
-  MassLedger ledger;
-  const double r = hybrid.particleRadius(), m = hybrid.particleMass();
-  dem.addParticle({1.05, 1.05, kSurface + r}, r, m);                   // at rest
-  dem.addParticle({1.15, 1.05, kSurface + r}, r, m, {0.0, 0.1, 0.0});  // next cell, moving
-  ledger.particleMass = 2 * m;
-  for (int k = 0; k < 60; ++k) EXPECT_EQ(hybrid.settle({}, grid, dem, ledger, kStep).merged, 0);
-  dem.setVelocity(1, Eigen::Vector3d::Zero());
-  int merged = 0;
-  for (int k = 0; k < 60; ++k) merged += hybrid.settle({}, grid, dem, ledger, kStep).merged;
-  EXPECT_EQ(merged, 2);
+// A merge raises its cell by a diameter, and the 45 degree slope that makes towards the next cell
+// centre cuts 0.29 r (14.6 mm) into a sphere resting there. A neighbour that is moving stays and is
+// lifted out of it (20.7 mm straight up, the penetration over cos 45), so it sinks no deeper than
+// it was; one that is slow, though not yet for the settle time, merges with it (a resting pile
+// merges as a whole).
+TEST(HybridSoil, MergeLiftsAMovingNeighbourAndTakesASlowOneAlong) {
+  for (const bool neighbourSlow : {false, true}) {
+    HeightGrid grid = flatGrid(20, 20);
+    HybridSoil hybrid(SoilSettings{}, HybridSettings{}, kDx);
+    DemWorld dem(DemSettings{});
+    MassLedger ledger;
+    const double r = hybrid.particleRadius(), m = hybrid.particleMass();
+    dem.addParticle({1.05, 1.05, kSurface + r}, r, m);                   // at rest
+    dem.addParticle({1.15, 1.05, kSurface + r}, r, m, {0.0, 0.1, 0.0});  // next cell, moving
+    ledger.particleMass = 2 * m;
+    const HeightGrid before = grid;
+    const double cellBefore = grid.height(10, 10);
+    HybridStats merging;
+    for (int k = 0; k < 60 && merging.merged == 0; ++k) {
+      if (neighbourSlow && k == 10) dem.setVelocity(1, Eigen::Vector3d::Zero());
+      merging = hybrid.settle({}, grid, dem, ledger, kStep);
+    }
+    if (neighbourSlow) {
+      EXPECT_EQ(merging.merged, 2);
+      EXPECT_EQ(dem.particleCount(), 0);
+      EXPECT_NEAR(grid.height(10, 10) - cellBefore, 2.0 * r, 1e-12);
+      EXPECT_NEAR(grid.height(11, 10) - cellBefore, 2.0 * r, 1e-12);
+    } else {
+      ASSERT_EQ(merging.merged, 1);
+      EXPECT_EQ(merging.lifted, 1);
+      ASSERT_EQ(dem.particleCount(), 1);
+      const Eigen::Vector3d& p = dem.state().position[0];
+      const double sinkBefore = gridPenetration(before, {1.15, 1.05, kSurface + r}, r);
+      const double sinkAfter = gridPenetration(grid, p, r);
+      std::printf("moving neighbour lifted by %.5f m; penetration %.2e m before, %.2e m after\n",
+                  p.z() - (kSurface + r), sinkBefore, sinkAfter);
+      EXPECT_GT(p.z(), kSurface + r);
+      EXPECT_LE(sinkAfter, std::max(0.0, sinkBefore) + 1e-6);
+      EXPECT_NEAR(p.x(), 1.15, 1e-15);
+    }
+    EXPECT_NEAR(ledger.particleMass, dem.totalMass(), 1e-12);
+  }
 }
 
 // deg, slope of a pile's flank: the upper envelope of (radial distance, height) in bins of `bin`

@@ -25,7 +25,10 @@ Replay pushReplay() { return Replay::parse(builtinPushReplay(), "<builtin push>"
 
 TEST(HybridPush, LedgerHoldsAndEveryParticleMergesOnceParked) {
   Simulation sim(hybridScene(), pushReplay());
-  const long n = std::lround(22.0 / sim.scene().sim.step);  // the replay ends at 15 s: 7 s parked
+  // The replay ends at 15 s. The dozer has stalled in its trench against the berm (the bank's
+  // cutting resistance) and its tracks creep back under the pile's push at about 2 cm/s; the pile
+  // against the blade has merged by about 25 s (measured 2026-12-13).
+  const long n = std::lround(28.0 / sim.scene().sim.step);
   double worst = 0.0, worstPenetration = 0.0;
   for (long k = 0; k < n; ++k) {
     sim.step();
@@ -41,11 +44,17 @@ TEST(HybridPush, LedgerHoldsAndEveryParticleMergesOnceParked) {
     }
   }
   const soil::HybridStats& t = sim.hybrid()->totals();
-  std::printf("hybrid push: spawned %d, merged %d, removed %d, cap hits %d, peak alive %d, worst drift "
-              "%.2e, deepest particle bottom below the surface %.4f m\n",
-              t.spawned, t.merged, t.removed, t.capHits, sim.peakParticles(), worst, worstPenetration);
+  std::printf("hybrid push: spawned %d, merged %d, lifted %d, removed %d, cap hits %d, peak alive %d, "
+              "worst drift %.2e, deepest particle bottom below the surface %.4f m, left the site "
+              "%.3f kg\n",
+              t.spawned, t.merged, t.lifted, t.removed, t.capHits, sim.peakParticles(), worst,
+              worstPenetration, sim.ledger().leftDomain);
   EXPECT_GT(t.spawned, 100) << "the push should turn cut soil into particles";
-  EXPECT_EQ(sim.dem()->particleCount(), 0) << "particles still alive after 7 s parked";
+  EXPECT_EQ(sim.dem()->particleCount(), 0) << "particles still alive after 13 s parked";
+  // The berm stays on the site: before the bank's cutting load the dozer dug to bedrock and pushed
+  // 178 t over the far edge. What still leaves is the odd sphere thrown from the stalled blade
+  // (measured: one, 1.8 kg, of 7,057 spawned), bounded here at 0.1% of the spawned mass.
+  EXPECT_LE(sim.ledger().leftDomain, 1e-3 * t.spawnedMass);
   EXPECT_NEAR(sim.ledger().particleMass, 0.0, 1e-9 * sim.ledger().initialMass);
 }
 

@@ -54,6 +54,7 @@ class DemWorld {
   /// Removes the particles at the given indices (any order, no duplicates); the rest keep their
   /// order. Returns the mass removed (kg), for the ledger.
   double removeParticles(std::vector<int> indices);
+  void setPosition(int i, const Eigen::Vector3d& p) { state_.position[i] = p; }
   void setVelocity(int i, const Eigen::Vector3d& v) { state_.velocity[i] = v; }
   void setAngularVelocity(int i, const Eigen::Vector3d& w) { state_.angularVelocity[i] = w; }
 
