@@ -23,17 +23,45 @@ double sortedSum(std::vector<double>& v) {
 Avalanche::Avalanche(const SoilSettings& s) : settings_(s) {}
 
 void Avalanche::resize(const HeightGrid& grid) {
-  const std::size_t n = static_cast<std::size_t>(grid.nx()) * static_cast<std::size_t>(grid.ny());
-  if (marked_.size() == n) return;
-  marked_.assign(n, 0);
-  inLinks_.assign(n, 0);
+  const int tilesX = (grid.nx() + kTile - 1) / kTile, tilesY = (grid.ny() + kTile - 1) / kTile;
+  if (nx_ == grid.nx() && tiles_.size() == static_cast<std::size_t>(tilesX) * tilesY) return;
+  nx_ = grid.nx();
+  tilesX_ = tilesX;
+  tiles_.clear();
+  tiles_.resize(static_cast<std::size_t>(tilesX) * tilesY);
+  lastTileIndex_ = ~0u;
+  lastTile_ = nullptr;
   active_.clear();
 }
 
-void Avalanche::add(int k) {
-  if (marked_[static_cast<std::size_t>(k)]) return;
-  marked_[static_cast<std::size_t>(k)] = 1;
-  active_.push_back(k);
+// i, j >= 0: shifts and masks instead of divisions.
+inline Avalanche::Tile& Avalanche::tileAt(int i, int j) {
+  const unsigned ti = static_cast<unsigned>(i) >> kTileShift;
+  const unsigned tj = static_cast<unsigned>(j) >> kTileShift;
+  const unsigned k = tj * static_cast<unsigned>(tilesX_) + ti;
+  if (k == lastTileIndex_) return *lastTile_;  // neighbouring cells mostly share a tile
+  std::unique_ptr<Tile>& t = tiles_[k];
+  if (!t) t = std::make_unique<Tile>();
+  lastTileIndex_ = k;
+  lastTile_ = t.get();
+  return *t;
+}
+
+inline std::uint8_t& Avalanche::marked(int i, int j) {
+  return tileAt(i, j).marked[((static_cast<unsigned>(j) & kTileMask) << kTileShift) |
+                             (static_cast<unsigned>(i) & kTileMask)];
+}
+
+inline int& Avalanche::inLinks(int i, int j) {
+  return tileAt(i, j).inLinks[((static_cast<unsigned>(j) & kTileMask) << kTileShift) |
+                              (static_cast<unsigned>(i) & kTileMask)];
+}
+
+void Avalanche::add(int i, int j) {
+  std::uint8_t& m = marked(i, j);
+  if (m) return;
+  m = 1;
+  active_.push_back(j * nx_ + i);
 }
 
 void Avalanche::activate(const HeightGrid& grid, const CellRect& cells) {
@@ -42,7 +70,7 @@ void Avalanche::activate(const HeightGrid& grid, const CellRect& cells) {
   const int i0 = std::max(0, cells.iMin), i1 = std::min(grid.nx() - 1, cells.iMax);
   const int j0 = std::max(0, cells.jMin), j1 = std::min(grid.ny() - 1, cells.jMax);
   for (int j = j0; j <= j1; ++j)
-    for (int i = i0; i <= i1; ++i) add(grid.index(i, j));
+    for (int i = i0; i <= i1; ++i) add(i, j);
 }
 
 int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is closed*/) {
@@ -68,6 +96,7 @@ int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is close
   // Pass 1: the links that move, from the current state; their masses need the link counts.
   struct Candidate {
     int from, to;
+    int* toLinks;         // the receiver's inLinks slot
     double close, avail;  // kg
   };
   std::vector<Candidate> candidates;
@@ -75,6 +104,7 @@ int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is close
   for (std::size_t a = 0; a < active_.size(); ++a) {
     const int c = active_[a];
     const int i = c % nx, j = c / nx;
+    marked(i, j) = 0;  // the next region is marked afresh below
     const double hc = grid.height(i, j);
     const double floorC = grid.bedrock(i, j);
     const double rhoC = grid.density(i, j);
@@ -88,10 +118,11 @@ int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is close
       if (!(excess > kAvalancheSettleSlope * len) || !(avail > kAvalancheSettleSlope * len))
         continue;
       const int n = grid.index(in, jn);
+      int& toLinks = inLinks(in, jn);
       candidates.push_back(
-          {c, n, excess * area / (1.0 / rhoC + 1.0 / rhoLoose), avail * rhoC * area});
+          {c, n, &toLinks, excess * area / (1.0 / rhoC + 1.0 / rhoLoose), avail * rhoC * area});
       ++outLinks[a];
-      ++inLinks_[static_cast<std::size_t>(n)];
+      ++toLinks;
     }
   }
 
@@ -105,14 +136,14 @@ int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is close
     scratch.clear();
     for (int l = 0; l < outLinks[a]; ++l, ++next) {
       const Candidate& cd = candidates[next];
-      const int shared = std::max(outLinks[a], inLinks_[static_cast<std::size_t>(cd.to)]);
+      const int shared = std::max(outLinks[a], *cd.toLinks);
       const double m = f * std::min(cd.close, cd.avail) / shared;
       links_.push_back({cd.from, cd.to, m});
       scratch.push_back(m);
     }
     outTotals.emplace_back(active_[a], sortedSum(scratch));
   }
-  for (const Candidate& cd : candidates) inLinks_[static_cast<std::size_t>(cd.to)] = 0;
+  for (const Candidate& cd : candidates) *cd.toLinks = 0;
 
   // Each receiver's incoming total, summed in sorted order.
   std::sort(links_.begin(), links_.end(), [](const Link& x, const Link& y) {
@@ -128,7 +159,6 @@ int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is close
 
   // Apply: every donor gives, then every receiver takes. The next active region is the
   // neighbourhood of the cells that changed.
-  for (int c : active_) marked_[static_cast<std::size_t>(c)] = 0;
   active_.clear();
   std::vector<int> changed;
   for (const auto& [c, kg] : outTotals) {
@@ -143,9 +173,9 @@ int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is close
   changed.erase(std::unique(changed.begin(), changed.end()), changed.end());
   for (int c : changed) {
     const int i = c % nx, j = c / nx;
-    add(c);
+    add(i, j);
     for (int d = 0; d < 8; ++d)
-      if (grid.inside(i + kDi[d], j + kDj[d])) add(grid.index(i + kDi[d], j + kDj[d]));
+      if (grid.inside(i + kDi[d], j + kDj[d])) add(i + kDi[d], j + kDj[d]);
   }
   grid.takeTouched();  // our own moves: tracked above, cell by cell
   return static_cast<int>(changed.size());

@@ -23,8 +23,11 @@
 // Active region. A still grid costs nothing: relax() examines only the cells changed since its
 // last call (HeightGrid::takeTouched, grown by one cell) and the neighbourhood of the cells it
 // moved itself in its last call; cells that stop moving drop out. It consumes the grid's touched
-// record, also for its own moves, which it tracks itself.
+// record, also for its own moves, which it tracks itself. Its per-cell marks live in tiles
+// allocated where it works, so neither its memory nor its first step grows with the site's size
+// (docs/scaling.md).
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "soil/HeightGrid.h"
@@ -54,19 +57,36 @@ class Avalanche {
   /// Number of cells the next relax() will examine (0 for a settled, untouched grid).
   int activeCells() const { return static_cast<int>(active_.size()); }
 
+  /// True when relax() would examine nothing: the grid is settled and untouched since the last
+  /// call. A caller may then skip it (and its timing); the state is the same either way.
+  bool idle(const HeightGrid& grid) const { return active_.empty() && grid.touched().empty(); }
+
  private:
   struct Link {
     int from, to;  // cell indices, upper and lower
     double mass;   // kg
   };
+  // Per-cell bookkeeping in tiles of kTile x kTile cells, allocated where the avalanche first
+  // works: its memory follows the disturbed area, not the site, and no step pays for the site.
+  static constexpr unsigned kTileShift = 6, kTileMask = (1u << kTileShift) - 1;
+  static constexpr int kTile = 1 << kTileShift;
+  struct Tile {
+    std::uint8_t marked[kTile * kTile] = {};  // 1 while the cell is in active_
+    int inLinks[kTile * kTile] = {};          // scratch: links entering each cell this step
+  };
   void resize(const HeightGrid& grid);
-  void add(int k);
+  Tile& tileAt(int i, int j);
+  std::uint8_t& marked(int i, int j);
+  int& inLinks(int i, int j);
+  void add(int i, int j);
 
   SoilSettings settings_;
-  std::vector<int> active_;           // cells to examine next, unique
-  std::vector<std::uint8_t> marked_;  // [nx*ny] 1 while the cell is in active_
-  std::vector<int> inLinks_;          // [nx*ny] scratch: links entering each cell this step
-  std::vector<Link> links_;           // scratch, grouped by donor
+  std::vector<int> active_;                   // cells to examine next, unique
+  std::vector<std::unique_ptr<Tile>> tiles_;  // [tilesX * tilesY], null where never active
+  int nx_ = 0, tilesX_ = 0;                   // the grid's nx, tiles along x
+  unsigned lastTileIndex_ = ~0u;              // the tile tileAt() returned last, and where
+  Tile* lastTile_ = nullptr;
+  std::vector<Link> links_;                   // scratch, grouped by donor
 };
 
 }  // namespace soil

@@ -44,6 +44,7 @@ HeightGrid::HeightGrid(const GridSpec& spec, const std::vector<double>& surface,
   for (std::size_t k = 0; k < n; ++k) {
     const double depth = std::max(0.0, surface[k] - bedrock[k]);
     mass_[k] = depth * density * cellArea();
+    massSum_.add(mass_[k]);
     refresh(static_cast<int>(k));
   }
   reference_ = height_;
@@ -51,6 +52,12 @@ HeightGrid::HeightGrid(const GridSpec& spec, const std::vector<double>& surface,
 
 void HeightGrid::refresh(int k) {
   height_[k] = bedrock_[k] + mass_[k] / (density_[k] * cellArea());
+}
+
+void HeightGrid::setMass(int k, double kg) {
+  massSum_.subtract(mass_[k]);
+  mass_[k] = kg;
+  massSum_.add(kg);
 }
 
 void HeightGrid::touch(int i, int j) {
@@ -118,7 +125,7 @@ double HeightGrid::removeMass(int i, int j, double kg) {
   const double taken = std::clamp(kg, 0.0, mass_[k]);
   if (taken <= 0.0) return 0.0;
   const double before = height_[k];
-  mass_[k] -= taken;
+  setMass(k, mass_[k] - taken);
   refresh(k);
   reference_[k] += height_[k] - before;
   touch(i, j);
@@ -129,7 +136,7 @@ double HeightGrid::squeezeOut(int i, int j, double kg) {
   const int k = index(i, j);
   const double taken = std::clamp(kg, 0.0, mass_[k]);
   if (taken <= 0.0) return 0.0;
-  mass_[k] -= taken;
+  setMass(k, mass_[k] - taken);
   refresh(k);
   touch(i, j);
   return taken;
@@ -146,7 +153,7 @@ void HeightGrid::addMass(int i, int j, double kg, double arrivingDensity) {
   const int k = index(i, j);
   const double before = height_[k];
   const double volume = mass_[k] / density_[k] + kg / arrivingDensity;
-  mass_[k] += kg;
+  setMass(k, mass_[k] + kg);
   density_[k] = mass_[k] / volume;
   refresh(k);
   reference_[k] += height_[k] - before;
@@ -161,16 +168,7 @@ void HeightGrid::compact(int i, int j, double newDensity) {
   touch(i, j);
 }
 
-double HeightGrid::totalMass() const {
-  // Neumaier summation: the ledger compares totals at the 1e-9 level over long runs.
-  double sum = 0.0, comp = 0.0;
-  for (double m : mass_) {
-    const double t = sum + m;
-    comp += std::fabs(sum) >= std::fabs(m) ? (sum - t) + m : (m - t) + sum;
-    sum = t;
-  }
-  return sum + comp;
-}
+double HeightGrid::totalMass() const { return massSum_.value(); }
 
 double HeightGrid::totalVolume() const {
   double v = 0.0;

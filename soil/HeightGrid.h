@@ -12,6 +12,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "soil/MassLedger.h"
+
 namespace soil {
 
 /// Extent and resolution of a grid.
@@ -86,7 +88,8 @@ class HeightGrid {
   /// Compacts the column to `newDensity` (kg/m^3, >= current) at constant mass: height drops.
   void compact(int i, int j, double newDensity);
 
-  double totalMass() const;    ///< kg, compensated sum over cells
+  /// kg, the exact sum of the cells' masses rounded once; O(1), kept up by every transfer.
+  double totalMass() const;
   double totalVolume() const;  ///< m^3, soil volume above bedrock
   /// 64-bit FNV-1a hash of the full state (mass, density, reference, disturbed), for determinism.
   std::uint64_t hash() const;
@@ -97,6 +100,7 @@ class HeightGrid {
 
  private:
   void refresh(int k);  // recompute the cached height of cell k
+  void setMass(int k, double kg);  // every write of mass_ after construction: keeps massSum_
   void touch(int i, int j);
 
   GridSpec spec_;
@@ -107,6 +111,7 @@ class HeightGrid {
   std::vector<double> reference_;  // [nx*ny] m, Bekker reference level
   std::vector<std::uint8_t> disturbed_;  // [nx*ny] 0/1
   CellRect touched_;
+  ExactSum massSum_;  // of mass_
 };
 
 }  // namespace soil

@@ -115,13 +115,13 @@ void Simulation::step() {
     bladeWork_ -= (load.force.dot(tools[0].linearVelocity) + load.torque.dot(tools[0].angularVelocity)) * h;
     bladeHorizontalForceSum_ += std::hypot(load.force.x(), load.force.y());
   }
-  {
+  if (!avalanche_.idle(grid_)) {  // a settled, untouched grid costs nothing, not even the clock
     StageTimer timer(profile_, Stage::Avalanche);
     report_.avalancheCells = avalanche_.relax(grid_, ledger_);
   }
   {
     StageTimer timer(profile_, Stage::Ledger);
-    report_.gridMass = grid_.totalMass();
+    report_.gridMass = grid_.totalMass();  // O(1): the grid keeps its exact sum
     report_.massDrift = ledger_.drift(report_.gridMass);
     if (!std::isfinite(report_.gridMass))
       throw DivergenceError(steps_, t, "ledger", "the soil mass went non-finite");

@@ -1,9 +1,11 @@
 // The whole step on the default scene: mass conservation over the push, determinism, the dozer
-// slowing under a heavy blade load, and a full-throttle run into a steep bank.
+// slowing under a heavy blade load, a full-throttle run into a steep bank, and the stages a scene
+// does not use costing nothing.
 #include <gtest/gtest.h>
 
 #include <cmath>
 
+#include "src/Outputs.h"
 #include "src/Replay.h"
 #include "src/SceneLoader.h"
 #include "src/Simulation.h"
@@ -110,4 +112,50 @@ TEST(Simulation, FullThrottleIntoASteepBankStaysStable) {
     EXPECT_LE(vzMaxB - vzMinB, 2.0 * (vzMaxA - vzMinA) + 1e-3) << "growing oscillation at h = " << h;
     EXPECT_GT(x, 3.0) << "the dozer should have driven up to the bank's toe at h = " << h;
   }
+}
+
+// A scene pays only for what it uses: the stages it does not use are not even timed, so their
+// summary timings are exactly zero (DESIGN.md, "The step"). Grid fidelity has no DEM and no
+// settling; a site with no vehicle and nothing to relax runs neither the vehicle, the excavation
+// nor the avalanche; the ledger is checked every step in both.
+TEST(Simulation, UnusedStagesCostNothingInTheSummary) {
+  Simulation push(defaultScene(), pushReplay());
+  runFor(push, 2.0);
+  const nlohmann::json a = makeSummary(push, 1.0, "push")["timing"];
+  EXPECT_EQ(a["dem"].get<double>(), 0.0);
+  EXPECT_EQ(a["settle"].get<double>(), 0.0);
+  EXPECT_GT(a["vehicle"].get<double>(), 0.0);
+  EXPECT_GT(a["avalanche"].get<double>(), 0.0);
+  EXPECT_GT(a["ledger"].get<double>(), 0.0);
+
+  Simulation still(parseScene("[vehicle]\nenabled = false\n", "still.toml"), Replay{});
+  runFor(still, 1.0);
+  const nlohmann::json b = makeSummary(still, 1.0, "")["timing"];
+  for (const char* stage : {"controls", "vehicle", "excavation", "dem", "settle", "avalanche"})
+    EXPECT_EQ(b[stage].get<double>(), 0.0) << stage;
+  EXPECT_GT(b["ledger"].get<double>(), 0.0);
+}
+
+// Oracle: locality. The dozer's work reads and writes only the cells around it, so the same push
+// on a site three times as wide (same lower corner, so the same cell coordinates to the bit)
+// leaves the dozer in the same state, bit for bit, and moves the same soil: nothing in a step
+// depends on the site's extent (docs/scaling.md measures what that buys).
+TEST(Simulation, TheDozersWorkDoesNotDependOnTheSiteSize) {
+  const auto site = [](double size) {
+    const std::string text = "[terrain]\nsize_x = " + std::to_string(size) + "\nsize_y = " +
+                             std::to_string(size) + "\norigin_x = -10.0\norigin_y = -15.0\n";
+    return parseScene(text, "site.toml");
+  };
+  Simulation small(site(30.0), pushReplay());
+  Simulation large(site(90.0), pushReplay());
+  runFor(small, 4.0);
+  runFor(large, 4.0);
+  ASSERT_NE(small.grid().nx(), large.grid().nx());
+  EXPECT_EQ(small.dozer()->stateHash(), large.dozer()->stateHash());
+  EXPECT_EQ(small.bladeWork(), large.bladeWork());
+  EXPECT_GT(small.bladeWork(), 0.0);
+  // The soil the dozer moved: the same mass in every cell of the smaller site.
+  for (int j = 0; j < small.grid().ny(); ++j)
+    for (int i = 0; i < small.grid().nx(); ++i)
+      ASSERT_EQ(small.grid().mass(i, j), large.grid().mass(i, j)) << "cell " << i << ", " << j;
 }

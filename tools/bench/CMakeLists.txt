@@ -10,3 +10,7 @@ endforeach()
 # The long DEM stability matrix (a table, not a benchmark; see tools/dem-stability/).
 add_executable(dem-stability ${PROJECT_SOURCE_DIR}/tools/dem-stability/main.cpp)
 target_link_libraries(dem-stability PRIVATE soil soilbox_flags)
+
+# Per-step cost and memory of scenes run side by side (tools/bench-site, tools/scaling).
+add_executable(scaling-probe ${PROJECT_SOURCE_DIR}/tools/scaling-probe/main.cpp)
+target_link_libraries(scaling-probe PRIVATE soilbox_core soilbox_flags)
