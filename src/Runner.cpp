@@ -11,7 +11,7 @@
 #include "src/Outputs.h"
 #include "src/Simulation.h"
 #include "src/render/Camera.h"
-#include "src/render/Renderer.h"
+#include "src/render/FrameWriter.h"
 
 namespace soilbox {
 
@@ -52,12 +52,13 @@ class Cadence {
   long next_ = 0;
 };
 
-// Frames: a renderer, a camera and the next frame's time.
+// Frames: a frame writer, a camera and the next frame's time. write() copies what the frame
+// shows; with more than one thread it is drawn and encoded beside the next steps.
 class FrameSink {
  public:
-  FrameSink(const SceneConfig& scene, const std::string& dir)
+  FrameSink(const SceneConfig& scene, const std::string& dir, int threads)
       : dir_(dir),
-        renderer_(scene.output.width, scene.output.height),
+        writer_(scene.output.width, scene.output.height, threads),
         follow_(scene.camera.followDistance, scene.camera.followHeight, scene.camera.fovDeg),
         camera_(scene.camera),
         cadence_(scene.output.fps) {}
@@ -65,36 +66,39 @@ class FrameSink {
   bool due(double t) const { return cadence_.due(t); }
 
   void write(const Simulation& sim, double dt) {
-    std::vector<RenderBox> boxes;
-    CameraView view;
+    FrameScene& scene = writer_.next();
+    scene.boxes.clear();
     if (const vehicle::Dozer* dozer = sim.dozer()) {
       for (const vehicle::BodyBox& b : dozer->bodyBoxes())
-        boxes.push_back({b.pose, b.halfExtents, partColor(b.part)});
+        scene.boxes.push_back({b.pose, b.halfExtents, partColor(b.part)});
     }
     if (camera_.mode == CameraMode::Follow && sim.dozer()) {
       const vehicle::DozerTelemetry d = sim.dozer()->telemetry();
-      view = follow_.update(d.position, d.heading, dt);
+      scene.view = follow_.update(d.position, d.heading, dt);
     } else {
-      view.eye = camera_.position;
-      view.target = camera_.target;
-      view.fovDeg = camera_.fovDeg;
+      scene.view.up = Eigen::Vector3d::UnitZ();
+      scene.view.eye = camera_.position;
+      scene.view.target = camera_.target;
+      scene.view.fovDeg = camera_.fovDeg;
     }
-    std::vector<RenderSphere> spheres;
+    scene.spheres.clear();
     if (const soil::DemWorld* dem = sim.dem()) {
       const soil::DemState& s = dem->state();
-      spheres.reserve(s.position.size());
       for (std::size_t i = 0; i < s.position.size(); ++i)
-        spheres.push_back({s.position[i], s.radius[i], kParticleColor});
+        scene.spheres.push_back({s.position[i], s.radius[i], kParticleColor});
     }
-    renderer_.render(sim.grid(), boxes, spheres, view);
+    scene.terrain.capture(sim.grid());
     char name[32];
     std::snprintf(name, sizeof name, "frame_%06ld.png", cadence_.take());
-    renderer_.writePng((fs::path(dir_) / name).string());
+    scene.path = (fs::path(dir_) / name).string();
+    writer_.submit();
   }
+  /// Waits for the frames still being drawn or written; rethrows a writer's error.
+  void finish() { writer_.finish(); }
 
  private:
   std::string dir_;
-  Renderer renderer_;
+  FrameWriter writer_;
   FollowCamera follow_;
   CameraSettings camera_;
   Cadence cadence_;
@@ -146,6 +150,9 @@ SceneConfig applyOverrides(SceneConfig scene, const RunOptions& o) {
 nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
                         const std::string& replayName, const RunOptions& options, std::ostream& log) {
   using Clock = std::chrono::steady_clock;
+  if (options.threads < 1 || options.threads > RunOptions::kMaxThreads)
+    throw InputError("--threads", 0,
+                     "expected a thread count from 1 to " + std::to_string(RunOptions::kMaxThreads));
   Simulation sim(scene, replay);  // builds the grid: input errors surface before any output
 
   for (const std::string* p : {&options.metricsPath, &options.summaryPath, &options.terrainOutPath})
@@ -155,7 +162,7 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     std::error_code ec;
     fs::create_directories(options.framesDir, ec);
     if (ec) throw InputError(options.framesDir, 0, "cannot create the frames folder: " + ec.message());
-    frames = std::make_unique<FrameSink>(scene, options.framesDir);
+    frames = std::make_unique<FrameSink>(scene, options.framesDir, options.threads);
   }
   std::unique_ptr<ParticleSink> particles;
   if (!options.particlesOutDir.empty()) {
@@ -200,8 +207,17 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
             << (w > 0 ? sim.time() / w : 0.0) << std::endl;
       }
     }
+    if (frames) {
+      StageTimer timer(sim.profile(), Stage::Render);
+      frames->finish();
+    }
   } catch (const DivergenceError&) {
     if (metrics) metrics->flush();
+    // Keep the frames up to the divergence; a frame error now must not hide the divergence.
+    try {
+      if (frames) frames->finish();
+    } catch (const std::exception&) {
+    }
     throw;
   }
   metrics.reset();

@@ -23,6 +23,10 @@ struct RunOptions {
   std::string terrainOutPath;         ///< empty: no ESRI ASCII grid
   std::string particlesOutDir;        ///< empty: no particle snapshots (legacy VTK at the frame rate)
   bool progress = true;               ///< progress lines on the log stream
+  /// Threads the run may use, >= 1: 1 runs everything on the calling thread; more draw and write
+  /// frames beside the simulation (src/render/FrameWriter.h). Outputs do not depend on it.
+  int threads = 1;
+  static constexpr int kMaxThreads = 64;
 };
 
 /// Applies the command-line overrides to the scene and checks them. Throws InputError.

@@ -17,6 +17,10 @@
 namespace soilbox {
 
 enum class Fidelity { Grid, Hybrid };
+/// A named set of the numerical knobs (step, vehicle substep, PGS sweeps, particle radius, cell
+/// size): grid mode, or hybrid mode at three prices. Values and their measurements:
+/// docs/scene-format.md, docs/accuracy.md; presetKnobs() in SceneLoader.h holds them.
+enum class Preset { Grid, Fast, Balanced, Accurate };
 enum class SurfaceKind { Flat, Sloped, Heightmap, Bank };
 enum class CameraMode { Follow, Fixed };
 
@@ -25,6 +29,16 @@ struct SimulationSettings {
   double maxVehicleSubstep = 1.0 / 240.0;  ///< s, upper bound of the vehicle substep h_v
   double duration = 20.0;             ///< s, simulated time when the command line gives none
   Fidelity fidelity = Fidelity::Grid;
+  Preset preset = Preset::Grid;       ///< the preset the knobs the scene leaves out come from
+};
+
+/// Which of the preset's knobs the scene set itself: a preset applied later (--fidelity) keeps them.
+struct SceneKnobs {
+  bool step = false;
+  bool maxVehicleSubstep = false;
+  bool iterations = false;
+  bool particleRadius = false;
+  bool cellSize = false;
 };
 
 struct TerrainSettings {
@@ -87,6 +101,7 @@ struct SceneConfig {
   std::string sourcePath;             ///< scene file, or "<default>" for the built-in scene
   std::string name = "default";
   SimulationSettings sim;
+  SceneKnobs sceneKnobs;
   TerrainSettings terrain;
   soil::SoilSettings soil;
   ParticleSettings particles;

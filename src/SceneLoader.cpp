@@ -305,33 +305,45 @@ std::string resolvePath(const std::string& sourceName, const std::string& value)
 }
 
 void readSimulation(TableReader& r, SimulationSettings& s) {
+  // The preset first: the knobs the scene leaves out come from it.
+  r.choice("fidelity", s.preset, {{"grid", Preset::Grid}, {"fast", Preset::Fast},
+                                  {"balanced", Preset::Balanced}, {"accurate", Preset::Accurate},
+                                  {"hybrid", Preset::Balanced}});
+  const PresetKnobs k = presetKnobs(s.preset);
+  s.fidelity = k.fidelity;
+  s.step = k.step;
+  s.maxVehicleSubstep = k.maxVehicleSubstep;
   // Bounded so that step counts (duration / step, step / substep) stay far inside a long.
   r.number("step", s.step, interval(1e-6, false, 1.0, false, "s"));
   r.number("max_vehicle_substep", s.maxVehicleSubstep, interval(1e-6, false, 1.0, false, "s"));
   r.number("duration", s.duration, interval(0.0, true, 1e6, false, "s"));
-  r.choice("fidelity", s.fidelity, {{"grid", Fidelity::Grid}, {"hybrid", Fidelity::Hybrid}});
   r.finish();
 }
 
-void checkGridSize(const TableReader& r, const TerrainSettings& t) {
-  const char* key = r.has("cell_size") ? "cell_size" : r.has("size_x") ? "size_x" : "size_y";
+/// Empty when the grid has at least 2 x 2 and at most kMaxGridCells cells, else why not.
+std::string gridSizeProblem(const TerrainSettings& t) {
   const double nx = std::round(t.sizeX / t.cellSize);
   const double ny = std::round(t.sizeY / t.cellSize);
   if (nx < 2.0 || ny < 2.0)
-    r.failKey(key, "a terrain of " + fmt(t.sizeX) + " x " + fmt(t.sizeY) + " m at cell_size " +
-                       fmt(t.cellSize) + " m has " + fmt(nx) + " x " + fmt(ny) +
-                       " cells; expected at least 2 cells along x and y");
+    return "a terrain of " + fmt(t.sizeX) + " x " + fmt(t.sizeY) + " m at cell_size " + fmt(t.cellSize) +
+           " m has " + fmt(nx) + " x " + fmt(ny) + " cells; expected at least 2 cells along x and y";
   const double cells = nx * ny;
   if (cells > static_cast<double>(kMaxGridCells)) {
     const double gib = cells * kGridBytesPerCell / (1024.0 * 1024.0 * 1024.0);
     const double limitGib = static_cast<double>(kMaxGridCells) * kGridBytesPerCell / (1024.0 * 1024.0 * 1024.0);
-    r.failKey(key, "a terrain of " + fmt(t.sizeX) + " x " + fmt(t.sizeY) + " m at cell_size " +
-                       fmt(t.cellSize) + " m is a grid of " + fmt(nx) + " x " + fmt(ny) + " = " +
-                       fmt(cells) + " cells, about " + fmt(std::ceil(gib)) + " GiB at " +
-                       std::to_string(kGridBytesPerCell) + " bytes per cell; expected at most " +
-                       std::to_string(kMaxGridCells) + " cells (" + fmt(limitGib) +
-                       " GiB): use a larger cell_size or a smaller terrain");
+    return "a terrain of " + fmt(t.sizeX) + " x " + fmt(t.sizeY) + " m at cell_size " + fmt(t.cellSize) +
+           " m is a grid of " + fmt(nx) + " x " + fmt(ny) + " = " + fmt(cells) + " cells, about " +
+           fmt(std::ceil(gib)) + " GiB at " + std::to_string(kGridBytesPerCell) +
+           " bytes per cell; expected at most " + std::to_string(kMaxGridCells) + " cells (" +
+           fmt(limitGib) + " GiB): use a larger cell_size or a smaller terrain";
   }
+  return {};
+}
+
+void checkGridSize(const TableReader& r, const TerrainSettings& t) {
+  const char* key = r.has("cell_size") ? "cell_size" : r.has("size_x") ? "size_x" : "size_y";
+  const std::string problem = gridSizeProblem(t);
+  if (!problem.empty()) r.failKey(key, problem);
 }
 
 void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceName) {
@@ -560,8 +572,8 @@ void readVehicle(TableReader& r, std::optional<vehicle::DozerSettings>& dozer) {
   else dozer.reset();
 }
 
-/// The dozer's plan-view footprint (tracks, chassis, blade) must lie on the terrain.
-void checkVehicleOnTerrain(const TableReader& r, const vehicle::DozerSettings& d, const TerrainSettings& t) {
+/// Empty when the dozer's plan-view footprint (tracks, chassis, blade) lies on the terrain, else why not.
+std::string footprintProblem(const vehicle::DozerSettings& d, const TerrainSettings& t) {
   const soil::GridSpec spec = gridSpec(t);
   const double xMax = spec.x0 + spec.nx * spec.dx;
   const double yMax = spec.y0 + spec.ny * spec.dx;
@@ -575,12 +587,12 @@ void checkVehicleOnTerrain(const TableReader& r, const vehicle::DozerSettings& d
     const double x = d.startPosition.x() + c * k[0] - s * k[1];
     const double y = d.startPosition.y() + s * k[0] + c * k[1];
     if (x >= spec.x0 && x <= xMax && y >= spec.y0 && y <= yMax) continue;
-    r.failKey("position", "the dozer at (" + fmt(d.startPosition.x()) + ", " + fmt(d.startPosition.y()) +
-                              ") m, heading " + fmt(d.startHeadingDeg) + " deg, reaches (" + fmt(x) +
-                              ", " + fmt(y) + ") m, outside the terrain (x in [" + fmt(spec.x0) + ", " +
-                              fmt(xMax) + "], y in [" + fmt(spec.y0) + ", " + fmt(yMax) +
-                              "] m); expected its tracks, chassis and blade on the terrain");
+    return "the dozer at (" + fmt(d.startPosition.x()) + ", " + fmt(d.startPosition.y()) + ") m, heading " +
+           fmt(d.startHeadingDeg) + " deg, reaches (" + fmt(x) + ", " + fmt(y) +
+           ") m, outside the terrain (x in [" + fmt(spec.x0) + ", " + fmt(xMax) + "], y in [" +
+           fmt(spec.y0) + ", " + fmt(yMax) + "] m); expected its tracks, chassis and blade on the terrain";
   }
+  return {};
 }
 
 void readCamera(TableReader& r, CameraSettings& c) {
@@ -614,6 +626,11 @@ SceneConfig readScene(const toml::table& root, const std::string& sourceName,
   const bool hasReplay = top.text("replay", replay);
   TableReader simulation = top.table("simulation");
   readSimulation(simulation, sc.sim);
+  // The preset's knobs are the defaults that the tables' own keys override, in any order.
+  const PresetKnobs knobs = presetKnobs(sc.sim.preset);
+  sc.terrain.cellSize = knobs.cellSize;
+  sc.particles.dem.iterations = knobs.iterations;
+  sc.particles.hybrid.particleRadius = knobs.particleRadius;
   TableReader terrain = top.table("terrain");
   readTerrain(terrain, sc.terrain, sourceName);
   TableReader soilReader = top.table("soil");
@@ -627,12 +644,17 @@ SceneConfig readScene(const toml::table& root, const std::string& sourceName,
   TableReader output = top.table("output");
   readOutput(output, sc.output);
   top.finish();
+  sc.sceneKnobs = {simulation.has("step"), simulation.has("max_vehicle_substep"), particles.has("iterations"),
+                   particles.has("radius"), terrain.has("cell_size")};
 
   if (sc.terrain.density > sc.soil.material.maxDensity)
     terrain.failKey("density", "expected the initial density at most soil.material.max_density (" +
                                    fmt(sc.soil.material.maxDensity) + " kg/m^3), got " +
                                    fmt(sc.terrain.density) + " kg/m^3");
-  if (sc.dozer) checkVehicleOnTerrain(vehicleReader, *sc.dozer, sc.terrain);
+  if (sc.dozer) {
+    const std::string problem = footprintProblem(*sc.dozer, sc.terrain);
+    if (!problem.empty()) vehicleReader.failKey("position", problem);
+  }
   if (hasReplay) {
     if (replay.empty()) top.failKey("replay", "expected a path to a .keys replay file, got \"\"");
     sc.replayPath = resolvePath(sourceName, replay);
@@ -664,6 +686,50 @@ SceneConfig loadScene(const std::string& path) {
   std::ostringstream text;
   text << f.rdbuf();
   return parseScene(text.str(), path);
+}
+
+PresetKnobs presetKnobs(Preset p) {
+  // Chosen from tools/tradeoff's sweep (docs/accuracy.md). grid and balanced are the knobs the
+  // scenes had before the presets, so that "grid" and "hybrid" scenes run as they did.
+  switch (p) {
+    case Preset::Grid: return {Fidelity::Grid, 1.0 / 60.0, 1.0 / 240.0, 10, 0.0, 0.1};
+    case Preset::Fast: return {Fidelity::Hybrid, 1.0 / 60.0, 1.0 / 120.0, 5, 0.0, 0.2};
+    case Preset::Balanced: return {Fidelity::Hybrid, 1.0 / 60.0, 1.0 / 240.0, 10, 0.0, 0.1};
+    case Preset::Accurate: return {Fidelity::Hybrid, 1.0 / 120.0, 1.0 / 480.0, 20, 0.0, 0.1};
+  }
+  return presetKnobs(Preset::Grid);
+}
+
+const char* presetName(Preset p) {
+  switch (p) {
+    case Preset::Grid: return "grid";
+    case Preset::Fast: return "fast";
+    case Preset::Balanced: return "balanced";
+    case Preset::Accurate: return "accurate";
+  }
+  return "grid";
+}
+
+std::optional<Preset> presetNamed(const std::string& word) {
+  for (Preset p : {Preset::Grid, Preset::Fast, Preset::Balanced, Preset::Accurate})
+    if (word == presetName(p)) return p;
+  if (word == "hybrid") return Preset::Balanced;
+  return std::nullopt;
+}
+
+void applyPreset(SceneConfig& sc, Preset p, const std::string& source) {
+  const PresetKnobs k = presetKnobs(p);
+  const SceneKnobs& own = sc.sceneKnobs;
+  sc.sim.preset = p;
+  sc.sim.fidelity = k.fidelity;
+  if (!own.step) sc.sim.step = k.step;
+  if (!own.maxVehicleSubstep) sc.sim.maxVehicleSubstep = k.maxVehicleSubstep;
+  if (!own.iterations) sc.particles.dem.iterations = k.iterations;
+  if (!own.particleRadius) sc.particles.hybrid.particleRadius = k.particleRadius;
+  if (!own.cellSize) sc.terrain.cellSize = k.cellSize;
+  std::string problem = gridSizeProblem(sc.terrain);
+  if (problem.empty() && sc.dozer) problem = footprintProblem(*sc.dozer, sc.terrain);
+  if (!problem.empty()) throw InputError(source, 0, std::string("preset '") + presetName(p) + "': " + problem);
 }
 
 const char* defaultSceneText() { return embedded::kDefaultScene; }

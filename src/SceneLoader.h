@@ -13,6 +13,7 @@
 // The built-in default scene is assets/scenes/default.toml, compiled into the binary; its replay
 // (../replays/push.keys) resolves to the compiled-in copy of assets/replays/push.keys, whose path
 // is kBuiltinPushReplayPath (Replay::load knows it).
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,27 @@ SceneConfig parseScene(const std::string& tomlText, const std::string& sourceNam
 SceneConfig defaultScene();
 /// The compiled-in text of assets/scenes/default.toml.
 const char* defaultSceneText();
+
+/// The knobs a preset sets, and its mode. particleRadius 0 means half the cell size.
+struct PresetKnobs {
+  Fidelity fidelity;
+  double step;                ///< s, simulation.step
+  double maxVehicleSubstep;   ///< s, simulation.max_vehicle_substep
+  int iterations;             ///< PGS sweeps per step, particles.iterations
+  double particleRadius;      ///< m, particles.radius
+  double cellSize;            ///< m, terrain.cell_size
+};
+PresetKnobs presetKnobs(Preset p);
+/// "grid", "fast", "balanced", "accurate".
+const char* presetName(Preset p);
+/// The preset a word names: the four names, and "hybrid" for balanced (what hybrid meant before
+/// the presets); none for anything else.
+std::optional<Preset> presetNamed(const std::string& word);
+
+/// Applies a preset to a loaded scene (the command line's --fidelity): its mode, and its knobs
+/// except those the scene set itself. Throws InputError naming `source` when the grid or the
+/// vehicle no longer fits.
+void applyPreset(SceneConfig& scene, Preset p, const std::string& source = "--fidelity");
 
 /// Every key a scene may hold, dotted from the top ("name", "terrain.cell_size",
 /// "soil.material.loose_density", ...), in the order the loader reads them.

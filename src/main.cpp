@@ -1,10 +1,12 @@
 // The soilbox command line: run, check, regress. Exit codes: 0 done, 1 internal error, 2 bad
 // input or usage, 3 the simulation diverged, 4 a regression case fell outside its tolerance.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 #include <optional>
 #include <string>
+#include <thread>
 
 #include "src/InputError.h"
 #include "src/Regress.h"
@@ -61,7 +63,8 @@ int main(int argc, char** argv) {
   run->add_option("scene", scenePath, "Scene TOML file");
   run->add_option("--replay", replayPath, "Keyboard replay (.keys), overrides the scene's");
   run->add_option("--duration", duration, "Simulated seconds, overrides the scene's");
-  run->add_option("--fidelity", fidelity, "grid or hybrid")->check(CLI::IsMember({"grid", "hybrid"}));
+  run->add_option("--fidelity", fidelity, "Preset: grid, fast, balanced (= hybrid) or accurate; the scene's own knobs stay")
+      ->check(CLI::IsMember({"grid", "fast", "balanced", "accurate", "hybrid"}));
   run->add_option("--frames", options.framesDir, "Write PNG frames into this folder");
   run->add_option("--fps", fps, "Frames per simulated second (default 30)");
   run->add_option("--size", size, "Frame size WxH (default 1280x720)");
@@ -71,6 +74,10 @@ int main(int argc, char** argv) {
   run->add_option("--particles-out", options.particlesOutDir,
                   "Write particle snapshots (legacy VTK) into this folder at the frame rate and at the end");
   run->add_flag("--quiet", quiet, "No progress lines");
+  options.threads = static_cast<int>(
+      std::clamp(std::thread::hardware_concurrency(), 1u, static_cast<unsigned>(RunOptions::kMaxThreads)));
+  run->add_option("--threads", options.threads,
+                  "Threads to use (default: the hardware's); outputs do not depend on it");
 
   CLI::App* check = app.add_subcommand("check", "Validate a scene and replay without running");
   check->add_option("scene", scenePath, "Scene TOML file")->required();
@@ -92,10 +99,10 @@ int main(int argc, char** argv) {
     if (*run) {
       if (duration >= 0.0 || run->count("--duration")) options.duration = duration;
       if (run->count("--fps")) options.fps = fps;
-      if (!fidelity.empty()) options.fidelity = fidelity == "hybrid" ? Fidelity::Hybrid : Fidelity::Grid;
       if (!size.empty()) parseSize(size, options);
       options.progress = !quiet;
       LoadedInput in = loadInput(scenePath, replayPath);
+      if (!fidelity.empty()) applyPreset(in.scene, *presetNamed(fidelity));
       const SceneConfig scene = applyOverrides(in.scene, options);
       const nlohmann::json s = runScene(scene, in.replay, in.replayName, options, std::cerr);
       std::printf("soilbox: %ld steps, %.3f s simulated in %.3f s (real-time factor %.2f), final "

@@ -79,7 +79,7 @@ const std::vector<BadCase>& cases() {
       {"PoissonOutOfRange", "[soil.material]\npoisson_ratio = 0.5\n", "", Names::Scene, 2,
        "'poisson_ratio' in [soil.material]: expected a number in [0, 0.5) (-), got 0.5"},
       {"UnknownFidelity", "[simulation]\nfidelity = \"dem\"\n", "", Names::Scene, 2,
-       "expected one of \"grid\", \"hybrid\", got \"dem\""},
+       "'fidelity' in [simulation]: expected one of \"grid\", \"fast\", \"balanced\", \"accurate\", \"hybrid\", got \"dem\""},
       {"MaxBelowLooseDensity", "[soil.material]\nloose_density = 1800.0\nmax_density = 1500.0\n", "",
        Names::Scene, 3, "expected max_density >= loose_density, got 1500 < 1800 kg/m^3"},
       {"DensityAboveMax", "[terrain]\ndensity = 2500.0\n", "", Names::Scene, 2,

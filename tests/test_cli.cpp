@@ -1,6 +1,7 @@
 // The command line end to end: `soilbox run` writes frames, metrics, a summary with the documented
 // keys and an ESRI ASCII grid; two runs give identical summaries; `soilbox regress` passes its
-// cases and fails a case pinned to a wrong volume.
+// cases and fails a case pinned to a wrong volume; `--fidelity` applies a preset but keeps the
+// scene's own knobs.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -142,4 +143,30 @@ TEST(Cli, ParticleSceneWritesVtkSnapshots) {
     EXPECT_EQ(n, alive) << name;
   }
   EXPECT_FALSE(fs::exists(d / "p" / "particles_000005.vtk"));  // 1 s at 4 per second: 0..4
+}
+
+// --fidelity applies a preset's knobs except those the scene sets itself; an unknown preset is a
+// usage error (exit 2).
+TEST(Cli, FidelityPresetKeepsTheScenesOwnKnobs) {
+  const fs::path d = freshDir("preset");
+  const std::string base = "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\n"
+                           "origin_x = -2.0\norigin_y = -2.0\n";
+  std::ofstream(d / "plain.toml") << base;
+  std::ofstream(d / "own.toml") << base << "cell_size = 0.25\n[simulation]\nstep = 0.01\n";
+  ASSERT_EQ(runCli("run " + (d / "plain.toml").string() + " --fidelity fast --duration 0.5 --quiet --summary " +
+                   (d / "plain.json").string()),
+            0);
+  ASSERT_EQ(runCli("run " + (d / "own.toml").string() + " --fidelity fast --duration 0.5 --quiet --summary " +
+                   (d / "own.json").string()),
+            0);
+  const nlohmann::json plain = readJson(d / "plain.json"), own = readJson(d / "own.json");
+  EXPECT_EQ(plain["fidelity"].get<std::string>(), "hybrid");
+  EXPECT_DOUBLE_EQ(plain["settings"]["max_vehicle_substep_s"].get<double>(), 1.0 / 120.0);
+  EXPECT_DOUBLE_EQ(plain["settings"]["cell_size_m"].get<double>(), 0.2);
+  EXPECT_EQ(plain["settings"]["grid_cells"].get<int>(), 20 * 20);
+  EXPECT_EQ(own["fidelity"].get<std::string>(), "hybrid");
+  EXPECT_DOUBLE_EQ(own["settings"]["step_s"].get<double>(), 0.01);
+  EXPECT_DOUBLE_EQ(own["settings"]["cell_size_m"].get<double>(), 0.25);
+  EXPECT_DOUBLE_EQ(own["settings"]["max_vehicle_substep_s"].get<double>(), 1.0 / 120.0);
+  EXPECT_EQ(runCli("run " + (d / "plain.toml").string() + " --fidelity fastest --duration 0.1 --quiet"), 2);
 }

@@ -1,6 +1,7 @@
 // Scene loading and the initial terrain: an empty scene gives the struct defaults, every key
-// reaches its field, the built-in default scene is the asset file and restates the defaults, and
-// the flat, sloped, bank and heightmap surfaces have the heights their definitions give.
+// reaches its field, the built-in default scene is the asset file and restates the defaults, the
+// fidelity presets set their documented knobs and a scene's own knobs win over them, and the
+// flat, sloped, bank and heightmap surfaces have the heights their definitions give.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -431,7 +432,7 @@ TEST(SceneLoader, DocsExampleIsAValidScene) {
 }
 
 TEST(SceneLoader, AssetScenesLoadAndBuild) {
-  for (const char* name : {"default", "slope", "heightmap", "bank"}) {
+  for (const char* name : {"default", "slope", "heightmap", "bank", "softsoil"}) {
     SCOPED_TRACE(name);
     const SceneConfig s = loadScene(kScenesDir + "/" + name + ".toml");
     EXPECT_EQ(s.name, name);
@@ -641,4 +642,135 @@ TEST(SceneLoader, IntegersAreAcceptedWhereNumbersAreExpected) {
   const SceneConfig s = parseScene("[terrain]\nsize_x = 12\nsize_y = 8\n[vehicle]\nenabled = false\n", "ints.toml");
   EXPECT_EQ(s.terrain.sizeX, 12.0);
   EXPECT_EQ(s.terrain.sizeY, 8.0);
+}
+
+namespace {
+
+/// "1/30" or "0.2" (a leading number; what follows it is a comment).
+double docNumber(const std::string& cell) {
+  std::istringstream s(cell);
+  double a = 0.0;
+  s >> a;
+  if (s.peek() == '/') {
+    double b = 1.0;
+    s.get();
+    s >> b;
+    return a / b;
+  }
+  return a;
+}
+
+std::vector<std::string> tableCells(const std::string& row) {
+  std::vector<std::string> cells;
+  std::size_t pos = row.find('|');
+  while (pos != std::string::npos) {
+    const std::size_t next = row.find('|', pos + 1);
+    if (next == std::string::npos) break;
+    std::string c = row.substr(pos + 1, next - pos - 1);
+    c.erase(0, c.find_first_not_of(" `"));
+    c.erase(c.find_last_not_of(" `") + 1);
+    cells.push_back(c);
+    pos = next;
+  }
+  return cells;
+}
+
+}  // namespace
+
+// The preset table in docs/scene-format.md is what a scene naming the preset gets: mode, step,
+// vehicle substep, PGS sweeps, particle radius (as used: 0 is half the cell) and cell size.
+TEST(SceneLoader, PresetsSetTheDocumentedKnobs) {
+  const std::string doc = readText(kSourceDir + "/docs/scene-format.md");
+  const std::size_t start = doc.find("\n### Fidelity presets\n");
+  ASSERT_NE(start, std::string::npos);
+  std::istringstream lines(doc.substr(start, doc.find("\n## ", start + 1) - start));
+  std::set<std::string> seen;
+  for (std::string line; std::getline(lines, line);) {
+    const std::vector<std::string> c = tableCells(line);
+    if (c.size() != 7 || !presetNamed(c[0])) continue;
+    SCOPED_TRACE(c[0]);
+    seen.insert(c[0]);
+    const SceneConfig s = parseScene("[simulation]\nfidelity = \"" + c[0] + "\"\n", "preset.toml");
+    EXPECT_EQ(s.sim.preset, *presetNamed(c[0]));
+    EXPECT_EQ(s.sim.fidelity, c[1] == "hybrid" ? Fidelity::Hybrid : Fidelity::Grid);
+    EXPECT_DOUBLE_EQ(s.sim.step, docNumber(c[2]));
+    EXPECT_DOUBLE_EQ(s.sim.maxVehicleSubstep, docNumber(c[3]));
+    EXPECT_EQ(s.particles.dem.iterations, static_cast<int>(docNumber(c[4])));
+    const double radius = s.particles.hybrid.particleRadius > 0.0 ? s.particles.hybrid.particleRadius
+                                                                  : 0.5 * s.terrain.cellSize;
+    EXPECT_DOUBLE_EQ(radius, docNumber(c[5]));
+    EXPECT_DOUBLE_EQ(s.terrain.cellSize, docNumber(c[6]));
+    // The same preset applied after loading (the command line's --fidelity) sets the same knobs.
+    SceneConfig later = parseScene("", "plain.toml");
+    applyPreset(later, *presetNamed(c[0]));
+    EXPECT_EQ(later.sim.fidelity, s.sim.fidelity);
+    EXPECT_EQ(later.sim.step, s.sim.step);
+    EXPECT_EQ(later.sim.maxVehicleSubstep, s.sim.maxVehicleSubstep);
+    EXPECT_EQ(later.particles.dem.iterations, s.particles.dem.iterations);
+    EXPECT_EQ(later.particles.hybrid.particleRadius, s.particles.hybrid.particleRadius);
+    EXPECT_EQ(later.terrain.cellSize, s.terrain.cellSize);
+  }
+  EXPECT_EQ(seen, (std::set<std::string>{"grid", "fast", "balanced", "accurate"}));
+}
+
+// "hybrid" is balanced; "grid" and balanced keep the knobs scenes had before the presets (the
+// struct defaults), so older scenes and the regression goldens run as they did.
+TEST(SceneLoader, HybridIsBalancedAndBothKeepTheOldKnobs) {
+  const SceneConfig hybrid = parseScene("[simulation]\nfidelity = \"hybrid\"\n", "h.toml");
+  const SceneConfig balanced = parseScene("[simulation]\nfidelity = \"balanced\"\n", "b.toml");
+  EXPECT_EQ(hybrid.sim.preset, Preset::Balanced);
+  EXPECT_EQ(hybrid.sim.fidelity, Fidelity::Hybrid);
+  expectSameSettings(hybrid, balanced);
+  const SceneConfig defaults;
+  SceneConfig grid = parseScene("[simulation]\nfidelity = \"grid\"\n", "g.toml");
+  expectSameSettings(grid, defaults);
+  EXPECT_EQ(grid.particles.dem.iterations, defaults.particles.dem.iterations);
+  EXPECT_EQ(grid.particles.hybrid.particleRadius, defaults.particles.hybrid.particleRadius);
+  grid.sim.fidelity = Fidelity::Hybrid;
+  expectSameSettings(grid, balanced);
+}
+
+// A knob the scene sets wins over its preset, whether the key comes before or after the
+// preset's, and survives a preset applied later; the knobs it leaves out follow the preset.
+TEST(SceneLoader, ExplicitKnobsWinOverThePresetInAnyOrder) {
+  const std::string knobs = "[terrain]\ncell_size = 0.25\n[particles]\niterations = 7\n";
+  const std::string fast = "[simulation]\nfidelity = \"fast\"\n";
+  const std::string stepKey = "step = 0.01\n";
+  for (const std::string& text : {fast + stepKey + knobs, knobs + "[simulation]\n" + stepKey + "fidelity = \"fast\"\n"}) {
+    SCOPED_TRACE(text);
+    SceneConfig s = parseScene(text, "own.toml");
+    const PresetKnobs f = presetKnobs(Preset::Fast);
+    EXPECT_EQ(s.sim.preset, Preset::Fast);
+    EXPECT_EQ(s.sim.step, 0.01);
+    EXPECT_EQ(s.terrain.cellSize, 0.25);
+    EXPECT_EQ(s.particles.dem.iterations, 7);
+    EXPECT_EQ(s.sim.maxVehicleSubstep, f.maxVehicleSubstep);
+    EXPECT_EQ(s.particles.hybrid.particleRadius, f.particleRadius);
+    for (Preset p : {Preset::Accurate, Preset::Grid, Preset::Balanced}) {
+      SCOPED_TRACE(presetName(p));
+      applyPreset(s, p);
+      const PresetKnobs k = presetKnobs(p);
+      EXPECT_EQ(s.sim.fidelity, k.fidelity);
+      EXPECT_EQ(s.sim.step, 0.01);
+      EXPECT_EQ(s.terrain.cellSize, 0.25);
+      EXPECT_EQ(s.particles.dem.iterations, 7);
+      EXPECT_EQ(s.sim.maxVehicleSubstep, k.maxVehicleSubstep);
+    }
+  }
+}
+
+// A preset applied after loading that would make the grid too large or too small is an input
+// error naming the option.
+TEST(SceneLoader, PresetThatBreaksTheGridIsAnInputError) {
+  // 0.26 m across: 3 cells at 0.1 m, 1 at fast's 0.2 m.
+  SceneConfig s = parseScene("[terrain]\nsize_x = 0.26\nsize_y = 0.26\n[vehicle]\nenabled = false\n", "tiny.toml");
+  try {
+    applyPreset(s, Preset::Fast);
+    FAIL() << "a 1 x 1 grid was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), "--fidelity");
+    EXPECT_NE(std::string(e.what()).find("preset 'fast': a terrain of 0.26 x 0.26 m at cell_size 0.2 m has 1 x 1 cells"),
+              std::string::npos)
+        << e.what();
+  }
 }

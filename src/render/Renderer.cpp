@@ -561,26 +561,27 @@ struct Renderer::Impl {
   std::vector<Tile> tiles;                 // [tilesY][tilesX]
   std::vector<Vertex> staging;
   int rebuilt = 0;                         // tiles rebuilt by the last sync
+  TerrainSnapshot own;                     // render(HeightGrid) draws from this copy
 
   void makeCurrent(int w, int h) {
     if (!OSMesaMakeCurrent(context, rgba.data(), GL_UNSIGNED_BYTE, w, h))
       throw std::runtime_error("Renderer: OSMesaMakeCurrent failed");
   }
-  void resetTerrain(const soil::HeightGrid& grid);
-  void syncTerrain(const soil::HeightGrid& grid);
-  void rebuildTile(const soil::HeightGrid& grid, Tile& t);
+  void resetTerrain(const soil::GridSpec& gridSpec);
+  void syncTerrain(const TerrainSnapshot& grid);
+  void rebuildTile(const TerrainSnapshot& grid, Tile& t);
   /// Draws the tiles in view; returns the tiles drawn and adds their triangles to `triangles`.
   int drawTerrain(const Eigen::Matrix4d& viewProj, const CameraView& view, double pixelsPerRad,
                   std::size_t& triangles);
 };
 
-void Renderer::Impl::resetTerrain(const soil::HeightGrid& grid) {
+void Renderer::Impl::resetTerrain(const soil::GridSpec& gridSpec) {
   for (Tile& t : tiles) {
     glDeleteBuffers(1, &t.vbo);
     glDeleteBuffers(1, &t.ibo);
   }
   tiles.clear();
-  spec = grid.spec();
+  spec = gridSpec;
   const std::size_t n = static_cast<std::size_t>(spec.nx) * spec.ny;
   // NaN never compares equal, so the first sync rebuilds every tile.
   height.assign(n, std::nan(""));
@@ -623,10 +624,10 @@ void Renderer::Impl::resetTerrain(const soil::HeightGrid& grid) {
   hasGrid = true;
 }
 
-void Renderer::Impl::syncTerrain(const soil::HeightGrid& grid) {
-  if (!hasGrid || !sameSpec(spec, grid.spec())) resetTerrain(grid);
+void Renderer::Impl::syncTerrain(const TerrainSnapshot& grid) {
+  if (!hasGrid || !sameSpec(spec, grid.spec)) resetTerrain(grid.spec);
   const int nx = spec.nx, ny = spec.ny;
-  double zMin = grid.height(0, 0), zMax = zMin;
+  double zMin = grid.height[0], zMax = zMin;
   for (int j = 0; j < ny; ++j) {
     // A changed cell moves its own vertex and the normals of its 8 neighbours: it dirties the
     // tiles holding vertices j-1..j+1 x i-1..i+1 (a tile border vertex lives in two tiles).
@@ -634,11 +635,11 @@ void Renderer::Impl::syncTerrain(const soil::HeightGrid& grid) {
     const int tyHi = std::min(tilesY - 1, (j + 1) / kTileQuads);
     for (int i = 0; i < nx; ++i) {
       const int k = j * nx + i;
-      const double h = grid.height(i, j);
+      const double h = grid.height[k];
       zMin = std::min(zMin, h);
       zMax = std::max(zMax, h);
-      const double r = grid.bekkerReference(i, j);
-      const std::uint8_t d = grid.disturbed(i, j) ? 1 : 0;
+      const double r = grid.reference[k];
+      const std::uint8_t d = grid.disturbed[k];
       if (h == height[k] && r == reference[k] && d == disturbed[k]) continue;
       height[k] = h;
       reference[k] = r;
@@ -664,7 +665,7 @@ void Renderer::Impl::syncTerrain(const soil::HeightGrid& grid) {
     }
 }
 
-void Renderer::Impl::rebuildTile(const soil::HeightGrid& grid, Tile& t) {
+void Renderer::Impl::rebuildTile(const TerrainSnapshot& grid, Tile& t) {
   const int nx = spec.nx, ny = spec.ny;
   const double dx = spec.dx;
   const double rampScale = 1.0 / (rampHi - rampLo);
@@ -684,7 +685,7 @@ void Renderer::Impl::rebuildTile(const soil::HeightGrid& grid, Tile& t) {
       const Eigen::Vector3f n = Eigen::Vector3f(static_cast<float>(-gx), static_cast<float>(-gy), 1.0f).normalized();
       Eigen::Vector3f c;
       const double sinkage = reference[k] - h;
-      if (h - grid.bedrock(i, j) < kBedrockExposed) {
+      if (h - grid.bedrock[k] < kBedrockExposed) {
         c = kBedrock;
       } else {
         c = terrainRampColor((h - rampLo) * rampScale);
@@ -828,18 +829,44 @@ Renderer::~Renderer() {
   if (impl_->context) OSMesaDestroyContext(impl_->context);
 }
 
+void TerrainSnapshot::capture(const soil::HeightGrid& grid) {
+  spec = grid.spec();
+  const std::size_t n = static_cast<std::size_t>(spec.nx) * spec.ny;
+  height.resize(n);
+  reference.resize(n);
+  bedrock.resize(n);
+  disturbed.resize(n);
+  for (int j = 0, k = 0; j < spec.ny; ++j)
+    for (int i = 0; i < spec.nx; ++i, ++k) {
+      height[k] = grid.height(i, j);
+      reference[k] = grid.bekkerReference(i, j);
+      bedrock[k] = grid.bedrock(i, j);
+      disturbed[k] = grid.disturbed(i, j) ? 1 : 0;
+    }
+}
+
 void Renderer::render(const soil::HeightGrid& grid, const std::vector<RenderBox>& boxes,
+                      const std::vector<RenderSphere>& spheres, const CameraView& view) {
+  impl_->own.capture(grid);
+  render(impl_->own, boxes, spheres, view);
+}
+
+void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>& boxes,
                       const std::vector<RenderSphere>& spheres, const CameraView& view) {
   if (!view.eye.allFinite() || !view.target.allFinite() || !view.up.allFinite() ||
       !((view.target - view.eye).norm() > 0.0) || !(view.up.norm() > 0.0) ||
       !(view.fovDeg > 0.0 && view.fovDeg < 180.0))
     throw std::invalid_argument("Renderer::render: the camera view must be finite, with eye != "
                                 "target, a non-zero up and 0 < fovDeg < 180");
+  const std::size_t cells = static_cast<std::size_t>(grid.spec.nx) * grid.spec.ny;
+  if (cells == 0 || grid.height.size() != cells || grid.reference.size() != cells ||
+      grid.bedrock.size() != cells || grid.disturbed.size() != cells)
+    throw std::invalid_argument("Renderer::render: the terrain snapshot is empty or not nx x ny");
   impl_->makeCurrent(width_, height_);
   impl_->syncTerrain(grid);
 
   // The depth range covers the whole scene: the grid's box and every object.
-  const soil::GridSpec& s = grid.spec();
+  const soil::GridSpec& s = grid.spec;
   Eigen::AlignedBox3d scene(
       Eigen::Vector3d(s.x0, s.y0, impl_->rampLo),
       Eigen::Vector3d(s.x0 + s.nx * s.dx, s.y0 + s.ny * s.dx, impl_->rampHi));
@@ -920,13 +947,20 @@ void Renderer::render(const soil::HeightGrid& grid, const std::vector<RenderBox>
   }
 }
 
-void Renderer::writePng(const std::string& path) const {
+void writeRgbPng(const std::string& path, const std::vector<std::uint8_t>& rgb, int width,
+                 int height) {
   // The Sub filter: about as small as stb's per-row choice among all five filters (3 %
-  // larger here) at a fifth of the filtering cost, and half the cost of Paeth.
-  stbi_write_force_png_filter = 1;
-  if (!stbi_write_png(path.c_str(), width_, height_, 3, rgb_.data(), width_ * 3))
+  // larger here) at a fifth of the filtering cost, and half the cost of Paeth. stb keeps the
+  // choice in a global: set once, so that encoder threads never write it.
+  static const bool subFilter = (stbi_write_force_png_filter = 1, true);
+  (void)subFilter;
+  if (rgb.size() != static_cast<std::size_t>(width) * height * 3)
+    throw std::runtime_error("writeRgbPng: the frame is not width x height x 3 bytes");
+  if (!stbi_write_png(path.c_str(), width, height, 3, rgb.data(), width * 3))
     throw std::runtime_error("Renderer: could not write PNG '" + path + "'");
 }
+
+void Renderer::writePng(const std::string& path) const { writeRgbPng(path, rgb_, width_, height_); }
 
 const std::vector<std::uint8_t>& Renderer::rgb() const { return rgb_; }
 

@@ -19,6 +19,8 @@
 // triangle far more than per pixel, which is why the level of detail pays.
 //
 // PNG frames go through stb_image_write with a faster deflate plugged in (Renderer.cpp).
+// A frame can be drawn from a TerrainSnapshot, a copy of what the renderer reads of the grid,
+// so that the simulation steps on while another thread draws (src/render/FrameWriter.h).
 //
 // The colour ramp spans the grid's height range rounded outwards to kRampStep, so it is a
 // function of the current grid alone (a fresh renderer draws the same frame as one that has
@@ -51,6 +53,22 @@ struct RenderSphere {
   Eigen::Vector3f color;   ///< RGB in [0, 1]
 };
 
+/// What the renderer reads of a height grid, copied at a frame's time.
+struct TerrainSnapshot {
+  soil::GridSpec spec;
+  std::vector<double> height;           ///< [ny][nx] m, surface
+  std::vector<double> reference;        ///< [ny][nx] m, Bekker reference
+  std::vector<double> bedrock;          ///< [ny][nx] m
+  std::vector<std::uint8_t> disturbed;  ///< [ny][nx] 0/1
+  /// Copies `grid` into this snapshot, reusing its storage.
+  void capture(const soil::HeightGrid& grid);
+};
+
+/// Writes an 8-bit RGB frame (top row first, 3 bytes a pixel) as PNG; the same pixels give the
+/// same bytes. Safe to call from any thread. Throws std::runtime_error on failure.
+void writeRgbPng(const std::string& path, const std::vector<std::uint8_t>& rgb, int width,
+                 int height);
+
 /// Colour of undisturbed soil at a position t in [0, 1] of the colour ramp (0: lowest height
 /// of the ramp, 1: highest), before shading.
 Eigen::Vector3f terrainRampColor(double t);
@@ -72,6 +90,9 @@ class Renderer {
 
   /// Draws one frame. Throws std::invalid_argument for a non-finite or degenerate view.
   void render(const soil::HeightGrid& grid, const std::vector<RenderBox>& boxes,
+              const std::vector<RenderSphere>& spheres, const CameraView& view);
+  /// The same from a snapshot of the grid.
+  void render(const TerrainSnapshot& terrain, const std::vector<RenderBox>& boxes,
               const std::vector<RenderSphere>& spheres, const CameraView& view);
   /// Writes the last frame as an 8-bit RGB PNG; throws std::runtime_error on failure.
   void writePng(const std::string& path) const;
