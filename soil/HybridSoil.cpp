@@ -206,8 +206,6 @@ std::string validate(const HybridSettings& s) {
     return "particles.radius must be a number >= 0 (m; 0 means half the cell size)";
   if (!(std::isfinite(s.settleSpeed) && s.settleSpeed > 0.0))
     return "particles.settle_speed must be a positive number (m/s)";
-  if (!(std::isfinite(s.settleSpin) && s.settleSpin > 0.0))
-    return "particles.settle_spin must be a positive number (m/s)";
   if (!finiteAtLeast(s.settleTime, 0.0)) return "particles.settle_time must be a number >= 0 (s)";
   if (!finiteAtLeast(s.toolMargin, 0.0)) return "particles.tool_margin must be a number >= 0 (m)";
   if (s.particleCap < 0) return "particles.cap must be an integer >= 0";
@@ -261,7 +259,8 @@ HybridStats HybridSoil::spawn(const std::vector<ToolShape>& tools, HeightGrid& g
   gridLoads_.assign(tools.size(), ToolLoad{});
   unjam(tools, grid, dem, ledger, out);
   for (int t = 0; t < static_cast<int>(tools.size()); ++t)
-    spawnTool(t, tools, grid, dem, ledger, h, settings_.particleCap - dem.particleCount(), out);
+    if (tools[t].cuts)
+      spawnTool(t, tools, grid, dem, ledger, h, settings_.particleCap - dem.particleCount(), out);
   bury(grid, dem, ledger, out);
   ++calls_;
   out.alive = dem.particleCount();
@@ -587,32 +586,21 @@ void HybridSoil::bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger,
   if (!covered.empty()) dem.removeParticles(std::move(covered));
 }
 
-void HybridSoil::updateTimers(const DemState& s, const HeightGrid& grid, double h) {
+void HybridSoil::updateTimers(const DemState& s, double h) {
   std::vector<double> slow(s.id.size(), 0.0);
   std::vector<Eigen::Vector3d> anchor(s.id.size());
   std::size_t o = 0;
   for (std::size_t k = 0; k < s.id.size(); ++k) {
     while (o < timerId_.size() && timerId_[o] < s.id[k]) ++o;
     const bool timing = o < timerId_.size() && timerId_[o] == s.id[k] && slowTime_[o] > 0.0;
-    // Rolling is spin about an axis in the support's tangent plane; spin about the support's
-    // normal (free in the DEM) is left out. The support is the grid when the particle touches it
-    // (its contact normal, tilted wherever a merge has stepped the surface), else the vertical.
-    const double r = s.radius[k];
-    const double touch = r + settings_.restGap * r;
-    Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
-    if (s.position[k].allFinite() &&
-        !(surfaceClearance(grid.spec(), GridHeights{grid}, s.position[k], touch, &n) < touch))
-      n = Eigen::Vector3d::UnitZ();
-    const Eigen::Vector3d& w = s.angularVelocity[k];
-    const bool notRolling = (w - w.dot(n) * n).norm() * r < settings_.settleSpin;
-    // The timer starts when the particle is slow and not rolling; once it runs, what counts is the
-    // mean speed since it started (the displacement from where it started over the time): a
-    // sphere lodged in a crease between merged columns can rattle or rock at a few cm/s, above
-    // the thresholds now and then, while it stays put. A sphere that really moves or rolls away
-    // leaves its starting point at its speed, and a bounce's apex is slow for a step only.
+    // The timer starts when the particle is slow; once it runs, what counts is the mean speed since
+    // it started (the displacement from where it started over the time). A sphere lodged in a
+    // crease between merged columns can rattle or rock at a few cm/s, above the threshold now and
+    // then, or spin in place, while it stays put; one that really moves or rolls away leaves its
+    // starting point at its speed, and a bounce's apex is slow for a step only.
     const bool still =
         timing ? (s.position[k] - anchor_[o]).norm() < settings_.settleSpeed * (slowTime_[o] + h)
-               : s.velocity[k].norm() < settings_.settleSpeed && notRolling;
+               : s.velocity[k].norm() < settings_.settleSpeed;
     slow[k] = still ? (timing ? slowTime_[o] : 0.0) + h : 0.0;
     anchor[k] = still && timing ? anchor_[o] : s.position[k];
   }
@@ -625,7 +613,7 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
                                DemWorld& dem, MassLedger& ledger, double h) {
   HybridStats out;
   const DemState& s = dem.state();
-  updateTimers(s, grid, h);
+  updateTimers(s, h);
   const int n = static_cast<int>(s.position.size());
   const GridSpec& spec = grid.spec();
   const double loose = soil_.material.looseDensity;

@@ -43,10 +43,9 @@
 // cap hit.
 //
 // Design note, settle and merge. A particle merges into the grid when (1) it has been slow for
-// the settle time: the timer starts when |v| and the rolling speed about its support are under
-// the thresholds, and runs while its mean speed since then (its displacement from where the timer
-// started, over the time) stays under settleSpeed, so a sphere rattling or rocking in a crease
-// between merged columns counts as at rest; (2) it lies beyond the no-merge margin of every
+// the settle time: the timer starts when |v| is under settleSpeed and runs while its mean speed
+// since then (its displacement from where the timer started, over the time) stays under it, so a
+// sphere rattling, rocking or spinning in a crease between merged columns counts as at rest; (2) it lies beyond the no-merge margin of every
 // moving tool (its box centre, or its point nearest the particle, faster than settleSpeed: a
 // parked blade pushes no berm, and what rests against it is soil like the rest); (3) it rests on
 // the grid (its clearance to the surface within restGap), on a parked tool's upward face (soil
@@ -110,16 +109,13 @@ namespace soil {
 struct HybridSettings {
   /// m, particle radius; 0 means dx / 2 (DESIGN.md, "DEM (hybrid mode)").
   double particleRadius = 0.0;
-  /// m/s, a particle is slow while |v| is under this. A resting particle jitters at the solver's
-  /// residual (mm/s at h = 1/60, 10 sweeps); a falling one passes 0.05 m/s a third of a step after
-  /// it starts to fall (g h = 0.16 m/s per step): numerical choice between the two.
+  /// m/s, a particle becomes slow when |v| is under this and stays slow while its mean speed since
+  /// then is (see the note at the top). A resting particle jitters at the solver's residual (mm/s
+  /// at h = 1/60, 10 sweeps); a falling one passes 0.05 m/s a third of a step after it starts to
+  /// fall (g h = 0.16 m/s per step): numerical choice between the two. Spin is left out: it moves
+  /// nothing (spheres resting on the grid after a push were measured spinning in place at |w| r up
+  /// to 0.85 m/s for seconds), and a sphere that rolls away leaves its starting point.
   double settleSpeed = 0.05;
-  /// m/s, a particle is slow while the surface speed of its rolling, |w - (w.n) n| r with n the
-  /// normal of its contact with the grid (the vertical when it does not touch the grid), is under
-  /// this (same reasoning as settleSpeed). Spin about that normal is left out: it moves nothing, and
-  /// the DEM has no drilling friction to stop it (spheres resting on the grid after a push were
-  /// measured still spinning at |w| r up to 0.8 m/s seconds later).
-  double settleSpin = 0.05;
   /// s, how long a particle must stay slow before it may merge: 30 steps at 1/60 s, longer than
   /// the bounce-and-settle of a sphere landing on the pile (a few steps at d = 2) and short enough
   /// that a parked machine's berm is grid again within a second (numerical choice).
@@ -185,8 +181,9 @@ class HybridSoil {
   double particleRadius() const { return radius_; }  ///< m, resolved
   double particleMass() const { return unitMass_; }  ///< kg, every spawned particle's mass
 
-  /// Excavation stage: each tool (in order) cuts its deformation zone on `grid` and the cut
-  /// becomes particles in `dem` (see the note at the top). h (s) is the step. Books
+  /// Excavation stage: each tool that cuts (in order) cuts its deformation zone on `grid` and the
+  /// cut becomes particles in `dem` (see the note at the top); every tool keeps spawned spheres
+  /// clear of it and can jam particles into the grid. h (s) is the step. Books
   /// ledger.particleMass and ledger.leftDomain.
   HybridStats spawn(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
                     MassLedger& ledger, double h);
@@ -213,7 +210,7 @@ class HybridSoil {
   void spawnTool(int t, const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
                  MassLedger& ledger, double h, int room, HybridStats& out);
   // Brings the settle timers in line with the DEM's particles (matched by id) and advances them.
-  void updateTimers(const DemState& s, const HeightGrid& grid, double h);
+  void updateTimers(const DemState& s, double h);
   // Merges the particles a tool presses into the grid or has engulfed (see the note at the top).
   void unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
              MassLedger& ledger, HybridStats& out);

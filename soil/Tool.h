@@ -13,6 +13,10 @@ struct ToolShape {
   Eigen::Vector3d halfExtents = Eigen::Vector3d(0.15, 1.65, 0.65);  ///< m
   Eigen::Vector3d linearVelocity = Eigen::Vector3d::Zero();          ///< m/s, of the box centre
   Eigen::Vector3d angularVelocity = Eigen::Vector3d::Zero();         ///< rad/s
+  /// Whether the tool cuts the grid (the blade). A body that only touches particles (the chassis,
+  /// the tracks, which press the grid through the terramechanics instead) has false: the DEM and
+  /// the merge rules see it, the excavation does not.
+  bool cuts = true;
 
   /// Velocity (m/s) of the tool's material point at world position p.
   Eigen::Vector3d velocityAt(const Eigen::Vector3d& p) const {

@@ -497,7 +497,6 @@ void readParticles(TableReader& r, ParticleSettings& p) {
   r.number("skin", d.skin, nonNegative("m"));
   r.integer("cap", h.particleCap, 0, 100000000, "particles");
   r.number("settle_speed", h.settleSpeed, positive("m/s"));
-  r.number("settle_spin", h.settleSpin, positive("m/s"));
   r.number("settle_time", h.settleTime, nonNegative("s"));
   r.number("tool_margin", h.toolMargin, nonNegative("m"));
   std::vector<TableReader> blocks = r.tables("block");

@@ -76,6 +76,10 @@ void Simulation::step() {
     }
     if (!dozer_->finite()) throw DivergenceError(steps_, t, "vehicle", "a dozer body went non-finite");
     tools.push_back(dozer_->bladeTool());
+    // The hull meets the particles that reach it (a berm spilling over the blade, soil the tracks
+    // drive onto); only the blade cuts.
+    if (dem_)
+      for (const soil::ToolShape& t : dozer_->hullTools()) tools.push_back(t);
     StageTimer timer(profile_, Stage::Excavation);
     if (hybrid_) {
       report_.hybrid = hybrid_->spawn(tools, grid_, *dem_, ledger_, h);
@@ -93,6 +97,11 @@ void Simulation::step() {
       const soil::ToolLoad particles = dem_->toolLoad(0), grid = hybrid_->gridLoad(0);
       report_.bladeLoad.force = particles.force + grid.force;
       report_.bladeLoad.torque = particles.torque + grid.torque;
+    }
+    if (dozer_) {
+      std::vector<soil::ToolLoad> hull;
+      for (int k = 1; k < static_cast<int>(tools.size()); ++k) hull.push_back(dem_->toolLoad(k));
+      dozer_->setHullLoads(hull);
     }
     if (!std::isfinite(report_.dem.kineticEnergy))
       throw DivergenceError(steps_, t, "dem", "the particles' kinetic energy went non-finite");

@@ -449,24 +449,37 @@ TEST(HybridSoil, ToolMarginAppliesOnlyToAMovingTool) {
   EXPECT_EQ(mergedAt(turning), 0);
 }
 
-TEST(HybridSoil, MovingParticleDoesNotMerge) {
+// settle() alone, the DEM not stepped: each particle's motion is set by hand. A particle drifting
+// at 0.06 m/s (over settle_speed) stays; one spinning in place about a horizontal axis moves
+// nothing and merges; one rattling in a crease (|v| 0.02 and 0.08 m/s on alternate steps, 1 mm
+// back and forth) is at rest on average and merges.
+TEST(HybridSoil, MovingParticleDoesNotMergeButARattlingOrSpinningOneDoes) {
   HeightGrid grid = flatGrid(20, 20);
   HybridSoil hybrid(SoilSettings{}, HybridSettings{}, kDx);
   DemWorld dem(DemSettings{});
   MassLedger ledger;
   const double r = hybrid.particleRadius();
-  dem.addParticle({1.05, 1.05, kSurface + r}, r, hybrid.particleMass(), {0.06, 0.0, 0.0});
-  dem.addParticle({0.55, 1.05, kSurface + r}, r, hybrid.particleMass(), {0.0, 0.0, 0.0},
-                  {0.0, 1.1, 0.0});  // rolling: |w| r = 0.055 m/s
-  dem.addParticle({1.55, 1.05, kSurface + r}, r, hybrid.particleMass(), {0.0, 0.0, 0.0},
-                  {0.0, 0.0, 10.0});  // spinning about the vertical only: it may merge
+  const Eigen::Vector3d drift(0.55, 1.05, kSurface + r), rattle(1.55, 1.05, kSurface + r);
+  dem.addParticle(drift, r, hybrid.particleMass(), {0.06, 0.0, 0.0});
+  dem.addParticle({1.05, 1.05, kSurface + r}, r, hybrid.particleMass(), {0.0, 0.0, 0.0},
+                  {0.0, 1.1, 0.0});  // |w| r = 0.055 m/s, in place
+  dem.addParticle(rattle, r, hybrid.particleMass());
   ledger.particleMass = 3 * hybrid.particleMass();
   int merged = 0;
-  for (int k = 0; k < 60; ++k) merged += hybrid.settle({}, grid, dem, ledger, kStep).merged;
-  EXPECT_EQ(merged, 1);
-  ASSERT_EQ(dem.particleCount(), 2);
+  for (int k = 0; k < 90; ++k) {
+    const soil::DemState& s = dem.state();
+    for (std::size_t i = 0; i < s.id.size(); ++i) {
+      if (s.id[i] == 0) dem.setPosition(static_cast<int>(i), drift + Eigen::Vector3d(0.06 * k * kStep, 0, 0));
+      if (s.id[i] == 2) {
+        dem.setPosition(static_cast<int>(i), rattle + Eigen::Vector3d(k % 2 ? 0.001 : 0.0, 0, 0));
+        dem.setVelocity(static_cast<int>(i), Eigen::Vector3d(k % 2 ? 0.08 : -0.02, 0, 0));
+      }
+    }
+    merged += hybrid.settle({}, grid, dem, ledger, kStep).merged;
+  }
+  EXPECT_EQ(merged, 2);
+  ASSERT_EQ(dem.particleCount(), 1);
   EXPECT_EQ(dem.state().id[0], 0u);
-  EXPECT_EQ(dem.state().id[1], 1u);
 }
 
 TEST(HybridSoil, ParticlesOffTheGridOrBelowBedrockAreBookedAndRemoved) {

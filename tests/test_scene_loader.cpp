@@ -338,7 +338,6 @@ TEST(SceneLoader, EveryKeyReachesItsField) {
       {"particles.skin", "2e-3", [](const SceneConfig& s) { return s.particles.dem.skin == 2e-3; }},
       {"particles.cap", "500", [](const SceneConfig& s) { return s.particles.hybrid.particleCap == 500; }},
       {"particles.settle_speed", "0.02", [](const SceneConfig& s) { return s.particles.hybrid.settleSpeed == 0.02; }},
-      {"particles.settle_spin", "0.03", [](const SceneConfig& s) { return s.particles.hybrid.settleSpin == 0.03; }},
       {"particles.settle_time", "1.5", [](const SceneConfig& s) { return s.particles.hybrid.settleTime == 1.5; }},
       {"particles.tool_margin", "0.3", [](const SceneConfig& s) { return s.particles.hybrid.toolMargin == 0.3; }},
       {"soil.excavation.cascade_reach_blade_heights", "3", [](const SceneConfig& s) { return s.soil.excavation.cascadeReachBladeHeights == 3.0; }},

@@ -301,6 +301,15 @@ void Dozer::substep(double hv, const Controls& c, soil::HeightGrid& grid, soil::
 
   w.blade->applyCentralForce(toBt(bladeLoad_.force));
   w.blade->applyTorque(toBt(bladeLoad_.torque));
+  // The hull loads act about the box centres; the chassis's mass centre lies off its box centre.
+  const Eigen::Isometry3d chassis = chassisBox(w);
+  const btVector3 offset = toBt(chassis.translation()) - w.chassis->getCenterOfMassPosition();
+  w.chassis->applyForce(toBt(hullLoads_[0].force), offset);
+  w.chassis->applyTorque(toBt(hullLoads_[0].torque));
+  for (int k = 0; k < 2; ++k) {
+    w.tracks[k]->applyCentralForce(toBt(hullLoads_[1 + k].force));
+    w.tracks[k]->applyTorque(toBt(hullLoads_[1 + k].torque));
+  }
   w.world().stepSimulation(hv, 0);
 }
 
@@ -313,6 +322,30 @@ soil::ToolShape Dozer::bladeTool() const {
   t.linearVelocity = toEigen(b->getLinearVelocity());
   t.angularVelocity = toEigen(b->getAngularVelocity());
   return t;
+}
+
+std::vector<soil::ToolShape> Dozer::hullTools() const {
+  const VehicleWorld& w = *world_;
+  const DozerSettings& s = settings_;
+  std::vector<soil::ToolShape> tools;
+  auto add = [&](const btRigidBody* body, const Eigen::Isometry3d& box, const Eigen::Vector3d& half) {
+    soil::ToolShape t;
+    t.pose = box;
+    t.halfExtents = half;
+    t.angularVelocity = toEigen(body->getAngularVelocity());
+    t.linearVelocity = toEigen(body->getLinearVelocity()) +
+                       t.angularVelocity.cross(box.translation() - toEigen(body->getCenterOfMassPosition()));
+    t.cuts = false;
+    tools.push_back(t);
+  };
+  add(w.chassis, chassisBox(w), s.chassisHalfExtents);
+  const Eigen::Vector3d trackHalf(0.5 * s.trackLength, 0.5 * s.trackWidth, 0.5 * s.trackHeight);
+  for (const btRigidBody* track : w.tracks) add(track, toEigen(track->getWorldTransform()), trackHalf);
+  return tools;
+}
+
+void Dozer::setHullLoads(const std::vector<soil::ToolLoad>& loads) {
+  for (std::size_t k = 0; k < hullLoads_.size(); ++k) hullLoads_[k] = k < loads.size() ? loads[k] : soil::ToolLoad{};
 }
 
 DozerTelemetry Dozer::telemetry() const {

@@ -83,6 +83,12 @@ class Dozer {
   void setBladeLoad(const soil::ToolLoad& load);
   /// The blade box with its velocity (see soil/Tool.h for the axes).
   soil::ToolShape bladeTool() const;
+  /// The chassis, left and right track boxes with their velocities, as tools that do not cut
+  /// (particles that reach them push on them).
+  std::vector<soil::ToolShape> hullTools() const;
+  /// Particle loads on hullTools() (same order; world frame, torque about each box centre),
+  /// applied during the next advance().
+  void setHullLoads(const std::vector<soil::ToolLoad>& loads);
   DozerTelemetry telemetry() const;
   std::vector<BodyBox> bodyBoxes() const;
   /// FNV-1a hash of every body state, the belt speeds, the lift state and the soil shear state.
@@ -109,6 +115,7 @@ class Dozer {
   double lastLiftCommand_ = 0.0;
   int lastSubsteps_ = 0;
   soil::ToolLoad bladeLoad_;
+  std::array<soil::ToolLoad, 3> hullLoads_{};  // chassis, left track, right track
   // Blade hinge geometry in the dozer frame: cutting edge relative to the pivot at hinge angle 0
   // is (edgeRadius_ cos(edgePhase_), edgeRadius_ sin(edgePhase_)) in (x, z).
   double edgeRadius_ = 0.0;  // m
