@@ -91,7 +91,7 @@ double surfaceClearance(const GridSpec& s, const Height& height, const Vector3d&
       }
     }
   const double dist = std::sqrt(bestSq);
-  const double signedDist = bestNormal.dot(p - bestPoint) < 0.0 ? -dist : dist;
+  const double signedDist = p.z() < triangulatedHeight(s, height, p.x(), p.y()) ? -dist : dist;
   if (normal)
     *normal = signedDist > 0.0 ? Vector3d((p - bestPoint) / dist) : Vector3d(bestNormal.normalized());
   return std::min(signedDist, reach);
@@ -570,18 +570,26 @@ void HybridSoil::unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, De
 void HybridSoil::bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger,
                       HybridStats& out) const {
   const DemState& s = dem.state();
+  // Each burial raises its cell and can cover a particle checked before it: repeat until a pass
+  // buries nothing (measured before: particles 0.08-0.23 m under the surface at the DEM step).
+  std::vector<std::uint8_t> gone(s.position.size(), 0);
   std::vector<int> covered;
-  for (std::size_t i = 0; i < s.position.size(); ++i) {
-    const Eigen::Vector3d& p = s.position[i];
-    int ci = 0, cj = 0;
-    if (!p.allFinite() || !grid.cellAt(p.x(), p.y(), ci, cj)) continue;
-    if (!(surfaceClearance(grid.spec(), GridHeights{grid}, p, 0.0) < 0.0)) continue;
-    grid.addMass(ci, cj, s.mass[i], soil_.material.looseDensity);
-    ledger.particleMass -= s.mass[i];
-    out.mergedMass += s.mass[i];
-    ++out.merged;
-    ++out.buried;
-    covered.push_back(static_cast<int>(i));
+  for (bool again = true; again;) {
+    again = false;
+    for (std::size_t i = 0; i < s.position.size(); ++i) {
+      const Eigen::Vector3d& p = s.position[i];
+      int ci = 0, cj = 0;
+      if (gone[i] || !p.allFinite() || !grid.cellAt(p.x(), p.y(), ci, cj)) continue;
+      if (!(surfaceClearance(grid.spec(), GridHeights{grid}, p, 0.0) < 0.0)) continue;
+      grid.addMass(ci, cj, s.mass[i], soil_.material.looseDensity);
+      ledger.particleMass -= s.mass[i];
+      out.mergedMass += s.mass[i];
+      ++out.merged;
+      ++out.buried;
+      gone[i] = 1;
+      covered.push_back(static_cast<int>(i));
+      again = true;
+    }
   }
   if (!covered.empty()) dem.removeParticles(std::move(covered));
 }

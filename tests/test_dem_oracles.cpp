@@ -4,9 +4,11 @@
 // mu 0.91), r = 0.05 m unless said otherwise.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 
+#include "soil/Geometry.h"
 #include "soil/HeightGrid.h"
 #include "soil/dem/DemWorld.h"
 
@@ -239,3 +241,40 @@ TEST(DemOracles, ToolCarriesTheWeightOfASphereRestingOnIt) {
 }
 
 }  // namespace
+
+// A sphere just outside a ridge of the grid: one cell raised 0.5 m makes a steep peak whose faces
+// meet at 157 degrees. A centre 4 cm out along a face's normal from the peak lies above the ground,
+// but behind the plane of the opposite face, and the peak is its nearest point on both: the grid
+// contact must count it outside (overlap r - d, d its distance to the surface; the reference
+// here is the closest point over every triangle), not inside (r + d, which pushed particles
+// through the wrong side at the berm's stepped columns).
+TEST(DemOracles, SphereOutsideARidgeIsNotTakenForInside) {
+  soil::HeightGrid grid = makeGrid(10);
+  grid.addMass(5, 5, 0.5 * 1800.0 * grid.cellArea(), 1800.0);
+  const soil::GridSpec& s = grid.spec();
+  auto sample = [&](int i, int j) {
+    return Vector3d(s.x0 + (i + 0.5) * s.dx, s.y0 + (j + 0.5) * s.dx, grid.height(i, j));
+  };
+  std::vector<std::array<Vector3d, 3>> triangles;  // the 8 triangles of the 4 quads at the peak
+  for (int j = 4; j <= 5; ++j)
+    for (int i = 4; i <= 5; ++i) {
+      triangles.push_back({sample(i, j), sample(i + 1, j), sample(i + 1, j + 1)});
+      triangles.push_back({sample(i, j), sample(i + 1, j + 1), sample(i, j + 1)});
+    }
+  const Vector3d peak = sample(5, 5);
+  int checked = 0;
+  for (const auto& t : triangles) {
+    if (!((t[0] - peak).norm() < 1e-12 || (t[1] - peak).norm() < 1e-12 || (t[2] - peak).norm() < 1e-12))
+      continue;
+    const Vector3d n = (t[1] - t[0]).cross(t[2] - t[0]).normalized();
+    const Vector3d p = peak + 0.04 * n;
+    double d = 1e300;
+    for (const auto& u : triangles) d = std::min(d, (p - soil::closestOnTriangle(p, u[0], u[1], u[2])).norm());
+    soil::DemWorld world(sand());
+    world.addParticle(p, kR, sphereMass(kR));
+    const soil::DemStepStats st = world.step(1e-4, &grid);
+    EXPECT_NEAR(st.maxOverlapRatio, (kR - d) / (2.0 * kR), 1e-12) << "face normal " << n.transpose();
+    ++checked;
+  }
+  EXPECT_EQ(checked, 6);
+}

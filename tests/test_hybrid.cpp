@@ -667,3 +667,22 @@ TEST(HybridSoil, DemPileAngleAgreesWithTheAvalanchesReposeAngle) {
 }
 
 }  // namespace
+
+// Burial covers what it raises: a particle whose centre lies just under the surface merges into its
+// cell, raising it a diameter, and that covers a neighbour whose centre was just above the ground
+// before (its cell's triangulated surface rises by 0.03 m under it). Both are soil inside soil and
+// merge in the same spawn(), whichever order they come in.
+TEST(HybridSoil, BurialMergesTheNeighboursItCovers) {
+  HeightGrid grid = flatGrid(20, 20);
+  HybridSoil hybrid(SoilSettings{}, HybridSettings{}, kDx);
+  DemWorld dem(DemSettings{});
+  MassLedger ledger;
+  const double r = hybrid.particleRadius(), m = hybrid.particleMass();
+  dem.addParticle({1.12, 1.05, kSurface + 0.005}, r, m);  // above the ground, checked first
+  dem.addParticle({1.05, 1.05, kSurface - 0.01}, r, m);   // under the surface
+  ledger.particleMass = 2 * m;
+  const HybridStats st = hybrid.spawn({}, grid, dem, ledger, kStep);
+  EXPECT_EQ(st.buried, 2);
+  EXPECT_EQ(dem.particleCount(), 0);
+  EXPECT_NEAR(ledger.particleMass, 0.0, 1e-12);
+}

@@ -129,8 +129,10 @@ bool gridTouch(const HeightGrid& g, const Vector3d& p, double reach, Touch& t) {
       }
     }
   if (!found) return false;
-  // Below the surface (the nearest face sees the centre from underneath): push out along it.
-  const bool below = bestFaceNormal.dot(p - bestPoint) < 0.0;
+  // Below the surface (soil/Geometry.h says why the height decides it): push out along the
+  // nearest face.
+  const bool below =
+      p.z() < triangulatedHeight(s, [&g](int i, int j) { return g.height(i, j); }, p.x(), p.y());
   const double dist = std::sqrt(bestSq);
   if (below) {
     t = {bestFaceNormal, bestPoint, -dist};
