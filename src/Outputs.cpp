@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "src/InputError.h"
+#include "src/SceneLoader.h"
 #include "src/Simulation.h"
 
 namespace soilbox {
@@ -77,6 +78,7 @@ nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std:
   j["scene"] = sc.sourcePath;
   j["replay"] = replay;
   j["fidelity"] = fidelityName(sc.sim.fidelity);
+  j["preset"] = presetName(sc.sim.preset);
   j["steps"] = sim.steps();
   j["sim_time_s"] = sim.time();
   j["wall_time_s"] = wallSeconds;

@@ -110,8 +110,10 @@ std::vector<RegressCase> loadRegressCases(const std::string& path) {
     c.scene = scene == "default" ? scene : resolve(path, scene);
     c.replay = resolve(path, str("replay", false));
     c.fidelity = str("fidelity", false);
-    if (!c.fidelity.empty() && c.fidelity != "grid" && c.fidelity != "hybrid")
-      throw InputError(path, line, "fidelity must be \"grid\" or \"hybrid\", got \"" + c.fidelity + "\"");
+    if (!c.fidelity.empty() && !presetNamed(c.fidelity))
+      throw InputError(path, line,
+                       "fidelity must be \"grid\", \"fast\", \"balanced\" (or \"hybrid\") or "
+                       "\"accurate\", got \"" + c.fidelity + "\"");
     c.duration = num("duration", -1.0, nullptr);
     c.relTolerance = num("rel_tolerance", 1e-9, nullptr);
     if (!(c.relTolerance >= 0.0)) throw InputError(path, line, "rel_tolerance must be >= 0");
@@ -132,7 +134,7 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
     Prepared p{c.scene == "default" ? defaultScene() : loadScene(c.scene), Replay{}, {}};
     RunOptions o;
     if (c.duration >= 0.0) o.duration = c.duration;
-    if (!c.fidelity.empty()) o.fidelity = c.fidelity == "hybrid" ? Fidelity::Hybrid : Fidelity::Grid;
+    if (!c.fidelity.empty()) applyPreset(p.scene, *presetNamed(c.fidelity), casesPath);
     p.scene = applyOverrides(p.scene, o);
     p.replayName = !c.replay.empty() ? c.replay : p.scene.replayPath;
     if (!p.replayName.empty()) p.replay = Replay::load(p.replayName);

@@ -133,7 +133,6 @@ SceneConfig applyOverrides(SceneConfig scene, const RunOptions& o) {
       throw InputError("--duration", 0, "expected a duration in seconds >= 0");
     scene.sim.duration = *o.duration;
   }
-  if (o.fidelity) scene.sim.fidelity = *o.fidelity;
   if (o.fps) {
     if (!std::isfinite(*o.fps) || *o.fps <= 0.0)
       throw InputError("--fps", 0, "expected a positive number of frames per simulated second");
@@ -187,9 +186,9 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     if (particles) particles->write(sim);
     while (sim.steps() < totalSteps) {
       sim.step();
-      {
+      if (metrics) {  // a run without --metrics pays nothing here, not even the clock
         StageTimer timer(sim.profile(), Stage::Metrics);
-        if (metrics) metrics->write(sim);
+        metrics->write(sim);
       }
       if (frames && frames->due(sim.time())) {
         StageTimer timer(sim.profile(), Stage::Render);

@@ -14,7 +14,6 @@ namespace soilbox {
 
 struct RunOptions {
   std::optional<double> duration;     ///< s, overrides the scene's simulation.duration
-  std::optional<Fidelity> fidelity;   ///< overrides the scene's simulation.fidelity
   std::string framesDir;              ///< empty: no frames
   std::optional<double> fps;          ///< frames per simulated second, overrides the scene
   std::optional<int> width, height;   ///< px, override the scene

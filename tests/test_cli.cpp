@@ -67,6 +67,8 @@ TEST(Cli, RunWritesEveryOutput) {
     EXPECT_TRUE(s.contains(key)) << key;
   EXPECT_EQ(s["steps"].get<int>(), 60);
   EXPECT_EQ(s["fidelity"].get<std::string>(), "grid");
+  EXPECT_EQ(s["preset"].get<std::string>(), "grid");
+  EXPECT_EQ(s["timing"]["metrics"].get<double>() > 0.0, true);  // this run writes metrics
   EXPECT_LE(std::fabs(s["mass_drift_rel"].get<double>()), 1e-9);
   EXPECT_DOUBLE_EQ(s["timing"]["dem"].get<double>(), 0.0);  // grid mode pays nothing for DEM
   // The ESRI grid: header, then nrows rows of ncols heights.
@@ -109,6 +111,17 @@ TEST(Cli, RegressPassesItsCasesAndCatchesAWrongGolden) {
          "expected_volume_m3 = 1.0\nrel_tolerance = 1e-6\n";
   bad.close();
   EXPECT_EQ(runCli("regress " + (d / "bad.toml").string()), 4);
+  // A case takes a preset as its fidelity; a word that names none is bad input.
+  std::ofstream fast(d / "fast.toml");
+  fast << "[[case]]\nname = \"fast\"\nscene = \"default\"\nduration = 0.2\nfidelity = \"fast\"\n"
+          "expected_volume_m3 = 0\n";
+  fast.close();
+  EXPECT_EQ(runCli("regress " + (d / "fast.toml").string() + " --update"), 0);
+  std::ofstream typo(d / "typo.toml");
+  typo << "[[case]]\nname = \"typo\"\nscene = \"default\"\nfidelity = \"fastest\"\n"
+          "expected_volume_m3 = 0\n";
+  typo.close();
+  EXPECT_EQ(runCli("regress " + (d / "typo.toml").string()), 2);
 }
 
 // A particle scene from the command line: a column of spheres in a cylinder that is removed at
@@ -161,6 +174,8 @@ TEST(Cli, FidelityPresetKeepsTheScenesOwnKnobs) {
             0);
   const nlohmann::json plain = readJson(d / "plain.json"), own = readJson(d / "own.json");
   EXPECT_EQ(plain["fidelity"].get<std::string>(), "hybrid");
+  EXPECT_EQ(plain["preset"].get<std::string>(), "fast");
+  EXPECT_DOUBLE_EQ(plain["timing"]["metrics"].get<double>(), 0.0);  // no --metrics: not even timed
   EXPECT_DOUBLE_EQ(plain["settings"]["max_vehicle_substep_s"].get<double>(), 1.0 / 120.0);
   EXPECT_DOUBLE_EQ(plain["settings"]["cell_size_m"].get<double>(), 0.2);
   EXPECT_EQ(plain["settings"]["grid_cells"].get<int>(), 20 * 20);
