@@ -33,7 +33,8 @@ MetricsWriter::MetricsWriter(const std::string& path) {
       "blade_force_x_n,blade_force_y_n,blade_force_z_n,blade_force_h_n,cut_mass_kg,berm_mass_kg,"
       "cut_depth_m,avalanche_cells,grid_mass_kg,particle_mass_kg,left_domain_kg,mass_drift_rel,"
       "substeps,particles_alive,particles_spawned,particles_merged,particle_ke_j,max_overlap_ratio,"
-      "pgs_residual_mps,pgs_iterations,dem_contacts",
+      "pgs_residual_mps,pgs_iterations,dem_contacts,blade_torque_x_nm,blade_torque_y_nm,"
+      "blade_torque_z_nm",
       file_);
   for (const char* stage : kStageNames) std::fprintf(file_, ",t_%s_s", stage);
   std::fputc('\n', file_);
@@ -54,7 +55,7 @@ void MetricsWriter::write(const Simulation& sim) {
   std::fprintf(file_,
                "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,"
                "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%.17g,%.17g,%.17g,%.6e,%d,%d,%d,%d,%.9g,%.6g,"
-               "%.6g,%d,%d",
+               "%.6g,%d,%d,%.9g,%.9g,%.9g",
                sim.time(), d.position.x(), d.position.y(), d.position.z(), d.heading, d.forwardSpeed,
                d.yawRate, d.tracks[0].beltSpeed, d.tracks[1].beltSpeed, d.tracks[0].slip,
                d.tracks[1].slip, d.tracks[0].meanSinkage, d.tracks[1].meanSinkage, d.bladeEdgeHeight,
@@ -63,7 +64,7 @@ void MetricsWriter::write(const Simulation& sim) {
                r.gridMass, l.particleMass, l.leftDomain, r.massDrift, d.substeps,
                sim.dem() ? sim.dem()->particleCount() : 0, r.hybrid.spawned, r.hybrid.merged,
                r.dem.kineticEnergy, r.dem.maxOverlapRatio, r.dem.residual, r.dem.iterations,
-               r.dem.contacts);
+               r.dem.contacts, r.bladeLoad.torque.x(), r.bladeLoad.torque.y(), r.bladeLoad.torque.z());
   for (double t : sim.profile().last) std::fprintf(file_, ",%.3e", t);
   std::fputc('\n', file_);
 }

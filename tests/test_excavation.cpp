@@ -248,12 +248,23 @@ TEST(Excavation, EarthmovingFactorsReduceToRankineForASmoothVerticalBlade) {
   }
 }
 
+// A vertical blade in cohesionless soil: the earthmoving equation with a planar failure surface
+// is Coulomb's passive earth pressure, P = 1/2 gamma d^2 K_p w (N), inclined at delta to the face
+// normal, with (vertical wall, level surface)
+//   K_p = cos^2 phi / (cos delta (1 - sqrt(sin(phi + delta) sin phi / cos delta))^2),
+// which for delta = 0 is Rankine's tan^2(45 + phi/2).
+namespace {
+double coulombPassive(const SoilSettings& s, double depth, double width) {
+  const double phi = s.bekker.frictionAngleDeg * kPi / 180.0;
+  const double delta = s.excavation.toolFrictionAngleDeg * kPi / 180.0;
+  const double root = std::sqrt(std::sin(phi + delta) * std::sin(phi) / std::cos(delta));
+  const double kp = std::cos(phi) * std::cos(phi) / (std::cos(delta) * (1.0 - root) * (1.0 - root));
+  return 0.5 * s.material.looseDensity * soil::kGravity * depth * depth * kp * width;
+}
+}  // namespace
+
+// The berm adds tan(phi) M g to Coulomb's passive pressure.
 TEST(Excavation, SteadyLoadMatchesPassiveEarthPressurePlusBermFriction) {
-  // A vertical blade in cohesionless soil: the earthmoving equation with a planar failure surface
-  // is Coulomb's passive earth pressure, P = 1/2 gamma d^2 K_p w, inclined at delta to the face
-  // normal, with (vertical wall, level surface)
-  //   K_p = cos^2 phi / (cos delta (1 - sqrt(sin(phi + delta) sin phi / cos delta))^2),
-  // which for delta = 0 is Rankine's tan^2(45 + phi/2). The berm adds tan(phi) M g.
   for (double deltaDeg : {0.0, 19.0}) {
     SoilSettings s;
     s.bekker.cohesion = 0.0;
@@ -263,10 +274,7 @@ TEST(Excavation, SteadyLoadMatchesPassiveEarthPressurePlusBermFriction) {
     const double depth = 0.2, width = 1.0;
     const PushRun r = push(g, ledger, s, depth, 0.5 * width, 60);
     const double phi = s.bekker.frictionAngleDeg * kPi / 180.0, delta = deltaDeg * kPi / 180.0;
-    const double root = std::sqrt(std::sin(phi + delta) * std::sin(phi) / std::cos(delta));
-    const double kp =
-        std::cos(phi) * std::cos(phi) / (std::cos(delta) * (1.0 - root) * (1.0 - root));
-    const double p = 0.5 * s.material.looseDensity * soil::kGravity * depth * depth * kp * width;
+    const double p = coulombPassive(s, depth, width);
     const double berm = std::tan(phi) * r.last.bermMass * soil::kGravity;
     EXPECT_LE(rel(-r.last.load.force.x(), p * std::cos(delta) + berm), 1e-6);
     EXPECT_LE(std::fabs(r.last.load.force.z() - p * std::sin(delta)), 1e-6 * p);
@@ -294,11 +302,8 @@ TEST(Excavation, CuttingLoadIsThePassiveEarthPressureAloneAndMovesNoMass) {
         soil::findDeformationZone(tool, g, s.excavation.marginCells * g.dx(), kStep);
     ASSERT_FALSE(zone.cells.empty());
     const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone);
-    const double phi = s.bekker.frictionAngleDeg * kPi / 180.0, delta = deltaDeg * kPi / 180.0;
-    const double root = std::sqrt(std::sin(phi + delta) * std::sin(phi) / std::cos(delta));
-    const double kp =
-        std::cos(phi) * std::cos(phi) / (std::cos(delta) * (1.0 - root) * (1.0 - root));
-    const double p = 0.5 * s.material.looseDensity * soil::kGravity * depth * depth * kp * width;
+    const double delta = deltaDeg * kPi / 180.0;
+    const double p = coulombPassive(s, depth, width);
     EXPECT_LE(rel(-load.force.x(), p * std::cos(delta)), 1e-9);
     EXPECT_LE(std::fabs(load.force.z() - p * std::sin(delta)), 1e-9 * p);
     EXPECT_EQ(g.hash(), before);

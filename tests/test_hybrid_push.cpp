@@ -71,6 +71,36 @@ TEST(HybridPush, LedgerHoldsAndEveryParticleMergesOnceParked) {
   EXPECT_NEAR(sim.ledger().particleMass, sim.dem()->totalMass(), 1e-9 * sim.ledger().initialMass);
 }
 
+// Two-way coupling: at full throttle the dozer cuts in at its top speed, then the berm the DEM
+// carries on the blade (plus the bank's cutting load) slows it and its tracks slip more, until it
+// stalls (measured 2026-12-13: 2.93 m/s and slip 0.001 over 1-2 s; 0.05 m/s and slip 0.96 over
+// 8-9 s with about 1,000 particles on the blade).
+TEST(HybridPush, DozerSlowsAndSlipsMoreAsTheBermGrows) {
+  Simulation sim(hybridScene(), pushReplay());
+  struct Window { double speed = 0, slip = 0, alive = 0; int n = 0; };
+  Window early, late;
+  const long n = std::lround(9.0 / sim.scene().sim.step);
+  for (long k = 0; k < n; ++k) {
+    sim.step();
+    const double t = sim.time();
+    Window* w = t > 1.0 && t <= 2.0 ? &early : t > 8.0 ? &late : nullptr;
+    if (!w) continue;
+    const vehicle::DozerTelemetry d = sim.dozer()->telemetry();
+    w->speed += d.forwardSpeed;
+    w->slip += 0.5 * (d.tracks[0].slip + d.tracks[1].slip);
+    w->alive += sim.dem()->particleCount();
+    ++w->n;
+  }
+  for (Window* w : {&early, &late}) w->speed /= w->n, w->slip /= w->n, w->alive /= w->n;
+  std::printf("coupling: 1-2 s speed %.3f m/s slip %.3f, %.0f particles; 8-9 s speed %.3f m/s slip "
+              "%.3f, %.0f particles\n", early.speed, early.slip, early.alive, late.speed, late.slip,
+              late.alive);
+  EXPECT_GT(early.speed, 2.5);
+  EXPECT_LT(late.speed, 0.5 * early.speed);
+  EXPECT_GT(late.slip, early.slip + 0.3);
+  EXPECT_GT(late.alive, 100.0);
+}
+
 TEST(HybridPush, TwoRunsAreBitIdentical) {
   Simulation a(hybridScene(), pushReplay());
   Simulation b(hybridScene(), pushReplay());
