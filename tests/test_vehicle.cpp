@@ -392,3 +392,43 @@ TEST(Dozer, CompactionResistanceOnSoftSoilIsBekkers) {
               z, r.rut, thrust, bekker, thrust / bekker, mean(r.speed, n - second, n));
   EXPECT_NEAR(thrust / bekker, 1.0, 0.15);
 }
+
+// The hull as DEM tools: hullTools() are the chassis and track boxes of bodyBoxes() moving with
+// their bodies (a box corner's velocity is the finite difference of its position over a step),
+// and a load set with setHullLoads() acts on the body: at a steady top speed on hard ground the
+// tracks' thrust grows by exactly the horizontal load on the chassis (the force balance along x).
+TEST(Dozer, HullToolsMoveWithTheirBodiesAndTheirLoadsActOnThem) {
+  const DozerSettings s;
+  const double h = 1.0 / 60.0;
+  auto steadyThrust = [&](double load) {
+    Drive d(s, soilWithKphiScale(100.0), makeGrid(-5.0, 60.0, -5.0, 10.0, 0.0, 2.0));
+    std::vector<soil::ToolLoad> loads(3);
+    loads[0].force = Eigen::Vector3d(-load, 0.0, 0.0);
+    double thrust = 0.0;
+    const int steps = 480, averaged = 60;
+    for (int n = 0; n < steps; ++n) {
+      d.dozer.setHullLoads(loads);
+      const std::vector<soil::ToolShape> before = d.dozer.hullTools();
+      d.step(keys("W"), h);
+      if (n == 120) {  // accelerating: a corner of each box moves as its tool's velocity says
+        const std::vector<soil::ToolShape> after = d.dozer.hullTools();
+        const std::vector<vehicle::BodyBox> boxes = d.dozer.bodyBoxes();
+        for (int k = 0; k < 3; ++k) {
+          const Eigen::Vector3d corner = before[k].halfExtents;
+          const Eigen::Vector3d p0 = before[k].pose * corner, p1 = after[k].pose * corner;
+          const Eigen::Vector3d v0 = before[k].velocityAt(p0), v1 = after[k].velocityAt(p1);
+          EXPECT_LE(((p1 - p0) / h - 0.5 * (v0 + v1)).norm(), 0.01 * v1.norm()) << "box " << k;
+          EXPECT_LE((after[k].pose.matrix() - boxes[k].pose.matrix()).norm(), 1e-12) << "box " << k;
+          EXPECT_FALSE(after[k].cuts);
+        }
+      }
+      if (n >= steps - averaged)
+        for (const vehicle::TrackTelemetry& t : d.dozer.telemetry().tracks) thrust += t.shearForce / averaged;
+    }
+    return thrust;
+  };
+  const double free = steadyThrust(0.0), loaded = steadyThrust(40000.0);
+  std::printf("[hull] steady thrust %.1f N free, %.1f N with 40 kN on the chassis: +%.1f N\n", free,
+              loaded, loaded - free);
+  EXPECT_NEAR(loaded - free, 40000.0, 0.005 * 40000.0);
+}
