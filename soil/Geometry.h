@@ -3,6 +3,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "soil/HeightGrid.h"
 
@@ -47,6 +48,63 @@ double triangulatedHeight(const GridSpec& s, const Height& height, double x, dou
   auto at = [&](int a, int b) { return height(std::clamp(a, 0, s.nx - 1), std::clamp(b, 0, s.ny - 1)); };
   const double h00 = at(i, j), h10 = at(i + 1, j), h11 = at(i + 1, j + 1), h01 = at(i, j + 1);
   return u >= v ? h00 + (h10 - h00) * u + (h11 - h10) * v : h00 + (h11 - h01) * u + (h01 - h00) * v;
+}
+
+/// The nearest point to p of the triangulated surface (see triangulatedHeight), searched over the
+/// quads within `reach` of p in x and y; the -1 and n-1 quads are the flat strips out to the
+/// grid's extent. found is false when p lies off those quads or more than reach above them.
+struct SurfacePoint {
+  bool found = false;
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();       ///< m, nearest point
+  Eigen::Vector3d faceNormal = Eigen::Vector3d::UnitZ();  ///< unit, upward normal of its triangle
+  double distance = 0.0;                                  ///< m, |p - point|
+  bool below = false;  ///< p lies below the surface (lower than the triangulated height)
+};
+
+template <class Height>
+SurfacePoint nearestSurfacePoint(const GridSpec& s, const Height& height, const Eigen::Vector3d& p,
+                                 double reach) {
+  using Eigen::Vector3d;
+  SurfacePoint out;
+  const double fx = (p.x() - s.x0) / s.dx - 0.5;
+  const double fy = (p.y() - s.y0) / s.dx - 0.5;
+  const double span = reach / s.dx;
+  const int i0 = std::max(-1, static_cast<int>(std::floor(fx - span)));
+  const int i1 = std::min(s.nx - 1, static_cast<int>(std::floor(fx + span)));
+  const int j0 = std::max(-1, static_cast<int>(std::floor(fy - span)));
+  const int j1 = std::min(s.ny - 1, static_cast<int>(std::floor(fy + span)));
+  if (i0 > i1 || j0 > j1) return out;
+  auto at = [&](int i, int j) { return height(std::clamp(i, 0, s.nx - 1), std::clamp(j, 0, s.ny - 1)); };
+  double top = -std::numeric_limits<double>::infinity();
+  for (int j = j0; j <= j1 + 1; ++j)
+    for (int i = i0; i <= i1 + 1; ++i) top = std::max(top, at(i, j));
+  if (p.z() - reach > top) return out;
+  auto sample = [&](int i, int j) {
+    // Border strips end at the grid's extent, half a cell beyond the last sample.
+    const double x = i < 0 ? s.x0 : (i >= s.nx ? s.x0 + s.nx * s.dx : s.x0 + (i + 0.5) * s.dx);
+    const double y = j < 0 ? s.y0 : (j >= s.ny ? s.y0 + s.ny * s.dx : s.y0 + (j + 0.5) * s.dx);
+    return Vector3d(x, y, at(i, j));
+  };
+  double bestSq = std::numeric_limits<double>::infinity();
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      const Vector3d p00 = sample(i, j), p10 = sample(i + 1, j), p11 = sample(i + 1, j + 1),
+                     p01 = sample(i, j + 1);
+      const Vector3d* tri[2][3] = {{&p00, &p10, &p11}, {&p00, &p11, &p01}};
+      for (const auto& t : tri) {
+        const Vector3d q = closestOnTriangle(p, *t[0], *t[1], *t[2]);
+        const double dsq = (p - q).squaredNorm();
+        if (dsq < bestSq) {
+          bestSq = dsq;
+          out.point = q;
+          out.faceNormal = (*t[1] - *t[0]).cross(*t[2] - *t[0]).normalized();
+        }
+      }
+    }
+  out.found = true;
+  out.distance = std::sqrt(bestSq);
+  out.below = p.z() < triangulatedHeight(s, height, p.x(), p.y());
+  return out;
 }
 
 }  // namespace soil

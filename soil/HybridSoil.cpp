@@ -31,69 +31,19 @@ double signedUnit(std::uint64_t h) {
   return static_cast<double>(h >> 11) * (2.0 / 9007199254740992.0) - 1.0;
 }
 
-// Range of quads (and so of samples) of the triangulated surface within `reach` of (x, y): quads
-// q span samples q..q+1, -1 and n-1 being the flat strips out to the grid's extent.
-struct QuadRange {
-  int i0, i1, j0, j1;
-  bool empty() const { return i0 > i1 || j0 > j1; }
-};
-
-QuadRange quadsNear(const GridSpec& s, double x, double y, double reach) {
-  const double fx = (x - s.x0) / s.dx - 0.5;
-  const double fy = (y - s.y0) / s.dx - 0.5;
-  const double span = reach / s.dx;
-  return {std::max(-1, static_cast<int>(std::floor(fx - span))),
-          std::min(s.nx - 1, static_cast<int>(std::floor(fx + span))),
-          std::max(-1, static_cast<int>(std::floor(fy - span))),
-          std::min(s.ny - 1, static_cast<int>(std::floor(fy + span)))};
-}
-
 // Clearance (m) from p to the grid's surface, negative below it, for the surface the DEM collides
-// with: the triangles through the cell-centre samples height(i, j), each quad split along its
-// (i, j)-(i+1, j+1) diagonal, border samples extended flat to the grid's extent (Narrowphase.h;
-// the DEM keeps that function private, so it is built the same way here). Looks within `reach`
-// only: returns reach when the surface is at least that far, or p is off the grid.
+// with (nearestSurfacePoint, soil/Geometry.h; `height` may add planned rises). Looks within
+// `reach` only: returns reach when the surface is at least that far, or p is off the grid.
 // normal, when given, receives the contact normal the DEM would use (towards p), or +z when the
 // surface is beyond reach.
 template <class Height>
 double surfaceClearance(const GridSpec& s, const Height& height, const Vector3d& p, double reach,
                         Vector3d* normal = nullptr) {
   if (normal) *normal = Vector3d::UnitZ();
-  const QuadRange q = quadsNear(s, p.x(), p.y(), reach);
-  if (q.empty()) return reach;
-  auto at = [&](int i, int j) {
-    return height(std::clamp(i, 0, s.nx - 1), std::clamp(j, 0, s.ny - 1));
-  };
-  double top = -std::numeric_limits<double>::infinity();
-  for (int j = q.j0; j <= q.j1 + 1; ++j)
-    for (int i = q.i0; i <= q.i1 + 1; ++i) top = std::max(top, at(i, j));
-  if (p.z() - reach > top) return reach;
-  auto sample = [&](int i, int j) {
-    const double x = i < 0 ? s.x0 : (i >= s.nx ? s.x0 + s.nx * s.dx : s.x0 + (i + 0.5) * s.dx);
-    const double y = j < 0 ? s.y0 : (j >= s.ny ? s.y0 + s.ny * s.dx : s.y0 + (j + 0.5) * s.dx);
-    return Vector3d(x, y, at(i, j));
-  };
-  double bestSq = std::numeric_limits<double>::infinity();
-  Vector3d bestPoint = p, bestNormal = Vector3d::UnitZ();
-  for (int j = q.j0; j <= q.j1; ++j)
-    for (int i = q.i0; i <= q.i1; ++i) {
-      const Vector3d p00 = sample(i, j), p10 = sample(i + 1, j), p11 = sample(i + 1, j + 1),
-                     p01 = sample(i, j + 1);
-      const Vector3d* tri[2][3] = {{&p00, &p10, &p11}, {&p00, &p11, &p01}};
-      for (const auto& t : tri) {
-        const Vector3d c = closestOnTriangle(p, *t[0], *t[1], *t[2]);
-        const double dsq = (p - c).squaredNorm();
-        if (dsq < bestSq) {
-          bestSq = dsq;
-          bestPoint = c;
-          bestNormal = (*t[1] - *t[0]).cross(*t[2] - *t[0]);
-        }
-      }
-    }
-  const double dist = std::sqrt(bestSq);
-  const double signedDist = p.z() < triangulatedHeight(s, height, p.x(), p.y()) ? -dist : dist;
-  if (normal)
-    *normal = signedDist > 0.0 ? Vector3d((p - bestPoint) / dist) : Vector3d(bestNormal.normalized());
+  const SurfacePoint q = nearestSurfacePoint(s, height, p, reach);
+  if (!q.found) return reach;
+  const double signedDist = q.below ? -q.distance : q.distance;
+  if (normal) *normal = signedDist > 0.0 ? Vector3d((p - q.point) / q.distance) : q.faceNormal;
   return std::min(signedDist, reach);
 }
 

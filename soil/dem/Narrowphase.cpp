@@ -85,61 +85,18 @@ Touch cylinderOutsideTouch(const Vector3d& p, const Wall& w) {
   return {w.axis * sign, w.center + sign * w.halfHeight * w.axis + radialVec, -capDepth};
 }
 
-// Grid surface: the closest point over the triangles near the centre, see Narrowphase.h.
+// Grid surface: the closest point over the triangles near the centre, see Narrowphase.h. A centre
+// below the surface is pushed out along the nearest face.
 bool gridTouch(const HeightGrid& g, const Vector3d& p, double reach, Touch& t) {
-  const GridSpec& s = g.spec();
-  const double fx = (p.x() - s.x0) / s.dx - 0.5;
-  const double fy = (p.y() - s.y0) / s.dx - 0.5;
-  const double span = reach / s.dx;
-  // Quads q span samples q..q+1; -1 and n-1 are the flat strips out to the grid's extent.
-  const int i0 = std::max(-1, static_cast<int>(std::floor(fx - span)));
-  const int i1 = std::min(s.nx - 1, static_cast<int>(std::floor(fx + span)));
-  const int j0 = std::max(-1, static_cast<int>(std::floor(fy - span)));
-  const int j1 = std::min(s.ny - 1, static_cast<int>(std::floor(fy + span)));
-  if (i0 > i1 || j0 > j1) return false;
-  auto sample = [&](int i, int j) {
-    const int ci = std::clamp(i, 0, s.nx - 1), cj = std::clamp(j, 0, s.ny - 1);
-    // Border strips end at the grid's extent, half a cell beyond the last sample.
-    const double x = i < 0 ? s.x0 : (i >= s.nx ? s.x0 + s.nx * s.dx : s.x0 + (i + 0.5) * s.dx);
-    const double y = j < 0 ? s.y0 : (j >= s.ny ? s.y0 + s.ny * s.dx : s.y0 + (j + 0.5) * s.dx);
-    return Vector3d(x, y, g.height(ci, cj));
-  };
-  double top = -std::numeric_limits<double>::infinity();
-  for (int j = j0; j <= j1 + 1; ++j)
-    for (int i = i0; i <= i1 + 1; ++i) top = std::max(top, g.height(std::clamp(i, 0, s.nx - 1), std::clamp(j, 0, s.ny - 1)));
-  if (p.z() - reach > top) return false;
-
-  bool found = false;
-  double bestSq = std::numeric_limits<double>::infinity();
-  Vector3d bestPoint, bestFaceNormal;
-  for (int j = j0; j <= j1; ++j)
-    for (int i = i0; i <= i1; ++i) {
-      const Vector3d p00 = sample(i, j), p10 = sample(i + 1, j), p11 = sample(i + 1, j + 1),
-                     p01 = sample(i, j + 1);
-      const Vector3d* tri[2][3] = {{&p00, &p10, &p11}, {&p00, &p11, &p01}};
-      for (const auto& t3 : tri) {
-        const Vector3d q = closestOnTriangle(p, *t3[0], *t3[1], *t3[2]);
-        const double dsq = (p - q).squaredNorm();
-        if (dsq < bestSq) {
-          bestSq = dsq;
-          bestPoint = q;
-          bestFaceNormal = (*t3[1] - *t3[0]).cross(*t3[2] - *t3[0]).normalized();
-          found = true;
-        }
-      }
-    }
-  if (!found) return false;
-  // Below the surface (soil/Geometry.h says why the height decides it): push out along the
-  // nearest face.
-  const bool below =
-      p.z() < triangulatedHeight(s, [&g](int i, int j) { return g.height(i, j); }, p.x(), p.y());
-  const double dist = std::sqrt(bestSq);
-  if (below) {
-    t = {bestFaceNormal, bestPoint, -dist};
-  } else if (dist > 0.0) {
-    t = {(p - bestPoint) / dist, bestPoint, dist};
+  const SurfacePoint q =
+      nearestSurfacePoint(g.spec(), [&g](int i, int j) { return g.height(i, j); }, p, reach);
+  if (!q.found) return false;
+  if (q.below) {
+    t = {q.faceNormal, q.point, -q.distance};
+  } else if (q.distance > 0.0) {
+    t = {(p - q.point) / q.distance, q.point, q.distance};
   } else {
-    t = {bestFaceNormal, bestPoint, 0.0};
+    t = {q.faceNormal, q.point, 0.0};
   }
   return true;
 }
