@@ -635,24 +635,25 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
   for (int i = 0; i < n; ++i)
     if (candidate[i]) order.push_back(i);
   if (!order.empty()) {
-    std::sort(order.begin(), order.end(), [&](int x, int y) {
+    const auto bottomUp = [&](int x, int y) {
       const double zx = s.position[x].z(), zy = s.position[y].z();
       return zx != zy ? zx < zy : x < y;
-    });
-    // Lower neighbours in contact (within the rest gap) of each candidate, as index lists.
+    };
+    std::sort(order.begin(), order.end(), bottomUp);
+    // The lower neighbours in contact (within the rest gap) of particle i: f(index) for each.
     LinkedCells near(lo, hi, 2.0 * rMax * (1.0 + settings_.restGap));
     for (int i = 0; i < n; ++i)
       if (cellOf[i] >= 0) near.insert(s.position[i], s.radius[i], i);
-    const double contactReach = 1.0 + 0.5 * settings_.restGap;
-    std::vector<std::vector<int>> lowerOf(n);
-    for (int i : order) {
+    const auto forEachLowerContact = [&](int i, auto&& f) {
       const Eigen::Vector3d& p = s.position[i];
       near.forEachNear(p, [&](const LinkedCells::Entry& q) {
         if (q.tag == i || !(q.p.z() < p.z())) return;
-        const double reach = (s.radius[i] + q.r) * contactReach;
-        if ((q.p - p).squaredNorm() <= reach * reach) lowerOf[i].push_back(q.tag);
+        const double reach = (s.radius[i] + q.r) * (1.0 + 0.5 * settings_.restGap);
+        if ((q.p - p).squaredNorm() <= reach * reach) f(q.tag);
       });
-    }
+    };
+    std::vector<std::vector<int>> lowerOf(n);
+    for (int i : order) forEachLowerContact(i, [&](int j) { lowerOf[i].push_back(j); });
     // Members, rule (3): candidates resting on the grid, or on lower members only.
     std::vector<std::uint8_t> member(n, 0);
     for (int i : order) {
@@ -664,9 +665,9 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
       member[i] = ok ? 1 : 0;
     }
 
-    // Rule (4) by contagion: a particle that stays and that the planned rise would sink more than
-    // mergeOverlap joins the merge when it is a candidate, so a resting pile merges as a whole; a
-    // moving one is lifted instead (below). The members only grow, so this ends; each round checks
+    // Rule (4) by contagion: a particle that stays and that the planned rise would sink deeper than
+    // it is joins the merge when it is joinable (slow this step, clear of the tools), so a resting
+    // pile merges as a whole; a moving one is lifted instead (below). The members only grow, so this ends; each round checks
     // the particles near the cells the round before raised. The checks use the xy positions of
     // all particles on the grid, in a linked-cell grid of the reach of a cell's rise.
     Eigen::Vector3d flatLo = lo, flatHi = hi;
@@ -722,7 +723,7 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
       }
     }
 
-    // Lifts: each particle that stays and would sink too far moves up by the excess, and so does
+    // Lifts: each particle that stays and would sink deeper moves up by the extra sink, and so does
     // whatever rests on it (bottom up: a particle rises with the highest of its lower contacts),
     // so the pile above keeps its contacts instead of being thrown off.
     std::vector<double> lift(n, 0.0);
@@ -742,18 +743,9 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
       std::vector<int> staying;
       for (int i = 0; i < n; ++i)
         if (cellOf[i] >= 0 && !member[i]) staying.push_back(i);
-      std::sort(staying.begin(), staying.end(), [&](int x, int y) {
-        const double zx = s.position[x].z(), zy = s.position[y].z();
-        return zx != zy ? zx < zy : x < y;
-      });
-      for (int k : staying) {
-        const Eigen::Vector3d& p = s.position[k];
-        near.forEachNear(p, [&](const LinkedCells::Entry& q) {
-          if (q.tag == k || member[q.tag] || !(q.p.z() < p.z())) return;
-          const double reach = (s.radius[k] + q.r) * contactReach;
-          if ((q.p - p).squaredNorm() <= reach * reach) lift[k] = std::max(lift[k], lift[q.tag]);
-        });
-      }
+      std::sort(staying.begin(), staying.end(), bottomUp);
+      for (int k : staying)  // members have no lift
+        forEachLowerContact(k, [&](int j) { lift[k] = std::max(lift[k], lift[j]); });
       for (int k : staying)
         if (lift[k] > 0.0) {
           dem.setPosition(k, s.position[k] + Eigen::Vector3d(0.0, 0.0, lift[k]));
