@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace soil {
 
@@ -71,6 +72,24 @@ void Avalanche::activate(const HeightGrid& grid, const CellRect& cells) {
   const int j0 = std::max(0, cells.jMin), j1 = std::min(grid.ny() - 1, cells.jMax);
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i) add(i, j);
+}
+
+void Avalanche::save(StateWriter& out) const {
+  out.tag("AVAL");
+  out.put(active_);
+}
+
+void Avalanche::restore(StateReader& in, const HeightGrid& grid) {
+  in.expectTag("AVAL");
+  std::vector<int> active;
+  in.get(active);
+  nx_ = 0;  // a fresh set of marks
+  resize(grid);
+  const int cells = grid.nx() * grid.ny();
+  for (int k : active) {
+    if (k < 0 || k >= cells) throw std::runtime_error("the saved avalanche region lies outside the grid");
+    add(k % grid.nx(), k / grid.nx());
+  }
 }
 
 int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is closed*/) {

@@ -33,6 +33,7 @@
 #include "soil/HeightGrid.h"
 #include "soil/MassLedger.h"
 #include "soil/SoilSettings.h"
+#include "soil/StateArchive.h"
 
 namespace soil {
 
@@ -60,6 +61,11 @@ class Avalanche {
   /// True when relax() would examine nothing: the grid is settled and untouched since the last
   /// call. A caller may then skip it (and its timing); the state is the same either way.
   bool idle(const HeightGrid& grid) const { return active_.empty() && grid.touched().empty(); }
+
+  /// The active region, in the order the next relax() examines it; restore() needs the grid the
+  /// avalanche works on.
+  void save(StateWriter& out) const;
+  void restore(StateReader& in, const HeightGrid& grid);
 
  private:
   struct Link {

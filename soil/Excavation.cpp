@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <utility>
 
 namespace soil {
@@ -201,6 +202,18 @@ EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, dou
 
 GridExcavator::GridExcavator(const SoilSettings& s) : settings_(s) {}
 
+void GridExcavator::save(StateWriter& out) const {
+  out.tag("BANK");
+  out.put(bank_);
+}
+
+void GridExcavator::restore(StateReader& in, const HeightGrid& grid) {
+  in.expectTag("BANK");
+  in.get(bank_);
+  if (!bank_.empty() && bank_.size() != static_cast<std::size_t>(grid.nx()) * grid.ny())
+    throw std::runtime_error("the saved bank levels do not cover the scene's grid");
+}
+
 void GridExcavator::trackBank(const HeightGrid& grid) {
   const std::size_t n = static_cast<std::size_t>(grid.nx()) * static_cast<std::size_t>(grid.ny());
   if (bank_.size() == n) return;
@@ -221,6 +234,50 @@ ToolLoad GridExcavator::cuttingLoad(const ToolShape& tool, const HeightGrid& gri
   return resistance(tool, grid, zone.frame, sigma, false, unused);
 }
 
+ZoneCut cutZone(const ToolShape& tool, const DeformationZone& zone, HeightGrid& grid) {
+  const PushFrame& frame = zone.frame;
+  ZoneCut out;
+  out.sigma = frame.along.dot(tool.linearVelocity.head<2>()) < 0.0 ? -1.0 : 1.0;
+  const double lead = out.sigma > 0.0 ? frame.front : frame.back;
+  const std::size_t n = zone.cells.size();
+  out.taken.assign(n, 0.0);
+  out.target.assign(n, -1);
+  for (std::size_t c = 0; c < n; ++c) {
+    const CutCell& cell = zone.cells[c];
+    out.taken[c] = grid.removeAbove(cell.i, cell.j, cell.cutHeight);
+    if (!(out.taken[c] > 0.0)) continue;
+    out.mass += out.taken[c];
+    ++out.cellsCut;
+    // Straight ahead to the cell one cell size beyond the leading extent: that cell's centre is at
+    // least (1 - 1/sqrt 2) dx outside the footprint whatever the yaw.
+    const Eigen::Vector2d p = grid.cellCenter(cell.i, cell.j);
+    const double s = (p - frame.origin).dot(frame.along);
+    const Eigen::Vector2d ahead = p + (lead + out.sigma * grid.dx() - s) * frame.along;
+    int ti = 0, tj = 0;
+    if (grid.cellAt(ahead.x(), ahead.y(), ti, tj)) out.target[c] = grid.index(ti, tj);
+  }
+  return out;
+}
+
+void GridExcavator::depositAhead(const ToolShape& tool, const DeformationZone& zone, const ZoneCut& cut,
+                                 const std::vector<double>& share, HeightGrid& grid,
+                                 MassLedger& ledger) const {
+  std::vector<int> sources;  // the berm-row cells that received soil, unique after the loop
+  for (std::size_t c = 0; c < share.size(); ++c) {
+    if (!(share[c] > 0.0)) continue;
+    if (cut.target[c] >= 0) {
+      grid.addMass(cut.target[c] % grid.nx(), cut.target[c] / grid.nx(), share[c],
+                   settings_.material.looseDensity);
+      sources.push_back(cut.target[c]);
+    } else {
+      ledger.leftDomain += share[c];
+    }
+  }
+  std::sort(sources.begin(), sources.end());
+  sources.erase(std::unique(sources.begin(), sources.end()), sources.end());
+  cascade(tool, grid, ledger, zone.frame, cut.sigma, std::move(sources));
+}
+
 ExcavationStep GridExcavator::step(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger,
                                    double h) {
   ExcavationStep out;
@@ -228,43 +285,15 @@ ExcavationStep GridExcavator::step(const ToolShape& tool, HeightGrid& grid, Mass
   const double dx = grid.dx();
   const DeformationZone zone =
       findDeformationZone(tool, grid, settings_.excavation.marginCells * dx, h);
-  const PushFrame& frame = zone.frame;
-  // The leading face is the one the tool moves into; at rest it is the working face.
-  const double vPush = frame.along.dot(tool.linearVelocity.head<2>());
-  const double sigma = vPush < 0.0 ? -1.0 : 1.0;
-  const double lead = sigma > 0.0 ? frame.front : frame.back;
-
-  // Cut first, then deposit: the berm row lies beyond the footprint, so no cell is both.
-  std::vector<double> taken(zone.cells.size(), 0.0);
-  for (std::size_t c = 0; c < zone.cells.size(); ++c) {
-    const CutCell& cell = zone.cells[c];
-    taken[c] = grid.removeAbove(cell.i, cell.j, cell.cutHeight);
+  const ZoneCut cut = cutZone(tool, zone, grid);
+  for (const CutCell& cell : zone.cells) {
     const int k = grid.index(cell.i, cell.j);
     bank_[k] = std::min(bank_[k], grid.height(cell.i, cell.j));
-    out.cutMass += taken[c];
-    if (taken[c] > 0.0) ++out.cellsCut;
   }
-  std::vector<int> sources;  // the berm-row cells that received soil, unique after the loop
-  // Each cut cell's mass goes straight ahead, to the cell one cell size beyond the leading extent:
-  // that cell's centre is at least (1 - 1/sqrt 2) dx outside the footprint whatever the yaw.
-  for (std::size_t c = 0; c < zone.cells.size(); ++c) {
-    if (!(taken[c] > 0.0)) continue;
-    const CutCell& cell = zone.cells[c];
-    const Eigen::Vector2d p = grid.cellCenter(cell.i, cell.j);
-    const double s = (p - frame.origin).dot(frame.along);
-    const Eigen::Vector2d target = p + (lead + sigma * dx - s) * frame.along;
-    int ti = 0, tj = 0;
-    if (grid.cellAt(target.x(), target.y(), ti, tj)) {
-      grid.addMass(ti, tj, taken[c], settings_.material.looseDensity);
-      sources.push_back(grid.index(ti, tj));
-    } else {
-      ledger.leftDomain += taken[c];
-    }
-  }
-  std::sort(sources.begin(), sources.end());
-  sources.erase(std::unique(sources.begin(), sources.end()), sources.end());
-  cascade(tool, grid, ledger, frame, sigma, std::move(sources));
-  out.load = resistance(tool, grid, frame, sigma, true, out);
+  out.cutMass = cut.mass;
+  out.cellsCut = cut.cellsCut;
+  depositAhead(tool, zone, cut, cut.taken, grid, ledger);
+  out.load = resistance(tool, grid, zone.frame, cut.sigma, true, out);
   return out;
 }
 

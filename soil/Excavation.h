@@ -72,6 +72,7 @@
 #include "soil/HeightGrid.h"
 #include "soil/MassLedger.h"
 #include "soil/SoilSettings.h"
+#include "soil/StateArchive.h"
 #include "soil/Tool.h"
 
 namespace soil {
@@ -109,6 +110,22 @@ struct DeformationZone {
 /// bottom plane's height for a tilted one).
 DeformationZone findDeformationZone(const ToolShape& tool, const HeightGrid& grid, double margin,
                                     double h);
+
+/// The cut of a deformation zone: the soil above each cell's cut height, removed from the grid,
+/// and where each cell's share of a deposit lands (grid mode and hybrid mode cut alike).
+struct ZoneCut {
+  std::vector<double> taken;  ///< [zone cells] kg, removed from each cell
+  /// [zone cells] index of the berm-row cell one cell size beyond the leading extent, straight
+  /// ahead of each cell that gave soil; -1 for a cell that gave none or whose target is off the grid
+  std::vector<int> target;
+  double mass = 0.0;          ///< kg, sum of taken
+  int cellsCut = 0;           ///< cells that gave soil
+  double sigma = 1.0;         ///< +1: the tool cuts with its working face, -1 with its back
+};
+
+/// Cuts `zone` (findDeformationZone of `tool` on `grid`) with the face the tool moves into (the
+/// working face at rest). The berm row lies beyond the footprint, so no target is also cut.
+ZoneCut cutZone(const ToolShape& tool, const DeformationZone& zone, HeightGrid& grid);
 
 /// Bearing-capacity style factors of the earthmoving equation at the failure angle that minimises
 /// P = weightTerm * N_gamma + cohesionTerm * N_c (see the note at the top).
@@ -148,12 +165,21 @@ class GridExcavator {
   /// lower boundary) as their bank.
   ToolLoad cuttingLoad(const ToolShape& tool, const HeightGrid& grid, const DeformationZone& zone);
 
+  /// Puts share[c] (kg) of each zone cell into its cut's target at the loose density (a cell with no
+  /// target on the grid: ledger.leftDomain), then rolls the berm row off (cascade()).
+  void depositAhead(const ToolShape& tool, const DeformationZone& zone, const ZoneCut& cut,
+                    const std::vector<double>& share, HeightGrid& grid, MassLedger& ledger) const;
+
   /// Rolls the soil above the repose cone off each source (a berm-row cell index, see the note at
   /// the top) onto the cells ahead of and beside the blade; what stands above the blade's top edge
   /// falls behind it. frame: the zone's push frame; sigma: +1 cutting with the working face, -1
   /// with the back. Soil rolling past the grid's border goes to ledger.leftDomain.
   void cascade(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger, const PushFrame& frame,
                double sigma, std::vector<int> sources) const;
+
+  /// The bank levels (empty before the first cut); restore() checks them against `grid`.
+  void save(StateWriter& out) const;
+  void restore(StateReader& in, const HeightGrid& grid);
 
  private:
   // Sizes bank_ to `grid` and takes its surface as the bank on the first call.

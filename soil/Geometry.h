@@ -32,6 +32,38 @@ inline Eigen::Vector3d closestOnTriangle(const Eigen::Vector3d& p, const Eigen::
   return a + ab * (vb * denom) + ac * (vc * denom);
 }
 
+/// The surface point of an oriented box nearest p: the contact the DEM makes with a tool or a box
+/// wall, and the distances hybrid mode keeps from a tool.
+struct BoxPoint {
+  Eigen::Vector3d normal;     ///< unit, the box's outward normal there (towards p when p is outside)
+  Eigen::Vector3d point;      ///< m, on the box's surface
+  double distance = 0.0;      ///< m, from p to the surface, negative inside the box
+  Eigen::Vector3d solidPoint; ///< m, the point of the solid box nearest p (p itself inside)
+};
+
+/// rot: the box's local-to-world rotation, center: its centre (m), halfExtents (m). Inside, the
+/// nearest face is the one of least depth (ties: the lower axis).
+inline BoxPoint nearestBoxPoint(const Eigen::Vector3d& p, const Eigen::Matrix3d& rot,
+                                const Eigen::Vector3d& center, const Eigen::Vector3d& halfExtents) {
+  const Eigen::Vector3d& he = halfExtents;
+  const Eigen::Vector3d local = rot.transpose() * (p - center);
+  const Eigen::Vector3d clamped = local.cwiseMax(-he).cwiseMin(he);
+  const Eigen::Vector3d d = local - clamped;
+  const double dist = d.norm();
+  const Eigen::Vector3d solid = center + rot * clamped;
+  if (dist > 0.0) return {rot * (d / dist), solid, dist, solid};
+  int k = 0;
+  double best = he[0] - std::abs(local[0]);
+  for (int q = 1; q < 3; ++q) {
+    const double depth = he[q] - std::abs(local[q]);
+    if (depth < best) best = depth, k = q;
+  }
+  const double sign = local[k] >= 0.0 ? 1.0 : -1.0;
+  Eigen::Vector3d face = local;
+  face[k] = sign * he[k];
+  return {rot.col(k) * sign, center + rot * face, -best, solid};
+}
+
 /// Height (m) at (x, y) of the triangulated surface the DEM collides with: the triangles through
 /// the cell-centre samples height(i, j), each quad split along its (i, j)-(i+1, j+1) diagonal,
 /// the border samples extended flat to the grid's extent (and beyond it). Whether a point lies

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
+#include <string>
 
 #include "soil/Hash.h"
 
@@ -183,6 +184,40 @@ std::uint64_t HeightGrid::hash() const {
   h.mix(reference_);
   h.mix(disturbed_);
   return h.value();
+}
+
+void HeightGrid::save(StateWriter& out) const {
+  out.tag("GRID");
+  out.put(spec_);
+  out.put(bedrock_);
+  out.put(mass_);
+  out.put(density_);
+  out.put(height_);
+  out.put(reference_);
+  out.put(disturbed_);
+  out.put(touched_);
+}
+
+void HeightGrid::restore(StateReader& in) {
+  in.expectTag("GRID");
+  GridSpec spec;
+  in.get(spec);
+  if (spec.nx != spec_.nx || spec.ny != spec_.ny || spec.dx != spec_.dx || spec.x0 != spec_.x0 ||
+      spec.y0 != spec_.y0)
+    throw std::runtime_error("the saved grid has " + std::to_string(spec.nx) + " x " +
+                             std::to_string(spec.ny) + " cells of " + std::to_string(spec.dx) +
+                             " m, the scene's " + std::to_string(spec_.nx) + " x " +
+                             std::to_string(spec_.ny) + " of " + std::to_string(spec_.dx) + " m");
+  const std::size_t n = mass_.size();
+  in.getSized(bedrock_, n, "bedrock cells");
+  in.getSized(mass_, n, "cell masses");
+  in.getSized(density_, n, "cell densities");
+  in.getSized(height_, n, "cell heights");
+  in.getSized(reference_, n, "Bekker references");
+  in.getSized(disturbed_, n, "disturbed marks");
+  in.get(touched_);
+  massSum_ = ExactSum{};
+  for (double m : mass_) massSum_.add(m);
 }
 
 CellRect HeightGrid::takeTouched() {

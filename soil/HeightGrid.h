@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "soil/MassLedger.h"
+#include "soil/StateArchive.h"
 
 namespace soil {
 
@@ -93,6 +94,12 @@ class HeightGrid {
   double totalVolume() const;  ///< m^3, soil volume above bedrock
   /// 64-bit FNV-1a hash of the full state (mass, density, reference, disturbed), for determinism.
   std::uint64_t hash() const;
+
+  /// Writes the columns (mass, density, height, Bekker reference, disturbed marks, bedrock) and
+  /// the touched record; restore() reads them into a grid of the same extent and rebuilds the exact
+  /// mass sum (order-free, so it comes back bit for bit). Throws std::runtime_error on a mismatch.
+  void save(StateWriter& out) const;
+  void restore(StateReader& in);
 
   /// Cells changed since the last call (for the avalanche's active region); clears the record.
   CellRect takeTouched();

@@ -47,34 +47,20 @@ double surfaceClearance(const GridSpec& s, const Height& height, const Vector3d&
   return std::min(signedDist, reach);
 }
 
-// Unit normal of the tool's box at its point nearest p, towards p (the DEM's contact normal).
-Vector3d boxNormal(const ToolShape& t, const Vector3d& p) {
-  const Eigen::Matrix3d& rot = t.pose.linear();
-  const Vector3d local = rot.transpose() * (p - t.pose.translation());
-  const Vector3d d = local - local.cwiseMax(-t.halfExtents).cwiseMin(t.halfExtents);
-  if (d.norm() > 0.0) return rot * d.normalized();
-  int k = 0;
-  for (int q = 1; q < 3; ++q)
-    if (t.halfExtents[q] - std::abs(local[q]) < t.halfExtents[k] - std::abs(local[k])) k = q;
-  return rot.col(k) * (local[k] >= 0.0 ? 1.0 : -1.0);
+BoxPoint nearestOnTool(const ToolShape& t, const Vector3d& p) {
+  return nearestBoxPoint(p, t.pose.linear(), t.pose.translation(), t.halfExtents);
 }
 
+// Unit normal of the tool's box at its point nearest p, towards p (the DEM's contact normal).
+Vector3d boxNormal(const ToolShape& t, const Vector3d& p) { return nearestOnTool(t, p).normal; }
+
 // Signed distance (m) from p to the tool's box, negative inside.
-double boxDistance(const ToolShape& t, const Vector3d& p) {
-  const Vector3d local = t.pose.linear().transpose() * (p - t.pose.translation());
-  const Vector3d d = local.cwiseAbs() - t.halfExtents;
-  const double outside = d.cwiseMax(0.0).norm();
-  return outside > 0.0 ? outside : d.maxCoeff();
-}
+double boxDistance(const ToolShape& t, const Vector3d& p) { return nearestOnTool(t, p).distance; }
 
 // Whether the tool pushes soil near p: its box centre, or its point nearest p, faster than
 // `speed` (m/s). A parked blade pushes no berm, so what rests against it may merge.
 bool toolMoves(const ToolShape& t, const Vector3d& p, double speed) {
-  const Eigen::Matrix3d& rot = t.pose.linear();
-  const Vector3d local = rot.transpose() * (p - t.pose.translation());
-  const Vector3d nearest =
-      t.pose * Vector3d(local.cwiseMax(-t.halfExtents).cwiseMin(t.halfExtents));
-  return t.linearVelocity.norm() > speed || t.velocityAt(nearest).norm() > speed;
+  return t.linearVelocity.norm() > speed || t.velocityAt(nearestOnTool(t, p).solidPoint).norm() > speed;
 }
 
 // A uniform grid of buckets over a box, for neighbour queries within one cell size. Entries
@@ -239,28 +225,16 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
   gridLoads_[t] = excavator_.cuttingLoad(tool, grid, zone);
   if (zone.cells.empty()) return;
   const PushFrame& frame = zone.frame;
-  // The leading face is the one the tool moves into; at rest the working face (as grid mode).
-  const double sigma = frame.along.dot(tool.linearVelocity.head<2>()) < 0.0 ? -1.0 : 1.0;
-  const double lead = sigma > 0.0 ? frame.front : frame.back;
-
-  // Cut, and note where each cell's share of a deposit would land: the berm row, one cell size
-  // beyond the leading extent straight ahead (GridExcavator's target), or off the grid (-1).
+  const ZoneCut zoneCut = cutZone(tool, zone, grid);
+  const std::vector<double>& taken = zoneCut.taken;
+  const std::vector<int>& target = zoneCut.target;
   const std::size_t nc = zone.cells.size();
-  std::vector<double> taken(nc, 0.0);
-  std::vector<int> target(nc, -1);
-  double cut = 0.0;
+  const double cut = zoneCut.mass;
+  const double sigma = zoneCut.sigma;
   double acrossLo = std::numeric_limits<double>::infinity(), acrossHi = -acrossLo;
   for (std::size_t c = 0; c < nc; ++c) {
-    const CutCell& cell = zone.cells[c];
-    taken[c] = grid.removeAbove(cell.i, cell.j, cell.cutHeight);
     if (!(taken[c] > 0.0)) continue;
-    cut += taken[c];
-    const Eigen::Vector2d p = grid.cellCenter(cell.i, cell.j);
-    const double s = (p - frame.origin).dot(frame.along);
-    const Eigen::Vector2d ahead = p + (lead + sigma * dx - s) * frame.along;
-    int ti = 0, tj = 0;
-    if (grid.cellAt(ahead.x(), ahead.y(), ti, tj)) target[c] = grid.index(ti, tj);
-    const double across = (p - frame.origin).dot(frame.across);
+    const double across = (grid.cellCenter(zone.cells[c].i, zone.cells[c].j) - frame.origin).dot(frame.across);
     acrossLo = std::min(acrossLo, across);
     acrossHi = std::max(acrossHi, across);
   }
@@ -386,21 +360,9 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
   // off the berm row at the repose angle as grid mode does, else a cut that finds no room for its
   // spheres (a dense berm of particles ahead of the face) would stack them as one column.
   const double deposit = cut - static_cast<double>(sites.size()) * unitMass_;
-  std::vector<int> sources;
-  for (std::size_t c = 0; c < nc; ++c) {
+  for (std::size_t c = 0; c < nc; ++c)
     if (target[c] >= 0) raise_[target[c]] = 0.0;
-    if (!(share[c] > 0.0)) continue;
-    if (target[c] >= 0) {
-      const int ti = target[c] % grid.nx(), tj = target[c] / grid.nx();
-      grid.addMass(ti, tj, share[c], soil_.material.looseDensity);
-      sources.push_back(target[c]);
-    } else {
-      ledger.leftDomain += share[c];
-    }
-  }
-  std::sort(sources.begin(), sources.end());
-  sources.erase(std::unique(sources.begin(), sources.end()), sources.end());
-  excavator_.cascade(tool, grid, ledger, frame, sigma, std::move(sources));
+  excavator_.depositAhead(tool, zone, zoneCut, share, grid, ledger);
   out.deferredMass += deposit;
   for (const Eigen::Vector3d& p : sites) {
     dem.addParticle(p, r, unitMass_, tool.velocityAt(p));
@@ -793,6 +755,28 @@ std::uint64_t HybridSoil::hash() const {
   for (const Eigen::Vector3d& p : anchor_) h.mix(p.data(), sizeof(double) * 3);
   h.mix(&calls_, sizeof(calls_));
   return h.value();
+}
+
+void HybridSoil::save(StateWriter& out) const {
+  out.tag("HYBR");
+  out.put(timerId_);
+  out.put(slowTime_);
+  out.put(anchor_);
+  out.put(calls_);
+  out.put(gridLoads_);
+  out.put(totals_);
+  excavator_.save(out);
+}
+
+void HybridSoil::restore(StateReader& in, const HeightGrid& grid) {
+  in.expectTag("HYBR");
+  in.get(timerId_);
+  in.getSized(slowTime_, timerId_.size(), "settle timers");
+  in.getSized(anchor_, timerId_.size(), "settle anchors");
+  in.get(calls_);
+  in.get(gridLoads_);
+  in.get(totals_);
+  excavator_.restore(in, grid);
 }
 
 }  // namespace soil

@@ -205,6 +205,11 @@ class HybridSoil {
   /// 64-bit FNV-1a digest of the mutable state (settle timers, call count), for determinism.
   std::uint64_t hash() const;
 
+  /// The settle timers, the call count, the last spawn's grid loads, the totals and the bank levels
+  /// of the grid-mode excavator; restore() needs the grid they belong to.
+  void save(StateWriter& out) const;
+  void restore(StateReader& in, const HeightGrid& grid);
+
  private:
   // Spawns tool `t`'s cut; room: particles that may still be created.
   void spawnTool(int t, const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,

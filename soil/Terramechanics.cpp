@@ -440,4 +440,31 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
   return out;
 }
 
+void TrackSoilContact::save(StateWriter& out) const {
+  out.tag("TRAK");
+  out.put(shear_);
+  out.put(shearRate_);
+  // Index and height apart: a pair's padding bytes are no state and must not reach the hash.
+  std::vector<int> cells(pressed_.size());
+  std::vector<double> heights(pressed_.size());
+  for (std::size_t k = 0; k < pressed_.size(); ++k) {
+    cells[k] = pressed_[k].first;
+    heights[k] = pressed_[k].second;
+  }
+  out.put(cells);
+  out.put(heights);
+}
+
+void TrackSoilContact::restore(StateReader& in) {
+  in.expectTag("TRAK");
+  in.getSized(shear_, static_cast<std::size_t>(rows_), "track shear rows");
+  in.getSized(shearRate_, static_cast<std::size_t>(rows_), "track shear-rate rows");
+  std::vector<int> cells;
+  std::vector<double> heights;
+  in.get(cells);
+  in.getSized(heights, cells.size(), "pressed-cell heights");
+  pressed_.clear();
+  for (std::size_t k = 0; k < cells.size(); ++k) pressed_.emplace_back(cells[k], heights[k]);
+}
+
 }  // namespace soil

@@ -52,6 +52,7 @@
 #include "soil/HeightGrid.h"
 #include "soil/MassLedger.h"
 #include "soil/SoilSettings.h"
+#include "soil/StateArchive.h"
 
 namespace soil {
 
@@ -101,6 +102,11 @@ class TrackSoilContact {
   const Eigen::Vector2d& shearDisplacement(int r) const { return shear_[r]; }
   /// Sets every row's shear displacement to zero (a track lifted off the ground).
   void resetShear();
+
+  /// The shear memory and the cells pressed in the last substep; restore() expects a contact
+  /// built from the same settings. Throws std::runtime_error on mismatched data.
+  void save(StateWriter& out) const;
+  void restore(StateReader& in);
 
  private:
   // Plastic lowering of cell (i, j) by `drop` (m): compaction first, then what cannot compact goes

@@ -2,6 +2,9 @@
 // A soil-working tool (the blade, or any body flagged as a tool) as the soil module sees it: an
 // oriented box in world space with its rigid-body velocity. Tools are kinematic for the soil.
 #include <Eigen/Geometry>
+#include <optional>
+#include <string>
+#include <vector>
 
 namespace soil {
 
@@ -28,6 +31,29 @@ struct ToolShape {
 struct ToolLoad {
   Eigen::Vector3d force = Eigen::Vector3d::Zero();   ///< N
   Eigen::Vector3d torque = Eigen::Vector3d::Zero();  ///< N m
+};
+
+/// A scene's own tool, known by its name.
+struct NamedTool {
+  std::string name;
+  ToolShape shape;
+};
+
+/// The tools of one step by role. The soil module works them in this order: the blade, the hull
+/// boxes, the scene's tools.
+struct ToolSet {
+  std::optional<ToolShape> blade;  ///< the dozer's blade (cuts), if there is a dozer
+  std::vector<ToolShape> hull;     ///< the dozer's chassis, left and right track (touch particles only)
+  std::vector<NamedTool> scene;    ///< a scene's tools, in the scene's order
+
+  bool empty() const { return !blade && hull.empty() && scene.empty(); }
+};
+
+/// The soil's load on each tool of a ToolSet, by the same roles and in the same order.
+struct ToolLoads {
+  ToolLoad blade;
+  std::vector<ToolLoad> hull;
+  std::vector<ToolLoad> scene;
 };
 
 }  // namespace soil

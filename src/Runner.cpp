@@ -7,6 +7,7 @@
 #include <memory>
 #include <ostream>
 
+#include "src/Checkpoint.h"
 #include "src/InputError.h"
 #include "src/Outputs.h"
 #include "src/Simulation.h"
@@ -46,6 +47,10 @@ class Cadence {
   explicit Cadence(double rate) : period_(1.0 / rate) {}
   bool due(double t) const { return t + 1e-9 >= static_cast<double>(next_) * period_; }
   long take() { return next_++; }
+  /// Passes the times up to t (a resumed run: the run that saved the state wrote those).
+  void skipTo(double t) {
+    while (due(t)) take();
+  }
 
  private:
   double period_;
@@ -64,7 +69,7 @@ class FrameSink {
         cadence_(scene.output.fps) {}
 
   bool due(double t) const { return cadence_.due(t); }
-
+  void skipTo(double t) { cadence_.skipTo(t); }
   void write(const Simulation& sim, double dt) {
     FrameScene& scene = writer_.next();
     scene.boxes.clear();
@@ -109,6 +114,7 @@ class ParticleSink {
  public:
   ParticleSink(const std::string& dir, double fps) : dir_(dir), cadence_(fps) {}
   bool due(double t) const { return cadence_.due(t); }
+  void skipTo(double t) { cadence_.skipTo(t); }
   void write(const Simulation& sim) {
     char name[40];
     std::snprintf(name, sizeof name, "particles_%06ld.vtk", cadence_.take());
@@ -153,6 +159,17 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     throw InputError("--threads", 0,
                      "expected a thread count from 1 to " + std::to_string(RunOptions::kMaxThreads));
   Simulation sim(scene, replay);  // builds the grid: input errors surface before any output
+  if (!options.resumePath.empty()) readCheckpoint(options.resumePath, sim);
+  long checkpointStep = -1;
+  if (options.checkpointAt) {
+    if (!std::isfinite(*options.checkpointAt) || *options.checkpointAt < sim.time() ||
+        *options.checkpointAt > scene.sim.duration)
+      throw InputError("--checkpoint-at", 0,
+                       "expected a time in seconds between the run's start and its end (" +
+                           std::to_string(scene.sim.duration) + " s)");
+    checkpointStep = static_cast<long>(std::llround(*options.checkpointAt / scene.sim.step));
+    prepareParent(options.checkpointPath);
+  }
 
   for (const std::string* p : {&options.metricsPath, &options.summaryPath, &options.terrainOutPath})
     if (!p->empty()) prepareParent(*p);
@@ -179,12 +196,18 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
   auto lastReport = start;
   const auto wall = [&start] { return std::chrono::duration<double>(Clock::now() - start).count(); };
   try {
-    if (frames) {
-      StageTimer timer(sim.profile(), Stage::Render);
-      frames->write(sim, 0.0);
+    if (options.resumePath.empty()) {
+      if (frames) {
+        StageTimer timer(sim.profile(), Stage::Render);
+        frames->write(sim, 0.0);
+      }
+      if (particles) particles->write(sim);
+    } else {
+      if (frames) frames->skipTo(sim.time());
+      if (particles) particles->skipTo(sim.time());
     }
-    if (particles) particles->write(sim);
     while (sim.steps() < totalSteps) {
+      if (sim.steps() == checkpointStep) writeCheckpoint(options.checkpointPath, sim);
       sim.step();
       if (metrics) {  // a run without --metrics pays nothing here, not even the clock
         StageTimer timer(sim.profile(), Stage::Metrics);
@@ -206,6 +229,7 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
             << (w > 0 ? sim.time() / w : 0.0) << std::endl;
       }
     }
+    if (sim.steps() == checkpointStep) writeCheckpoint(options.checkpointPath, sim);
     if (frames) {
       StageTimer timer(sim.profile(), Stage::Render);
       frames->finish();

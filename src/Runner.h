@@ -22,6 +22,12 @@ struct RunOptions {
   std::string terrainOutPath;         ///< empty: no ESRI ASCII grid
   std::string particlesOutDir;        ///< empty: no particle snapshots (legacy VTK at the frame rate)
   bool progress = true;               ///< progress lines on the log stream
+  /// s, write the whole state to checkpointPath once the simulated time reaches this (the run goes on)
+  std::optional<double> checkpointAt;
+  std::string checkpointPath;
+  /// Start from this checkpoint (written by the same build, scene, replay and options) instead of
+  /// the scene's initial state; outputs cover the time from the checkpoint on.
+  std::string resumePath;
   /// Threads the run may use, >= 1: 1 runs everything on the calling thread; more draw and write
   /// frames beside the simulation (src/render/FrameWriter.h). Outputs do not depend on it.
   int threads = 1;

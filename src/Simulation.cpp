@@ -23,38 +23,41 @@ DivergenceError::DivergenceError(long step, double time, const std::string& stag
                                  const std::string& what)
     : std::runtime_error(divergenceMessage(step, time, stage, what)), step_(step) {}
 
+namespace {
+soil::SoilWorldSettings soilWorldSettings(const SceneConfig& scene) {
+  soil::SoilWorldSettings s;
+  s.soil = scene.soil;
+  s.particles = scene.particles.any(scene.sim.fidelity);
+  s.hybrid = scene.sim.fidelity == Fidelity::Hybrid;
+  s.dem = scene.particles.dem;
+  s.hybridSettings = scene.particles.hybrid;
+  return s;
+}
+
+soil::SoilWorld::Packing packingOf(ParticleBlock::Packing p) {
+  switch (p) {
+    case ParticleBlock::Packing::Hcp: return soil::SoilWorld::Packing::Hcp;
+    case ParticleBlock::Packing::Cubic: return soil::SoilWorld::Packing::Cubic;
+    case ParticleBlock::Packing::Random: return soil::SoilWorld::Packing::Random;
+  }
+  return soil::SoilWorld::Packing::Hcp;
+}
+}  // namespace
+
 Simulation::Simulation(const SceneConfig& scene, Replay replay)
-    : scene_(scene),
-      replay_(std::move(replay)),
-      grid_(buildGrid(scene)),
-      excavator_(scene.soil),
-      avalanche_(scene.soil) {
-  const ParticleSettings& p = scene_.particles;
-  if (p.any(scene_.sim.fidelity)) {
-    dem_ = std::make_unique<soil::DemWorld>(p.dem);
-    const double radius = p.hybrid.particleRadius > 0.0 ? p.hybrid.particleRadius : 0.5 * grid_.dx();
-    for (const ParticleBlock& b : p.blocks) {
-      const std::vector<Eigen::Vector3d> centres =
-          b.packing == ParticleBlock::Packing::Random
-              ? soil::randomLoosePacking(b.region, radius, b.seed)
-              : soil::latticeBlock(b.region, radius,
-                                   b.packing == ParticleBlock::Packing::Hcp ? soil::Lattice::HexagonalClosePacked
-                                                                            : soil::Lattice::SimpleCubic,
-                                   b.jitter, b.seed);
-      if (centres.empty())
+    : scene_(scene), replay_(std::move(replay)), soil_(buildGrid(scene), soilWorldSettings(scene)) {
+  if (soil_.hasParticles()) {
+    for (const ParticleBlock& b : scene_.particles.blocks)
+      if (soil_.addParticleBlock(b.region, packingOf(b.packing), b.jitter, b.seed) == 0)
         throw InputError(scene_.sourcePath, b.line,
                          "[[particles.block]]: the region holds no sphere of radius " +
-                             std::to_string(radius) + " m; expected a region larger than a particle");
-      for (const Eigen::Vector3d& c : centres) dem_->addParticleOfDensity(c, radius);
-    }
-    for (const soil::Wall& w : p.walls) dem_->addWall(w);
-    ledger_.particleMass = dem_->totalMass();
-    peakParticles_ = dem_->particleCount();
-    if (scene_.sim.fidelity == Fidelity::Hybrid)
-      hybrid_ = std::make_unique<soil::HybridSoil>(scene_.soil, p.hybrid, grid_.dx());
+                             std::to_string(soil_.particleRadius()) +
+                             " m; expected a region larger than a particle");
+    for (const soil::Wall& w : scene_.particles.walls) soil_.addWall(w);
   }
-  ledger_.initialMass = grid_.totalMass() + ledger_.particleMass;
-  if (scene_.dozer) dozer_ = std::make_unique<vehicle::Dozer>(*scene_.dozer, scene_.soil, grid_);
+  soil_.startLedger();
+  peakParticles_ = soil_.particleCount();
+  if (scene_.dozer) dozer_ = std::make_unique<vehicle::Dozer>(*scene_.dozer, scene_.soil, soil_.grid());
 }
 
 Simulation::~Simulation() = default;
@@ -63,93 +66,113 @@ void Simulation::step() {
   profile_.beginStep();
   const double h = scene_.sim.step;
   const double t = time();
-  report_ = StepReport{};
-  std::vector<soil::ToolShape> tools;  // the blade, when there is a dozer
-  if (dozer_) {
-    {
-      StageTimer timer(profile_, Stage::Controls);
-      vehicle::updateControls(controls_, replay_.stateAt(t), *scene_.dozer, h);
-    }
-    {
-      StageTimer timer(profile_, Stage::Vehicle);
-      dozer_->advance(h, scene_.sim.maxVehicleSubstep, controls_, grid_, ledger_);
-    }
-    if (!dozer_->finite()) throw DivergenceError(steps_, t, "vehicle", "a dozer body went non-finite");
-    tools.push_back(dozer_->bladeTool());
-    // The hull meets the particles that reach it (a berm spilling over the blade, soil the tracks
-    // drive onto); only the blade cuts.
-    if (dem_)
-      for (const soil::ToolShape& t : dozer_->hullTools()) tools.push_back(t);
+  soil_.beginStep();
+  if (dozer_) driveVehicle(h, t);
+  // The blade cuts; the hull meets the particles that reach it (a berm spilling over the blade,
+  // soil the tracks drive onto).
+  const soil::ToolSet tools = dozer_ ? dozer_->tools(soil_.hasParticles()) : soil::ToolSet{};
+  if (!tools.empty()) {
     StageTimer timer(profile_, Stage::Excavation);
-    if (hybrid_) {
-      report_.hybrid = hybrid_->spawn(tools, grid_, *dem_, ledger_, h);
-      report_.excavation.cutMass = report_.hybrid.cutMass;
-    } else {
-      report_.excavation = excavator_.step(tools[0], grid_, ledger_, h);
-      report_.bladeLoad = report_.excavation.load;
-    }
+    soil_.excavate(tools, h);
   }
-  if (dem_) {
+  if (soil_.hasParticles()) {
     StageTimer timer(profile_, Stage::Dem);
-    dem_->setTools(tools);
-    report_.dem = dem_->step(h, &grid_);
-    if (hybrid_ && !tools.empty()) {
-      const soil::ToolLoad particles = dem_->toolLoad(0), grid = hybrid_->gridLoad(0);
-      report_.bladeLoad.force = particles.force + grid.force;
-      report_.bladeLoad.torque = particles.torque + grid.torque;
-    }
-    if (dozer_) {
-      std::vector<soil::ToolLoad> hull;
-      for (int k = 1; k < static_cast<int>(tools.size()); ++k) hull.push_back(dem_->toolLoad(k));
-      dozer_->setHullLoads(hull);
-    }
-    if (!std::isfinite(report_.dem.kineticEnergy))
+    soil_.stepParticles(tools, h);
+    if (!std::isfinite(soil_.lastStep().dem.kineticEnergy))
       throw DivergenceError(steps_, t, "dem", "the particles' kinetic energy went non-finite");
   }
-  if (hybrid_) {
+  if (soil_.isHybrid()) {
     StageTimer timer(profile_, Stage::Settle);
-    const soil::HybridStats settled = hybrid_->settle(tools, grid_, *dem_, ledger_, h);
-    // spawn() merges particles the grid has covered; settle() merges those at rest.
-    report_.hybrid.merged += settled.merged;
-    report_.hybrid.mergedMass += settled.mergedMass;
-    report_.hybrid.removed += settled.removed;
-    report_.hybrid.removedMass += settled.removedMass;
-    report_.hybrid.alive = settled.alive;
+    soil_.settle(tools, h);
   }
-  if (dem_) peakParticles_ = std::max(peakParticles_, dem_->particleCount());
-  if (dozer_) {
-    const soil::ToolLoad& load = report_.bladeLoad;
-    dozer_->setBladeLoad(load);
-    // The soil's force on the blade opposes its motion; the blade's work on the soil is -F.v dt.
-    bladeWork_ -= (load.force.dot(tools[0].linearVelocity) + load.torque.dot(tools[0].angularVelocity)) * h;
-    bladeHorizontalForceSum_ += std::hypot(load.force.x(), load.force.y());
-  }
-  if (!avalanche_.idle(grid_)) {  // a settled, untouched grid costs nothing, not even the clock
+  if (soil_.hasParticles()) peakParticles_ = std::max(peakParticles_, soil_.particleCount());
+  if (dozer_) applySoilLoads(tools, h);
+  if (!soil_.settled()) {  // a settled, untouched grid costs nothing, not even the clock
     StageTimer timer(profile_, Stage::Avalanche);
-    report_.avalancheCells = avalanche_.relax(grid_, ledger_);
+    soil_.relax();
   }
   {
     StageTimer timer(profile_, Stage::Ledger);
-    report_.gridMass = grid_.totalMass();  // O(1): the grid keeps its exact sum
-    report_.massDrift = ledger_.drift(report_.gridMass);
-    if (!std::isfinite(report_.gridMass))
+    soil_.checkLedger();
+    if (!std::isfinite(soil_.lastStep().gridMass))
       throw DivergenceError(steps_, t, "ledger", "the soil mass went non-finite");
   }
+  static_cast<soil::SoilStepReport&>(report_) = soil_.lastStep();
+  report_.bladeLoad = dozer_ ? soil_.loads().blade : soil::ToolLoad{};
   ++steps_;
 }
 
-double Simulation::terrainVolume() const {
-  return grid_.totalVolume() + ledger_.particleMass / scene_.soil.material.looseDensity;
+void Simulation::driveVehicle(double h, double t) {
+  {
+    StageTimer timer(profile_, Stage::Controls);
+    vehicle::updateControls(controls_, replay_.stateAt(t), *scene_.dozer, h);
+  }
+  {
+    StageTimer timer(profile_, Stage::Vehicle);
+    dozer_->advance(h, scene_.sim.maxVehicleSubstep, controls_, soil_.grid(), soil_.ledger());
+  }
+  if (!dozer_->finite()) throw DivergenceError(steps_, t, "vehicle", "a dozer body went non-finite");
+}
+
+void Simulation::applySoilLoads(const soil::ToolSet& tools, double h) {
+  const soil::ToolLoads& loads = soil_.loads();
+  dozer_->setSoilLoads(loads);
+  // The soil's force on the blade opposes its motion; the blade's work on the soil is -F.v dt.
+  const soil::ToolShape& blade = *tools.blade;
+  bladeWork_ -= (loads.blade.force.dot(blade.linearVelocity) + loads.blade.torque.dot(blade.angularVelocity)) * h;
+  bladeHorizontalForceSum_ += std::hypot(loads.blade.force.x(), loads.blade.force.y());
+}
+
+void Simulation::writeState(soil::StateWriter& out) const {
+  out.tag("SIMU");
+  out.put(steps_);
+  out.put(peakParticles_);
+  out.put(bladeWork_);
+  out.put(bladeHorizontalForceSum_);
+  // Field by field: the struct's padding is no state and must not reach the hash.
+  out.put(controls_.throttle);
+  out.put(controls_.steer);
+  out.put(controls_.bladeLift);
+  out.put(static_cast<std::uint8_t>(controls_.brake));
+  soil_.save(out);
+  out.put(static_cast<std::uint8_t>(dozer_ ? 1 : 0));
+  if (dozer_) dozer_->save(out);
+}
+
+std::vector<unsigned char> Simulation::save() const {
+  soil::StateWriter out;
+  writeState(out);
+  return out.bytes();
 }
 
 std::uint64_t Simulation::stateHash() const {
-  std::uint64_t h = grid_.hash();
-  const auto mix = [&h](std::uint64_t v) { h = (h ^ v) * 1099511628211ull; };
-  if (dozer_) mix(dozer_->stateHash());
-  if (dem_) mix(dem_->hash());
-  if (hybrid_) mix(hybrid_->hash());
-  mix(static_cast<std::uint64_t>(steps_));
-  return h;
+  soil::StateWriter out;
+  writeState(out);
+  return out.digest();
+}
+
+void Simulation::restore(const std::vector<unsigned char>& bytes) {
+  soil::StateReader in(bytes);
+  in.expectTag("SIMU");
+  in.get(steps_);
+  in.get(peakParticles_);
+  in.get(bladeWork_);
+  in.get(bladeHorizontalForceSum_);
+  in.get(controls_.throttle);
+  in.get(controls_.steer);
+  in.get(controls_.bladeLift);
+  std::uint8_t brake = 0;
+  in.get(brake);
+  controls_.brake = brake != 0;
+  soil_.restore(in);
+  std::uint8_t hasDozer = 0;
+  in.get(hasDozer);
+  if ((hasDozer != 0) != (dozer_ != nullptr))
+    throw std::runtime_error(dozer_ ? "the saved state has no dozer, the scene has one"
+                                    : "the saved state has a dozer, the scene has none");
+  if (dozer_) dozer_->restore(in);
+  if (!in.atEnd()) throw std::runtime_error("the saved state has data past its end");
+  report_ = StepReport{};
 }
 
 }  // namespace soilbox

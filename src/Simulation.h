@@ -7,13 +7,9 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
-#include "soil/Avalanche.h"
-#include "soil/Excavation.h"
-#include "soil/HeightGrid.h"
-#include "soil/HybridSoil.h"
-#include "soil/MassLedger.h"
-#include "soil/dem/DemWorld.h"
+#include "soil/SoilWorld.h"
 #include "src/Profile.h"
 #include "src/Replay.h"
 #include "src/Scene.h"
@@ -32,15 +28,10 @@ class DivergenceError : public std::runtime_error {
   long step_;
 };
 
-/// What happened in the last step, for the metrics row.
-struct StepReport {
-  soil::ExcavationStep excavation;  ///< grid-mode excavation (hybrid mode: cut mass only)
-  soil::ToolLoad bladeLoad;         ///< soil load on the blade applied in the next step
-  soil::DemStepStats dem;           ///< zeros when the scene has no particles
-  soil::HybridStats hybrid;         ///< spawn and settle of this step (hybrid fidelity)
-  int avalancheCells = 0;      ///< cells the avalanche changed
-  double gridMass = 0.0;       ///< kg
-  double massDrift = 0.0;      ///< -, relative to the initial mass
+/// What happened in the last step, for the metrics row: the soil's stages and the load the blade
+/// takes into the next step.
+struct StepReport : soil::SoilStepReport {
+  soil::ToolLoad bladeLoad;  ///< soil load on the blade applied in the next step
 };
 
 class Simulation {
@@ -54,13 +45,14 @@ class Simulation {
   double time() const { return static_cast<double>(steps_) * scene_.sim.step; }
   long steps() const { return steps_; }
   const SceneConfig& scene() const { return scene_; }
-  const soil::HeightGrid& grid() const { return grid_; }
-  const soil::MassLedger& ledger() const { return ledger_; }
+  const soil::SoilWorld& soil() const { return soil_; }
+  const soil::HeightGrid& grid() const { return soil_.grid(); }
+  const soil::MassLedger& ledger() const { return soil_.ledger(); }
   const vehicle::Dozer* dozer() const { return dozer_.get(); }
   /// The DEM particles; null when the scene uses none (no DEM state is allocated then).
-  const soil::DemWorld* dem() const { return dem_.get(); }
+  const soil::DemWorld* dem() const { return soil_.dem(); }
   /// Hybrid mode's spawn/merge totals; null in grid fidelity.
-  const soil::HybridSoil* hybrid() const { return hybrid_.get(); }
+  const soil::HybridSoil* hybrid() const { return soil_.hybrid(); }
   int peakParticles() const { return peakParticles_; }
   const vehicle::Controls& controls() const { return controls_; }
   const StepReport& lastStep() const { return report_; }
@@ -68,27 +60,35 @@ class Simulation {
   Profile& profile() { return profile_; }
 
   /// Grid volume plus the particles' mass at the loose bulk density (m^3).
-  double terrainVolume() const;
-  double totalSoilMass() const { return ledger_.total(grid_.totalMass()); }
+  double terrainVolume() const { return soil_.terrainVolume(); }
+  double totalSoilMass() const { return soil_.totalMass(); }
   double bladeWork() const { return bladeWork_; }  ///< J, work the blade did on the soil
   /// N, mean over the steps of the horizontal soil force on the blade.
   double meanHorizontalBladeForce() const {
     return steps_ > 0 ? bladeHorizontalForceSum_ / static_cast<double>(steps_) : 0.0;
   }
-  /// Hash of the whole state: grid, vehicle, controls, step count.
+  /// 64-bit FNV-1a digest of what save() writes: everything that determines the future.
   std::uint64_t stateHash() const;
 
+  /// The whole state: the step count, the controls, the soil (grid, ledger, bank levels, avalanche,
+  /// particles, hybrid timers), the dozer (bodies, belts, hydraulics, track memory, pending loads)
+  /// and the run's totals (blade work, peak particles). A simulation built from the same scene and
+  /// replay that restore()s these bytes continues bit for bit as the one that saved them.
+  std::vector<unsigned char> save() const;
+  /// Throws std::runtime_error when the bytes are not a state of this scene.
+  void restore(const std::vector<unsigned char>& bytes);
+
  private:
+  void writeState(soil::StateWriter& out) const;
+  // The dozer's stages: controls and vehicle substeps. Throws DivergenceError.
+  void driveVehicle(double h, double t);
+  // Hands the soil's loads to the dozer and books the blade's work.
+  void applySoilLoads(const soil::ToolSet& tools, double h);
 
   SceneConfig scene_;
   Replay replay_;
-  soil::HeightGrid grid_;
-  soil::MassLedger ledger_;
+  soil::SoilWorld soil_;
   std::unique_ptr<vehicle::Dozer> dozer_;
-  std::unique_ptr<soil::DemWorld> dem_;
-  std::unique_ptr<soil::HybridSoil> hybrid_;
-  soil::GridExcavator excavator_;
-  soil::Avalanche avalanche_;
   vehicle::Controls controls_;
   StepReport report_;
   Profile profile_;

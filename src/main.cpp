@@ -5,7 +5,9 @@
 #include <cstdio>
 #include <iostream>
 #include <optional>
+#include <cstdlib>
 #include <string>
+#include <vector>
 #include <thread>
 
 #include "src/InputError.h"
@@ -47,6 +49,15 @@ void parseSize(const std::string& size, RunOptions& o) {
   o.height = h;
 }
 
+void parseCheckpoint(const std::vector<std::string>& args, RunOptions& o) {
+  char* end = nullptr;
+  const double t = std::strtod(args[0].c_str(), &end);
+  if (end == args[0].c_str() || *end != '\0')
+    throw InputError("--checkpoint-at", 0, "expected a time in seconds and a file, got '" + args[0] + "'");
+  o.checkpointAt = t;
+  o.checkpointPath = args[1];
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -73,6 +84,12 @@ int main(int argc, char** argv) {
   run->add_option("--terrain-out", options.terrainOutPath, "Write the final grid as ESRI ASCII here");
   run->add_option("--particles-out", options.particlesOutDir,
                   "Write particle snapshots (legacy VTK) into this folder at the frame rate and at the end");
+  std::vector<std::string> checkpointArgs;
+  run->add_option("--checkpoint-at", checkpointArgs,
+                  "T FILE: write the whole state to FILE when the simulated time reaches T s")
+      ->expected(2);
+  run->add_option("--resume", options.resumePath,
+                  "Go on from a checkpoint written by the same scene, replay and options");
   run->add_flag("--quiet", quiet, "No progress lines");
   options.threads = static_cast<int>(
       std::clamp(std::thread::hardware_concurrency(), 1u, static_cast<unsigned>(RunOptions::kMaxThreads)));
@@ -100,6 +117,7 @@ int main(int argc, char** argv) {
       if (duration >= 0.0 || run->count("--duration")) options.duration = duration;
       if (run->count("--fps")) options.fps = fps;
       if (!size.empty()) parseSize(size, options);
+      if (!checkpointArgs.empty()) parseCheckpoint(checkpointArgs, options);
       options.progress = !quiet;
       LoadedInput in = loadInput(scenePath, replayPath);
       if (!fidelity.empty()) applyPreset(in.scene, *presetNamed(fidelity));

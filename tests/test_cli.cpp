@@ -185,3 +185,41 @@ TEST(Cli, FidelityPresetKeepsTheScenesOwnKnobs) {
   EXPECT_DOUBLE_EQ(own["settings"]["max_vehicle_substep_s"].get<double>(), 1.0 / 120.0);
   EXPECT_EQ(runCli("run " + (d / "plain.toml").string() + " --fidelity fastest --duration 0.1 --quiet"), 2);
 }
+
+// Oracle: determinism through the files. A run that writes a checkpoint at 1.5 s and a second
+// run that resumes from it end in the state of one run straight through: same state hash, grid
+// hash, terrain volume and blade work.
+TEST(Cli, ResumedRunEndsWhereTheStraightRunEnds) {
+  const fs::path d = freshDir("checkpoint");
+  const std::string ck = (d / "at1.5.ckpt").string();
+  ASSERT_EQ(runCli("run --duration 3 --quiet --threads 1 --summary " + (d / "straight.json").string() +
+                   " --checkpoint-at 1.5 " + ck),
+            0);
+  ASSERT_TRUE(fs::exists(ck));
+  ASSERT_EQ(runCli("run --duration 3 --quiet --threads 1 --resume " + ck + " --summary " +
+                   (d / "resumed.json").string() + " --metrics " + (d / "resumed.csv").string()),
+            0);
+  const nlohmann::json a = readJson(d / "straight.json"), b = readJson(d / "resumed.json");
+  for (const char* key : {"state_hash", "grid_hash", "final_terrain_volume_m3", "steps", "blade"})
+    EXPECT_EQ(a[key], b[key]) << key;
+  // The resumed metrics cover 1.5 s to 3 s: 90 rows and the header.
+  std::ifstream m(d / "resumed.csv");
+  int rows = 0;
+  for (std::string line; std::getline(m, line);) ++rows;
+  EXPECT_EQ(rows, 91);
+}
+
+TEST(Cli, ResumeRefusesAFileThatIsNoCheckpoint) {
+  const fs::path d = freshDir("badcheckpoint");
+  { std::ofstream(d / "junk.ckpt") << "not a checkpoint\n"; }
+  EXPECT_EQ(runCli("run --duration 1 --quiet --resume " + (d / "junk.ckpt").string() + " --summary " +
+                   (d / "s.json").string()),
+            2);
+  EXPECT_FALSE(fs::exists(d / "s.json"));
+  // A checkpoint of another scene: the particle column has no dozer and another grid.
+  const std::string ck = (d / "column.ckpt").string();
+  ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) + "/assets/scenes/column.toml --duration 0.1 "
+                   "--quiet --checkpoint-at 0.05 " + ck),
+            0);
+  EXPECT_EQ(runCli("run --duration 1 --quiet --resume " + ck), 2);
+}

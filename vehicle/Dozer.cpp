@@ -441,4 +441,92 @@ bool Dozer::finite() const {
   return std::isfinite(liftSpeed_);
 }
 
+soil::ToolSet Dozer::tools(bool withHull) const {
+  soil::ToolSet set;
+  set.blade = bladeTool();
+  if (withHull) set.hull = hullTools();
+  return set;
+}
+
+void Dozer::setSoilLoads(const soil::ToolLoads& loads) {
+  setBladeLoad(loads.blade);
+  setHullLoads(loads.hull);
+}
+
+namespace {
+// A Bullet vector as three doubles (btVector3 carries a fourth, unused lane).
+void putVector(soil::StateWriter& out, const btVector3& v) {
+  out.put(v.x());
+  out.put(v.y());
+  out.put(v.z());
+}
+btVector3 getVector(soil::StateReader& in) {
+  double x = 0.0, y = 0.0, z = 0.0;
+  in.get(x);
+  in.get(y);
+  in.get(z);
+  return btVector3(x, y, z);
+}
+void putTransform(soil::StateWriter& out, const btTransform& t) {
+  for (int r = 0; r < 3; ++r) putVector(out, t.getBasis()[r]);
+  putVector(out, t.getOrigin());
+}
+btTransform getTransform(soil::StateReader& in) {
+  btMatrix3x3 basis;
+  for (int r = 0; r < 3; ++r) basis[r] = getVector(in);
+  const btVector3 origin = getVector(in);
+  return btTransform(basis, origin);
+}
+}  // namespace
+
+void Dozer::save(soil::StateWriter& out) const {
+  out.tag("DOZR");
+  out.put(static_cast<std::uint64_t>(world_->bodies().size()));
+  for (const auto& b : world_->bodies()) {
+    putTransform(out, b->getWorldTransform());
+    putTransform(out, b->getInterpolationWorldTransform());
+    putVector(out, b->getLinearVelocity());
+    putVector(out, b->getAngularVelocity());
+    putVector(out, b->getInterpolationLinearVelocity());
+    putVector(out, b->getInterpolationAngularVelocity());
+  }
+  for (const soil::TrackSoilContact& c : contacts_) c.save(out);
+  out.put(beltSpeed_);
+  out.put(lastContact_);
+  out.put(liftSpeed_);
+  out.put(lastLiftCommand_);
+  out.put(lastSubsteps_);
+  out.put(bladeLoad_);
+  out.put(hullLoads_);
+}
+
+void Dozer::restore(soil::StateReader& in) {
+  in.expectTag("DOZR");
+  std::uint64_t bodies = 0;
+  in.get(bodies);
+  if (bodies != world_->bodies().size())
+    throw std::runtime_error("the saved dozer has " + std::to_string(bodies) + " bodies, this one " +
+                             std::to_string(world_->bodies().size()));
+  for (const auto& b : world_->bodies()) {
+    const btTransform pose = getTransform(in), interpolated = getTransform(in);
+    const btVector3 v = getVector(in), w = getVector(in), vi = getVector(in), wi = getVector(in);
+    // setCenterOfMassTransform also refreshes the world inertia tensor from the pose, exactly as
+    // the step that produced the pose did.
+    b->setCenterOfMassTransform(pose);
+    b->setInterpolationWorldTransform(interpolated);
+    b->setLinearVelocity(v);
+    b->setAngularVelocity(w);
+    b->setInterpolationLinearVelocity(vi);
+    b->setInterpolationAngularVelocity(wi);
+  }
+  for (soil::TrackSoilContact& c : contacts_) c.restore(in);
+  in.get(beltSpeed_);
+  in.get(lastContact_);
+  in.get(liftSpeed_);
+  in.get(lastLiftCommand_);
+  in.get(lastSubsteps_);
+  in.get(bladeLoad_);
+  in.get(hullLoads_);
+}
+
 }  // namespace vehicle

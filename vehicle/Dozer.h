@@ -25,6 +25,7 @@
 #include "soil/HeightGrid.h"
 #include "soil/MassLedger.h"
 #include "soil/SoilSettings.h"
+#include "soil/StateArchive.h"
 #include "soil/Terramechanics.h"
 #include "soil/Tool.h"
 #include "vehicle/Controls.h"
@@ -89,10 +90,20 @@ class Dozer {
   /// Particle loads on hullTools() (same order; world frame, torque about each box centre),
   /// applied during the next advance().
   void setHullLoads(const std::vector<soil::ToolLoad>& loads);
+  /// The blade, and the hull boxes when withHull (a scene with particles), as the soil's tool set.
+  soil::ToolSet tools(bool withHull) const;
+  /// The soil's loads on tools(): the blade's and the hull's, applied during the next advance().
+  void setSoilLoads(const soil::ToolLoads& loads);
   DozerTelemetry telemetry() const;
   std::vector<BodyBox> bodyBoxes() const;
   /// FNV-1a hash of every body state, the belt speeds, the lift state and the soil shear state.
   std::uint64_t stateHash() const;
+  /// Everything that determines the dozer's future: the Bullet bodies' poses and velocities, the
+  /// belts, the hydraulics, the track contacts' memory and the pending soil loads. restore()
+  /// expects a dozer built from the same settings (the constructor's pose is overwritten).
+  /// Throws std::runtime_error on mismatched data.
+  void save(soil::StateWriter& out) const;
+  void restore(soil::StateReader& in);
   /// False if any body or driveline state is non-finite.
   bool finite() const;
 

@@ -230,4 +230,40 @@ std::uint64_t DemWorld::hash() const {
   return h.value();
 }
 
+void DemWorld::save(StateWriter& out) const {
+  const DemState& s = state_;
+  out.tag("DEMW");
+  out.put(s.position);
+  out.put(s.velocity);
+  out.put(s.angularVelocity);
+  out.put(s.radius);
+  out.put(s.mass);
+  out.put(s.inverseMass);
+  out.put(s.inverseInertia);
+  out.put(s.id);
+  out.put(s.nextId);
+  out.put(s.time);
+  out.put(s.wallActive);
+  out.put(s.warmStart);
+}
+
+void DemWorld::restore(StateReader& in) {
+  in.expectTag("DEMW");
+  DemState s;
+  in.get(s.position);
+  const std::size_t n = s.position.size();
+  in.getSized(s.velocity, n, "particle velocities");
+  in.getSized(s.angularVelocity, n, "particle spins");
+  in.getSized(s.radius, n, "particle radii");
+  in.getSized(s.mass, n, "particle masses");
+  in.getSized(s.inverseMass, n, "particle inverse masses");
+  in.getSized(s.inverseInertia, n, "particle inverse inertias");
+  in.getSized(s.id, n, "particle ids");
+  in.get(s.nextId);
+  in.get(s.time);
+  in.getSized(s.wallActive, walls_.size(), "walls");
+  in.get(s.warmStart);
+  state_ = std::move(s);
+}
+
 }  // namespace soil

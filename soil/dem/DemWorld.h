@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "soil/HeightGrid.h"
+#include "soil/StateArchive.h"
 #include "soil/Tool.h"
 #include "soil/dem/Broadphase.h"
 #include "soil/dem/ContactSolver.h"
@@ -77,6 +78,11 @@ class DemWorld {
   double elasticEnergy(const HeightGrid* grid) const;
   /// 64-bit FNV-1a digest of the whole state, warm-start impulses included.
   std::uint64_t hash() const;
+
+  /// The whole state (particles, clock, walls standing, warm start); restore() expects the walls
+  /// the state was saved with. Throws std::runtime_error on mismatched data.
+  void save(StateWriter& out) const;
+  void restore(StateReader& in);
 
  private:
   DemSettings settings_;

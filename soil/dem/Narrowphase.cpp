@@ -48,21 +48,8 @@ class Emitter {
 
 Touch boxTouch(const Vector3d& p, const Eigen::Matrix3d& rot, const Vector3d& center,
                const Vector3d& he) {
-  const Vector3d local = rot.transpose() * (p - center);
-  const Vector3d clamped = local.cwiseMax(-he).cwiseMin(he);
-  const Vector3d d = local - clamped;
-  const double dist = d.norm();
-  if (dist > 0.0) return {rot * (d / dist), center + rot * clamped, dist};
-  int k = 0;
-  double best = he[0] - std::abs(local[0]);
-  for (int q = 1; q < 3; ++q) {
-    const double depth = he[q] - std::abs(local[q]);
-    if (depth < best) best = depth, k = q;
-  }
-  const double sign = local[k] >= 0.0 ? 1.0 : -1.0;
-  Vector3d face = local;
-  face[k] = sign * he[k];
-  return {rot.col(k) * sign, center + rot * face, -best};
+  const BoxPoint b = nearestBoxPoint(p, rot, center, he);
+  return {b.normal, b.point, b.distance};
 }
 
 Touch cylinderOutsideTouch(const Vector3d& p, const Wall& w) {
