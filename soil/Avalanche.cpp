@@ -4,10 +4,11 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "soil/Constants.h"
+
 namespace soil {
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 // The 8 neighbours, axis links first.
 constexpr int kDi[8] = {1, -1, 0, 0, 1, -1, 1, -1};
 constexpr int kDj[8] = {0, 0, 1, -1, 1, 1, -1, -1};
@@ -108,7 +109,7 @@ int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is close
   const int nx = grid.nx();
   const double dx = grid.dx();
   const double area = grid.cellArea();
-  const double tanRepose = std::tan(settings_.material.reposeAngleDeg * kPi / 180.0);
+  const double tanRepose = std::tan(degToRad(settings_.material.reposeAngleDeg));
   const double rhoLoose = settings_.material.looseDensity;
   const double f = settings_.avalancheFraction;
 

@@ -6,16 +6,16 @@
 #include <stdexcept>
 #include <utility>
 
+#include "soil/Constants.h"
+
 namespace soil {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
 // The earthmoving equation's wedge needs a face that leans neither flat nor far over: below 20 deg
 // the "blade" is a sledge, above 110 deg the wedge above the face degenerates (D -> 0).
-constexpr double kMinRake = 20.0 * kDeg;
-constexpr double kMaxRake = 110.0 * kDeg;
+constexpr double kMinRake = degToRad(20.0);
+constexpr double kMaxRake = degToRad(110.0);
 
 // Inclusive range of cell indices whose centres lie in [xMin, xMax] x [yMin, yMax], clamped to the
 // grid; empty when iMin > iMax (also for a non-finite box, which then cuts nothing).
@@ -172,10 +172,10 @@ EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, dou
   };
   // Coarse scan for the bracket, then golden-section refinement inside it: P(b) is smooth and
   // unimodal on the physical range, the scan only guards against a start outside it.
-  constexpr double kStep = 0.5 * kDeg;
+  constexpr double kStep = degToRad(0.5);
   EarthmovingFactors best, f;
   double bestP = std::numeric_limits<double>::infinity();
-  for (double b = kStep; b < 90.0 * kDeg; b += kStep) {
+  for (double b = kStep; b < degToRad(90.0); b += kStep) {
     if (factors(b, f) && objective(f) < bestP) {
       bestP = objective(f);
       best = f;
@@ -183,7 +183,7 @@ EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, dou
   }
   if (!std::isfinite(bestP)) return {};
   double lo = std::max(1e-6, best.failureAngle - kStep);
-  double hi = std::min(90.0 * kDeg - 1e-6, best.failureAngle + kStep);
+  double hi = std::min(degToRad(90.0) - 1e-6, best.failureAngle + kStep);
   const double g = 0.5 * (std::sqrt(5.0) - 1.0);
   for (int it = 0; it < 60; ++it) {
     const double b1 = hi - g * (hi - lo), b2 = lo + g * (hi - lo);
@@ -302,7 +302,7 @@ void GridExcavator::cascade(const ToolShape& tool, HeightGrid& grid, MassLedger&
   if (sources.empty()) return;
   const double dx = grid.dx();
   const double area = grid.cellArea();
-  const double tanRepose = std::tan(settings_.material.reposeAngleDeg * kDeg);
+  const double tanRepose = std::tan(degToRad(settings_.material.reposeAngleDeg));
   const double rhoLoose = settings_.material.looseDensity;
   const Eigen::Vector3d& e = tool.halfExtents;
   const double lead = sigma > 0.0 ? frame.front : frame.back;
@@ -426,8 +426,8 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
   const double dx = grid.dx();
   const Eigen::Vector3d& e = tool.halfExtents;
   const double lead = sigma > 0.0 ? frame.front : frame.back;
-  const double phi = settings_.bekker.frictionAngleDeg * kDeg;
-  const double delta = settings_.excavation.toolFrictionAngleDeg * kDeg;
+  const double phi = degToRad(settings_.bekker.frictionAngleDeg);
+  const double delta = degToRad(settings_.excavation.toolFrictionAngleDeg);
   const double cohesion = settings_.bekker.cohesion;
   const double rhoLoose = settings_.material.looseDensity;
   const Eigen::Matrix3d& rot = tool.pose.linear();
@@ -440,7 +440,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
                                  kMinRake, kMaxRake);
   // The push zone: as far ahead as a pile leaning on the whole face at the repose angle reaches.
   const double zoneLength =
-      std::max(dx, 2.0 * e.z() / std::tan(settings_.material.reposeAngleDeg * kDeg));
+      std::max(dx, 2.0 * e.z() / std::tan(degToRad(settings_.material.reposeAngleDeg)));
 
   struct Strip {
     Eigen::Vector3d edge;     // m, world point of the cutting edge at the strip's middle

@@ -71,13 +71,12 @@
 
 #include "soil/HeightGrid.h"
 #include "soil/MassLedger.h"
+#include "soil/Constants.h"
 #include "soil/SoilSettings.h"
 #include "soil/StateArchive.h"
 #include "soil/Tool.h"
 
 namespace soil {
-
-constexpr double kGravity = 9.81;  ///< m/s^2
 
 /// One cell of a deformation zone.
 struct CutCell {

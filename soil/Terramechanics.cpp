@@ -4,10 +4,11 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "soil/Constants.h"
+
 namespace soil {
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 // Below this belt speed (m/s) slip is reported as 0: 1 - v/v_b is meaningless for a still belt.
 constexpr double kStillBelt = 1e-3;
 // deg, plate tilt beyond which sinkage is no longer measured along the plate's normal (a track on
@@ -50,7 +51,7 @@ double bekkerSinkage(const BekkerParams& bekker, double width, double pressure) 
 double wongThrust(const BekkerParams& bekker, double length, double width, double load, double slip) {
   if (!(slip > 0.0)) return 0.0;
   const double strength = width * length * bekker.cohesion +
-                          load * std::tan(bekker.frictionAngleDeg * kPi / 180.0);
+                          load * std::tan(degToRad(bekker.frictionAngleDeg));
   const double iL = slip * length;
   const double k = bekker.shearModulusK;
   return strength * (1.0 - k / iL * (1.0 - std::exp(-iL / k)));
@@ -74,7 +75,7 @@ TrackSoilContact::TrackSoilContact(const BekkerParams& bekker, const SoilMateria
   rowPitch_ = length / rows_;
   colPitch_ = width / cols_;
   bekkerK_ = bekker.kc / width + bekker.kphi;
-  tanPhi_ = std::tan(bekker.frictionAngleDeg * kPi / 180.0);
+  tanPhi_ = std::tan(degToRad(bekker.frictionAngleDeg));
   // Normal damping. SCM's 3e4 Pa s/m gives a damping ratio of about 0.01 for a 10 t share of a
   // dozer on 1.5 m^2 at k_e = 4e8 Pa/m: the contact would ring at ~40 Hz. Critical damping of the
   // supported mass on the elastic stiffness k_e A is c A = 2 sqrt(k_e A m), i.e. per unit area
@@ -179,7 +180,7 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
   // Sinkage and penetration are measured along the plate's normal, as Bekker's plate test
   // measures them; the grid stores vertical columns, so a vertical depth d is a normal depth
   // d cos(tilt). A plate steeper than kMaxTilt is not a track on the ground.
-  const double cosTilt = std::max(plateNormal.z(), std::cos(kMaxTiltDeg * kPi / 180.0));
+  const double cosTilt = std::max(plateNormal.z(), std::cos(degToRad(kMaxTiltDeg)));
   const double ke = bekker_.elasticStiffness;
   const double patchArea = rowPitch_ * colPitch_;
   // Implicit damper: the force -C v_{n+1} with v_{n+1} = v_n / (1 + h C / m) for the supported

@@ -13,6 +13,7 @@
 #include <utility>
 
 #include "EmbeddedAssets.h"
+#include "soil/Constants.h"
 #include "src/Heightmap.h"
 #include "src/InputError.h"
 #include "src/Replay.h"
@@ -25,7 +26,6 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr double kPi = 3.14159265358979323846;
 constexpr const char* kBuiltinSceneDir = "<builtin>/scenes";
 
 std::string fmt(double v) {
@@ -479,9 +479,13 @@ void readWall(TableReader& r, soil::Wall& w) {
   r.finish();
 }
 
-void readParticles(TableReader& r, ParticleSettings& p) {
+// soil: the scene's soil material, which the spheres are made of unless the table says otherwise.
+void readParticles(TableReader& r, const soil::SoilMaterial& soil, ParticleSettings& p) {
   soil::DemSettings& d = p.dem;
   soil::HybridSettings& h = p.hybrid;
+  d.particle.youngModulus = soil.youngModulus;
+  d.particle.poissonRatio = soil.poissonRatio;
+  d.friction = soil.frictionCoefficient;
   r.number("radius", h.particleRadius, nonNegative("m, 0: half the cell size"));
   r.number("density", d.particleDensity, positive("kg/m^3"));
   r.number("young_modulus", d.particle.youngModulus, positive("Pa"));
@@ -579,8 +583,8 @@ std::string footprintProblem(const vehicle::DozerSettings& d, const TerrainSetti
   const double rear = std::max(0.5 * d.trackLength, d.chassisHalfExtents.x());
   const double front = std::max(rear, d.bladeForwardOffset + 0.5 * d.bladeThickness);
   const double half = std::max({0.5 * (d.trackGauge + d.trackWidth), d.chassisHalfExtents.y(), 0.5 * d.bladeWidth});
-  const double c = std::cos(d.startHeadingDeg * kPi / 180.0);
-  const double s = std::sin(d.startHeadingDeg * kPi / 180.0);
+  const double c = std::cos(soil::degToRad(d.startHeadingDeg));
+  const double s = std::sin(soil::degToRad(d.startHeadingDeg));
   const double corners[4][2] = {{front, half}, {front, -half}, {-rear, half}, {-rear, -half}};
   for (const auto& k : corners) {
     const double x = d.startPosition.x() + c * k[0] - s * k[1];
@@ -637,7 +641,7 @@ SceneConfig readScene(const toml::table& root, const std::string& sourceName,
   TableReader vehicleReader = top.table("vehicle");
   readVehicle(vehicleReader, sc.dozer);
   TableReader particles = top.table("particles");
-  readParticles(particles, sc.particles);
+  readParticles(particles, sc.soil.material, sc.particles);
   TableReader camera = top.table("camera");
   readCamera(camera, sc.camera);
   TableReader output = top.table("output");

@@ -3,13 +3,14 @@
 #include <algorithm>
 #include <cmath>
 
+#include "soil/Constants.h"
+
 namespace soilbox {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
-double tanDeg(double deg) { return std::tan(deg * kPi / 180.0); }
+double tanDeg(double deg) { return std::tan(soil::degToRad(deg)); }
 
 }  // namespace
 

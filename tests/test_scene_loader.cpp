@@ -773,3 +773,17 @@ TEST(SceneLoader, PresetThatBreaksTheGridIsAnInputError) {
         << e.what();
   }
 }
+
+// One material: the spheres are made of the scene's soil unless [particles] says otherwise.
+TEST(SceneLoader, ParticlesTakeTheSoilMaterialUnlessTheySetTheirOwn) {
+  const SceneConfig s = parseScene(
+      "[soil.material]\nfriction = 0.6\nyoung_modulus = 5e7\npoisson_ratio = 0.25\n", "soil.toml");
+  EXPECT_EQ(s.particles.dem.friction, 0.6);
+  EXPECT_EQ(s.particles.dem.particle.youngModulus, 5e7);
+  EXPECT_EQ(s.particles.dem.particle.poissonRatio, 0.25);
+  const SceneConfig own = parseScene(
+      "[soil.material]\nfriction = 0.6\n[particles]\nfriction = 0.4\nyoung_modulus = 9e7\n", "own.toml");
+  EXPECT_EQ(own.particles.dem.friction, 0.4);
+  EXPECT_EQ(own.particles.dem.particle.youngModulus, 9e7);
+  EXPECT_EQ(own.particles.dem.particle.poissonRatio, 0.33);
+}

@@ -6,13 +6,12 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "soil/Constants.h"
 #include "soil/Hash.h"
 
 namespace vehicle {
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kGravity = 9.81;  // m/s^2
 // Cutting-edge height above the track bottom (m) at which the blade starts, carried clear of
 // the ground; it is also the hinge's zero, where the moldboard stands upright.
 constexpr double kStartEdgeHeight = 0.2;
@@ -56,7 +55,7 @@ class VehicleWorld {
   VehicleWorld()
       : dispatcher_(&config_),
         world_(&dispatcher_, &broadphase_, &solver_, &config_) {
-    world_.setGravity(btVector3(0.0, 0.0, -kGravity));
+    world_.setGravity(btVector3(0.0, 0.0, -soil::kGravity));
     world_.getSolverInfo().m_numIterations = kSolverIterations;
   }
   ~VehicleWorld() {
@@ -133,7 +132,7 @@ Dozer::Dozer(const DozerSettings& s, const soil::SoilSettings& soil, const soil:
     contacts_.emplace_back(soil.bekker, soil.material, s.trackLength, s.trackWidth, grid.dx(), share);
 
   // Pose: heading about z, tilted to the plane through the surface at the ends of the tracks.
-  const double psi = s.startHeadingDeg * kPi / 180.0;
+  const double psi = soil::degToRad(s.startHeadingDeg);
   const Eigen::Vector3d f(std::cos(psi), std::sin(psi), 0.0), l(-std::sin(psi), std::cos(psi), 0.0);
   const Eigen::Vector3d c0(s.startPosition.x(), s.startPosition.y(), 0.0);
   auto surface = [&grid](const Eigen::Vector3d& p) { return grid.surfaceHeightAt(p.x(), p.y()); };
@@ -149,7 +148,7 @@ Dozer::Dozer(const DozerSettings& s, const soil::SoilSettings& soil, const soil:
   frame.linear().col(2) = ez;
   // Sunk to Bekker's static sinkage under its weight (never below bedrock): the first substep
   // then yields the soil to the rut it would rest in, instead of a drop that overshoots.
-  const double pressure = share * kGravity / (s.trackLength * s.trackWidth);
+  const double pressure = share * soil::kGravity / (s.trackLength * s.trackWidth);
   const double depth = surface(c0) - grid.bedrockHeightAt(c0.x(), c0.y());
   const double sinkage = std::min(soil::bekkerSinkage(soil.bekker, s.trackWidth, pressure),
                                   std::max(0.0, depth));

@@ -10,6 +10,8 @@
 // 0.1 gives 26.3 deg, a step in the slope wherever particles merge); SPOOK damping d = 2 (DESIGN.md, "critical" for the SPOOK stepper).
 #include <string>
 
+#include "soil/Constants.h"
+
 namespace soil {
 
 /// Elastic and frictional properties of one side of a contact.
@@ -25,7 +27,7 @@ struct DemSettings {
   double friction = 0.91;            ///< -, Coulomb coefficient mu on every contact
   double rollingResistance = 0.25;   ///< -, mu_r: rolling torque limit mu_r * R* * F_n
   double damping = 2.0;              ///< -, SPOOK damping d = tau / h (relaxation time in steps)
-  double gravity = 9.81;             ///< m/s^2, along -z
+  double gravity = kGravity;         ///< m/s^2, along -z
   int iterations = 10;               ///< -, projected Gauss-Seidel sweeps per step (maximum)
   /// m/s; the PGS stops early once the largest normal-row velocity change of a sweep falls below
   /// it. 0 runs every sweep.

@@ -6,6 +6,7 @@
 
 #include "soil/dem/ContactSolver.h"
 #include "soil/dem/Narrowphase.h"
+#include "soil/Constants.h"
 #include "soil/Hash.h"
 
 namespace soil {
@@ -64,7 +65,7 @@ int DemWorld::addParticle(const Eigen::Vector3d& position, double radius, double
 }
 
 int DemWorld::addParticleOfDensity(const Eigen::Vector3d& position, double radius) {
-  const double mass = settings_.particleDensity * 4.0 / 3.0 * M_PI * radius * radius * radius;
+  const double mass = settings_.particleDensity * 4.0 / 3.0 * kPi * radius * radius * radius;
   return addParticle(position, radius, mass);
 }
 

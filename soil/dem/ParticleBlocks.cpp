@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "soil/Constants.h"
+
 namespace soil {
 
 using Eigen::Vector3d;
@@ -27,7 +29,7 @@ BlockRegion BlockRegion::cylinder(const Vector3d& base, double radius, double he
 
 double BlockRegion::volume() const {
   if (shape == Shape::Box) return (upper - lower).cwiseMax(0.0).prod();
-  return M_PI * radius * radius * std::max(height, 0.0);
+  return kPi * radius * radius * std::max(height, 0.0);
 }
 
 bool BlockRegion::containsSphere(const Vector3d& c, double r) const {
