@@ -107,7 +107,7 @@ namespace soil {
 /// Parameters of hybrid mode's spawning and merging (the scene's [particles] table). Constant
 /// during a run.
 struct HybridSettings {
-  /// m, particle radius; 0 means dx / 2 (DESIGN.md, "DEM (hybrid mode)").
+  /// m, particle radius; 0 means dx / 2 (docs/design.md, "DEM (hybrid mode)").
   double particleRadius = 0.0;
   /// m/s, a particle becomes slow when |v| is under this and stays slow while its mean speed since
   /// then is (see the note at the top). A resting particle jitters at the solver's residual (mm/s
@@ -130,7 +130,7 @@ struct HybridSettings {
   int particleCap = 2000;
   /// -, a particle rests on the grid when its clearance to the surface is at most this times its
   /// radius: 2.5 mm at r = 5 cm, thirty times the Hertz static overlap on the grid (85 um,
-  /// REFERENCE.md) and above the solver's resting overlaps (about 1% of the diameter, docs/dem.md).
+  /// docs/reference.md) and above the solver's resting overlaps (about 1% of the diameter, docs/dem.md).
   double restGap = 0.05;
   /// -, the mass of a particle a tool jams into the grid may sink a particle that stays by at most
   /// this times its radius more than it already was (5 mm at r = 5 cm: about the overlaps the PGS

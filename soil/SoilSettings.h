@@ -5,7 +5,7 @@
 
 namespace soil {
 
-/// Bulk material of the soil. Defaults: the source thesis's sand (see shared REFERENCE.md):
+/// Bulk material of the soil. Defaults: the source thesis's sand (see docs/reference.md):
 /// 1800 kg/m^3, Poisson 0.33, E = 70 MPa, surface friction 0.91.
 struct SoilMaterial {
   double looseDensity = 1800.0;     ///< kg/m^3, bulk density of freshly loosened soil

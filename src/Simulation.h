@@ -1,5 +1,5 @@
 #pragma once
-// The fixed-step loop of DESIGN.md ("The step"): controls, vehicle substeps, excavation, DEM,
+// The fixed-step loop of docs/design.md ("The step"): controls, vehicle substeps, excavation, DEM,
 // settle and merge, avalanche, ledger check. Each stage is timed into the profile. The simulation
 // owns the world state and does no file I/O; the runner (src/Runner.h) writes the outputs.
 #include <cstdint>

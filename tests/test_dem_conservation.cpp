@@ -70,7 +70,7 @@ double totalEnergy(const soil::DemWorld& w) {
 }
 
 // With a converged solve at a fine step the energy falls at every step. With few sweeps at
-// h = 1/60 the overlaps are set by the solver's convergence (DESIGN.md) and carry Hertz energy
+// h = 1/60 the overlaps are set by the solver's convergence (docs/design.md) and carry Hertz energy
 // the contact law never stored: that case is printed, and only its end balance is checked.
 TEST(DemConservation, EnergyNeverGrowsInAClosedBoxWithDamping) {
   for (int iterations : {300, 10})

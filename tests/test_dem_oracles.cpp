@@ -1,4 +1,4 @@
-// DEM verification against analytic results (issue 3, REFERENCE.md): Hertz statics on the grid and
+// DEM verification against analytic results (docs/reference.md): Hertz statics on the grid and
 // in a column, a Hertz impact, slide-to-roll, rolling resistance, the incline threshold, and the
 // reaction on a tool. Material: the source thesis's sand (1800 kg/m^3, nu 0.33, E 70 MPa,
 // mu 0.91), r = 0.05 m unless said otherwise.
@@ -115,7 +115,7 @@ TEST(DemOracles, HertzImpactContactTimeAndPeakOverlap) {
   const double tc = 2.868 * std::pow(mStar * mStar / (rStar * eStar() * eStar() * v), 0.2);
   const double peak = std::pow(15.0 * mStar * v * v / (16.0 * eStar() * std::sqrt(rStar)), 0.4);
   // d = 0: SPOOK without its numerical damping is the elastic Hertz law the oracle describes.
-  // With d > 0 the step adds a relaxation time tau = d h (restitution by the solver, DESIGN.md);
+  // With d > 0 the step adds a relaxation time tau = d h (restitution by the solver, docs/design.md);
   // those figures are printed, not checked.
   for (double d : {0.0, 2.0})
   for (double stepsPerContact : {50.0, 100.0}) {

@@ -115,7 +115,7 @@ TEST(Simulation, FullThrottleIntoASteepBankStaysStable) {
 }
 
 // A scene pays only for what it uses: the stages it does not use are not even timed, so their
-// summary timings are exactly zero (DESIGN.md, "The step"). Grid fidelity has no DEM and no
+// summary timings are exactly zero (docs/design.md, "The step"). Grid fidelity has no DEM and no
 // settling; a site with no vehicle and nothing to relax runs neither the vehicle, the excavation
 // nor the avalanche; the ledger is checked every step in both.
 TEST(Simulation, UnusedStagesCostNothingInTheSummary) {

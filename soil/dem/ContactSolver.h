@@ -2,7 +2,7 @@
 // The DEM contact solver: SPOOK-regularized Hertz normal rows, Coulomb friction on the disk,
 // rolling resistance, speculative rows, solved by projected Gauss-Seidel.
 //
-// Derivation of the normal row (DESIGN.md, "Contact law").
+// Derivation of the normal row (docs/design.md, "Contact law").
 //   Hertz: F = k_n delta^(3/2), k_n = 4/3 E* sqrt(R*), potential U = 2/5 k_n delta^(5/2).
 //   With phi = delta^(5/4) the potential is quadratic, U = phi^2 / (2 eps), eps = 5 / (4 k_n),
 //   so SPOOK (Lacoursiere 2007) applies to phi: with impulse lambda_phi, Jacobian G_phi and the
@@ -28,7 +28,7 @@
 //   (16/5) delta / h, so F = lambda / h = (4/5) delta / eps_d = k_n delta^(3/2): exactly Hertz,
 //   whatever h and d (the (1 + 4d) factors cancel).
 //
-// Speculative rows (gap g = -delta > 0): the right side -g/h of DESIGN.md catches a closing
+// Speculative rows (gap g = -delta > 0): the right side -g/h of docs/design.md catches a closing
 // contact at touch instead of letting it tunnel, but a rigid row (Sigma = 0) stops it exactly at
 // touch, losing its approach speed at fine steps, and a row that lets it in freely creates Hertz
 // energy from nothing. The row is instead backward Euler on the Hertz force at the end-of-step

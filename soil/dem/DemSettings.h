@@ -3,11 +3,11 @@
 // iteration budget and the broadphase skin. Constant during a run; the mutable state lives in
 // DemWorld. SI units; every field states its unit.
 //
-// Defaults: the source thesis's sand (shared REFERENCE.md): 1800 kg/m^3, Poisson 0.33, E = 70 MPa,
-// surface friction 0.91; rolling resistance 0.25, inside the 0.1-0.3 range REFERENCE.md gives for
+// Defaults: the source thesis's sand (docs/reference.md): 1800 kg/m^3, Poisson 0.33, E = 70 MPa,
+// surface friction 0.91; rolling resistance 0.25, inside the 0.1-0.3 range docs/reference.md gives for
 // spheres standing in for sand, chosen because a DEM pile poured with it stands at 33.3 deg, within
 // 3 deg of the grid avalanche's 31.4 deg for the same mass (tests/test_hybrid.cpp, repose test:
-// 0.1 gives 26.3 deg, a step in the slope wherever particles merge); SPOOK damping d = 2 (DESIGN.md, "critical" for the SPOOK stepper).
+// 0.1 gives 26.3 deg, a step in the slope wherever particles merge); SPOOK damping d = 2 (docs/design.md, "critical" for the SPOOK stepper).
 #include <string>
 
 #include "soil/Constants.h"

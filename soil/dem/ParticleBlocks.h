@@ -1,5 +1,5 @@
 #pragma once
-// Initial blocks of particles for particle scenes (issue 3): centres of equal spheres filling a
+// Initial blocks of particles for particle scenes: centres of equal spheres filling a
 // box or a vertical cylinder, on a lattice (simple cubic or hexagonal close packed) with a jitter,
 // or as a random loose packing. The functions only return centres; the caller adds them to a
 // DemWorld with a mass from a density (DemWorld::addParticleOfDensity).

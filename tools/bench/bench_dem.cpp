@@ -1,4 +1,4 @@
-// DEM benchmarks (issue 3): PGS throughput on a settled pile of 10,000 spheres, the same pile in
+// DEM benchmarks: PGS throughput on a settled pile of 10,000 spheres, the same pile in
 // plain Bullet (btDiscreteDynamicsWorld, btSphereShape bodies on a static plane inside four static
 // btBoxShape sides, same h and
 // iteration count), and the cost per step against N. Results go to docs/dem.md with the machine.
@@ -22,9 +22,9 @@
 namespace {
 
 using Eigen::Vector3d;
-constexpr double kR = 0.05;                   // m, DESIGN.md default particle radius (dx / 2)
-constexpr double kH = 1.0 / 60.0;             // s, DESIGN.md default step
-constexpr int kIterations = 10;               // REFERENCE.md's Bullet comparison
+constexpr double kR = 0.05;                   // m, docs/design.md default particle radius (dx / 2)
+constexpr double kH = 1.0 / 60.0;             // s, docs/design.md default step
+constexpr int kIterations = 10;               // docs/reference.md's Bullet comparison
 constexpr int kSettleSteps = 150;             // 2.5 s: the block has come to rest in its bin
 // Sweeps while settling: at 10 sweeps and d = 2 a ten-layer pile at h = 1/60 never comes to
 // rest (docs/dem.md, stability envelope); a converged solve brings it to rest, and the timed

@@ -1,5 +1,5 @@
 #pragma once
-// The DEM stability matrix (issue 3, "Stability at the extremes"): one cell is a block of 64
+// The DEM stability matrix (docs/dem.md, stability envelope): one cell is a block of 64
 // spheres (r = 0.05 m, 1800 kg/m^3) dropped in a box bin on a flat grid, optionally with a heavy
 // sphere dropped on it (mass ratio) or a sphere fired down into it (impact speed). A cell passes
 // when no value goes non-finite, the total energy (kinetic + gravity + Hertz) never exceeds its
