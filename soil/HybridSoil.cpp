@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <utility>
 
@@ -208,7 +209,6 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
                            DemWorld& dem, MassLedger& ledger, double h, int room,
                            HybridStats& out) {
   const ToolShape& tool = tools[t];
-  const double dx = grid.dx();
   if (room <= 0) {
     const ExcavationStep gridMode = excavator_.step(tool, grid, ledger, h);
     gridLoads_[t] = gridMode.load;
@@ -220,29 +220,16 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
     return;
   }
   const DeformationZone zone =
-      findDeformationZone(tool, grid, soil_.excavation.marginCells * dx, h);
+      findDeformationZone(tool, grid, soil_.excavation.marginCells * grid.dx(), h);
   // The bank resists the cut whether or not the cut soil finds room as spheres.
   gridLoads_[t] = excavator_.cuttingLoad(tool, grid, zone);
   if (zone.cells.empty()) return;
-  const PushFrame& frame = zone.frame;
-  const ZoneCut zoneCut = cutZone(tool, zone, grid);
-  const std::vector<double>& taken = zoneCut.taken;
-  const std::vector<int>& target = zoneCut.target;
-  const std::size_t nc = zone.cells.size();
-  const double cut = zoneCut.mass;
-  const double sigma = zoneCut.sigma;
-  double acrossLo = std::numeric_limits<double>::infinity(), acrossHi = -acrossLo;
-  for (std::size_t c = 0; c < nc; ++c) {
-    if (!(taken[c] > 0.0)) continue;
-    const double across = (grid.cellCenter(zone.cells[c].i, zone.cells[c].j) - frame.origin).dot(frame.across);
-    acrossLo = std::min(acrossLo, across);
-    acrossHi = std::max(acrossHi, across);
-  }
-  if (!(cut > 0.0)) return;
-  out.cutMass += cut;
+  const ZoneCut cut = cutZone(tool, zone, grid);
+  if (!(cut.mass > 0.0)) return;
+  out.cutMass += cut.mass;
 
-  long wanted = static_cast<long>(std::floor(cut / unitMass_));
-  while (wanted > 0 && static_cast<double>(wanted) * unitMass_ > cut) --wanted;
+  long wanted = static_cast<long>(std::floor(cut.mass / unitMass_));
+  while (wanted > 0 && static_cast<double>(wanted) * unitMass_ > cut.mass) --wanted;
   // A tool slower than settleSpeed cuts only soil that arrived in its footprint (a merge beside it,
   // the avalanche): that soil is pushed aside as grid soil, not spawned, or a parked blade would
   // keep turning the merges of the particles resting against it into particles again.
@@ -250,126 +237,152 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
   const long count = moving ? std::min<long>(wanted, room) : 0;
   if (moving && count < wanted) ++out.capHits;
 
-  // The planned deposit of `kg` into the berm row, as heights (raise_) and as per-cell shares.
   if (raise_.size() != static_cast<std::size_t>(grid.nx() * grid.ny()))
     raise_.assign(static_cast<std::size_t>(grid.nx() * grid.ny()), 0.0);
-  std::vector<double> share(nc, 0.0);
-  auto plan = [&](double kg) {
-    for (std::size_t c = 0; c < nc; ++c)
-      if (target[c] >= 0) raise_[target[c]] = 0.0;
-    double given = 0.0;
-    std::size_t last = nc;
-    for (std::size_t c = 0; c < nc; ++c)
-      if (taken[c] > 0.0) last = c;
-    for (std::size_t c = 0; c < nc; ++c) {
-      share[c] = c == last ? kg - given : kg * (taken[c] / cut);
-      if (c != last) given += share[c];
-    }
-    for (std::size_t c = 0; c < nc; ++c)
-      if (target[c] >= 0 && share[c] > 0.0)
-        raise_[target[c]] += share[c] / (soil_.material.looseDensity * grid.cellArea());
-  };
-  plan(cut - static_cast<double>(count) * unitMass_);
-
-  // The lattice in the tool's frame (see the note at the top). Two spheres jittered towards each
-  // other along an axis stay 2 r + gap apart.
-  const double r = radius_;
-  const double jitter = settings_.spawnJitter * r;
-  const double gap = settings_.spawnGap * r;
-  const double a = 2.0 * r + 2.0 * jitter + gap;
-  const Eigen::Vector3d& e = tool.halfExtents;
-  const double yLo = std::max(acrossLo - 0.5 * dx, -e.y());
-  const double yHi = std::min(acrossHi + 0.5 * dx, e.y());
-  const int nAcross = std::max(1, static_cast<int>(std::floor((yHi - yLo - 2.0 * r) / a)) + 1);
-  const double y0 = 0.5 * (yLo + yHi) - 0.5 * (nAcross - 1) * a;
-  const double x0 = e.x() + gap + r + jitter;
-  const double z0 = -e.z() + r + jitter;
-  const int nUp = std::max(1, static_cast<int>(std::floor((e.z() - z0) / a)) + 1);
-  const int nRows = settings_.spawnRows;
-
-  std::vector<Eigen::Vector3d> sites;
-  if (count > 0) {
-    // Particles that could touch a site: one O(N) bounding-box pass, then a linked-cell grid.
-    const DemState& s = dem.state();
-    double rMax = r;
-    for (double q : s.radius) rMax = std::max(rMax, q);
-    Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
-    Eigen::Vector3d hi = -lo;
-    for (int c = 0; c < 8; ++c) {
-      const Eigen::Vector3d local(sigma * ((c & 1) ? x0 + (nRows - 1) * a : x0),
-                                  (c & 2) ? y0 + (nAcross - 1) * a : y0,
-                                  (c & 4) ? z0 + (nUp - 1) * a : z0);
-      const Eigen::Vector3d p = tool.pose * local;
-      lo = lo.cwiseMin(p);
-      hi = hi.cwiseMax(p);
-    }
-    const double reach = jitter + r + rMax + gap;
-    lo.array() -= reach;
-    hi.array() += reach;
-    LinkedCells near(lo, hi, r + rMax + gap);
-    for (std::size_t i = 0; i < s.position.size(); ++i) {
-      const Eigen::Vector3d& p = s.position[i];
-      if ((p.array() >= lo.array()).all() && (p.array() <= hi.array()).all())
-        near.insert(p, s.radius[i], static_cast<int>(i));
-    }
-    const RaisedHeights heights{grid, raise_};
-    auto clear = [&](const Eigen::Vector3d& p) {
-      int ci = 0, cj = 0;
-      if (!grid.cellAt(p.x(), p.y(), ci, cj)) return false;
-      for (const ToolShape& other : tools)
-        if (boxDistance(other, p) < r + gap) return false;
-      bool free = true;
-      near.forEachNear(p, [&](const LinkedCells::Entry& q) {
-        if ((q.p - p).squaredNorm() < (r + q.r + gap) * (r + q.r + gap)) free = false;
-      });
-      return free && surfaceClearance(grid.spec(), heights, p, r + gap) >= r + gap;
-    };
-    for (int layer = 0; layer < nRows + nUp - 1 && static_cast<long>(sites.size()) < count;
-         ++layer) {
-      for (int iz = std::max(0, layer - nRows + 1); iz <= std::min(layer, nUp - 1); ++iz) {
-        const int ix = layer - iz;
-        for (int iy = 0; iy < nAcross && static_cast<long>(sites.size()) < count; ++iy) {
-          std::uint64_t key = mix64(settings_.seed ^ mix64(calls_));
-          key = mix64(key ^ static_cast<std::uint64_t>(t));
-          key = mix64(key ^ (static_cast<std::uint64_t>(ix) << 42 ^
-                             static_cast<std::uint64_t>(iy) << 21 ^ static_cast<std::uint64_t>(iz)));
-          const Eigen::Vector3d j(signedUnit(mix64(key ^ 1)), signedUnit(mix64(key ^ 2)),
-                                  signedUnit(mix64(key ^ 3)));
-          const Eigen::Vector3d local(sigma * (x0 + ix * a), y0 + iy * a, z0 + iz * a);
-          const Eigen::Vector3d p = tool.pose * (local + jitter * j);
-          if (!clear(p)) continue;
-          sites.push_back(p);
-          near.insert(p, r, -1);
-        }
-        if (static_cast<long>(sites.size()) >= count) break;
-      }
-    }
-    // Spheres that found no site stay in the grid: re-plan the deposit and drop any site its
-    // larger rise now covers, until none is dropped (the deposit only grows, so this ends).
-    for (std::size_t placed = count; placed != sites.size();) {
-      placed = sites.size();
-      plan(cut - static_cast<double>(placed) * unitMass_);
-      std::vector<Eigen::Vector3d> kept;
-      for (const Eigen::Vector3d& p : sites)
-        if (surfaceClearance(grid.spec(), heights, p, r + gap) >= r + gap) kept.push_back(p);
-      sites.swap(kept);
-    }
-  }
+  std::vector<double> share;
+  planDeposit(cut, cut.mass - static_cast<double>(count) * unitMass_, grid, share);
+  const std::vector<Eigen::Vector3d> sites =
+      count > 0 ? placeSpheres(t, tools, grid, dem, spawnLattice(tool, zone, cut, grid), count, cut, share)
+                : std::vector<Eigen::Vector3d>{};
 
   // Apply: the deposit first (its planned heights are what the sites were checked against), rolled
   // off the berm row at the repose angle as grid mode does, else a cut that finds no room for its
   // spheres (a dense berm of particles ahead of the face) would stack them as one column.
-  const double deposit = cut - static_cast<double>(sites.size()) * unitMass_;
-  for (std::size_t c = 0; c < nc; ++c)
-    if (target[c] >= 0) raise_[target[c]] = 0.0;
-  excavator_.depositAhead(tool, zone, zoneCut, share, grid, ledger);
-  out.deferredMass += deposit;
+  for (int target : cut.target)
+    if (target >= 0) raise_[target] = 0.0;
+  excavator_.depositAhead(tool, zone, cut, share, grid, ledger);
+  out.deferredMass += cut.mass - static_cast<double>(sites.size()) * unitMass_;
   for (const Eigen::Vector3d& p : sites) {
-    dem.addParticle(p, r, unitMass_, tool.velocityAt(p));
+    dem.addParticle(p, radius_, unitMass_, tool.velocityAt(p));
     ledger.particleMass += unitMass_;
     out.spawnedMass += unitMass_;
     ++out.spawned;
   }
+}
+
+void HybridSoil::planDeposit(const ZoneCut& cut, double kg, const HeightGrid& grid,
+                             std::vector<double>& share) {
+  const std::size_t nc = cut.taken.size();
+  share.assign(nc, 0.0);
+  for (std::size_t c = 0; c < nc; ++c)
+    if (cut.target[c] >= 0) raise_[cut.target[c]] = 0.0;
+  double given = 0.0;
+  std::size_t last = nc;
+  for (std::size_t c = 0; c < nc; ++c)
+    if (cut.taken[c] > 0.0) last = c;
+  for (std::size_t c = 0; c < nc; ++c) {
+    share[c] = c == last ? kg - given : kg * (cut.taken[c] / cut.mass);
+    if (c != last) given += share[c];
+  }
+  for (std::size_t c = 0; c < nc; ++c)
+    if (cut.target[c] >= 0 && share[c] > 0.0)
+      raise_[cut.target[c]] += share[c] / (soil_.material.looseDensity * grid.cellArea());
+}
+
+HybridSoil::SpawnLattice HybridSoil::spawnLattice(const ToolShape& tool, const DeformationZone& zone,
+                                                  const ZoneCut& cut, const HeightGrid& grid) const {
+  // Across the push, the lattice spans the cells that gave soil (within the blade's width).
+  const PushFrame& frame = zone.frame;
+  double acrossLo = std::numeric_limits<double>::infinity(), acrossHi = -acrossLo;
+  for (std::size_t c = 0; c < zone.cells.size(); ++c) {
+    if (!(cut.taken[c] > 0.0)) continue;
+    const double across = (grid.cellCenter(zone.cells[c].i, zone.cells[c].j) - frame.origin).dot(frame.across);
+    acrossLo = std::min(acrossLo, across);
+    acrossHi = std::max(acrossHi, across);
+  }
+  // Two spheres jittered towards each other along an axis stay 2 r + gap apart.
+  SpawnLattice l;
+  const double r = radius_, dx = grid.dx();
+  l.sigma = cut.sigma;
+  l.jitter = settings_.spawnJitter * r;
+  l.gap = settings_.spawnGap * r;
+  l.a = 2.0 * r + 2.0 * l.jitter + l.gap;
+  const Eigen::Vector3d& e = tool.halfExtents;
+  const double yLo = std::max(acrossLo - 0.5 * dx, -e.y());
+  const double yHi = std::min(acrossHi + 0.5 * dx, e.y());
+  l.nAcross = std::max(1, static_cast<int>(std::floor((yHi - yLo - 2.0 * r) / l.a)) + 1);
+  l.y0 = 0.5 * (yLo + yHi) - 0.5 * (l.nAcross - 1) * l.a;
+  l.x0 = e.x() + l.gap + r + l.jitter;
+  l.z0 = -e.z() + r + l.jitter;
+  l.nUp = std::max(1, static_cast<int>(std::floor((e.z() - l.z0) / l.a)) + 1);
+  l.nRows = settings_.spawnRows;
+  return l;
+}
+
+std::vector<Eigen::Vector3d> HybridSoil::placeSpheres(int t, const std::vector<ToolShape>& tools,
+                                                      const HeightGrid& grid, const DemWorld& dem,
+                                                      const SpawnLattice& l, long count,
+                                                      const ZoneCut& cut, std::vector<double>& share) {
+  const ToolShape& tool = tools[t];
+  const double r = radius_, gap = l.gap;
+  // Particles that could touch a site: one O(N) bounding-box pass, then a linked-cell grid.
+  const DemState& s = dem.state();
+  double rMax = r;
+  for (double q : s.radius) rMax = std::max(rMax, q);
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector3d hi = -lo;
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Vector3d local(l.sigma * ((c & 1) ? l.x0 + (l.nRows - 1) * l.a : l.x0),
+                                (c & 2) ? l.y0 + (l.nAcross - 1) * l.a : l.y0,
+                                (c & 4) ? l.z0 + (l.nUp - 1) * l.a : l.z0);
+    const Eigen::Vector3d p = tool.pose * local;
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const double reach = l.jitter + r + rMax + gap;
+  lo.array() -= reach;
+  hi.array() += reach;
+  LinkedCells near(lo, hi, r + rMax + gap);
+  for (std::size_t i = 0; i < s.position.size(); ++i) {
+    const Eigen::Vector3d& p = s.position[i];
+    if ((p.array() >= lo.array()).all() && (p.array() <= hi.array()).all())
+      near.insert(p, s.radius[i], static_cast<int>(i));
+  }
+  const RaisedHeights heights{grid, raise_};
+  auto clear = [&](const Eigen::Vector3d& p) {
+    int ci = 0, cj = 0;
+    if (!grid.cellAt(p.x(), p.y(), ci, cj)) return false;
+    for (const ToolShape& other : tools)
+      if (boxDistance(other, p) < r + gap) return false;
+    bool free = true;
+    near.forEachNear(p, [&](const LinkedCells::Entry& q) {
+      if ((q.p - p).squaredNorm() < (r + q.r + gap) * (r + q.r + gap)) free = false;
+    });
+    return free && surfaceClearance(grid.spec(), heights, p, r + gap) >= r + gap;
+  };
+  // Lowest layer first, nearest the face first, then across; each site jittered by a hash of
+  // (seed, call, tool, site).
+  std::vector<Eigen::Vector3d> sites;
+  for (int layer = 0; layer < l.nRows + l.nUp - 1 && static_cast<long>(sites.size()) < count; ++layer) {
+    for (int iz = std::max(0, layer - l.nRows + 1); iz <= std::min(layer, l.nUp - 1); ++iz) {
+      const int ix = layer - iz;
+      for (int iy = 0; iy < l.nAcross && static_cast<long>(sites.size()) < count; ++iy) {
+        std::uint64_t key = mix64(settings_.seed ^ mix64(calls_));
+        key = mix64(key ^ static_cast<std::uint64_t>(t));
+        key = mix64(key ^ (static_cast<std::uint64_t>(ix) << 42 ^ static_cast<std::uint64_t>(iy) << 21 ^
+                           static_cast<std::uint64_t>(iz)));
+        const Eigen::Vector3d j(signedUnit(mix64(key ^ 1)), signedUnit(mix64(key ^ 2)),
+                                signedUnit(mix64(key ^ 3)));
+        const Eigen::Vector3d local(l.sigma * (l.x0 + ix * l.a), l.y0 + iy * l.a, l.z0 + iz * l.a);
+        const Eigen::Vector3d p = tool.pose * (local + l.jitter * j);
+        if (!clear(p)) continue;
+        sites.push_back(p);
+        near.insert(p, r, -1);
+      }
+      if (static_cast<long>(sites.size()) >= count) break;
+    }
+  }
+  // Spheres that found no site stay in the grid: re-plan the deposit and drop any site its larger
+  // rise now covers, until none is dropped (the deposit only grows, so this ends).
+  for (std::size_t placed = count; placed != sites.size();) {
+    placed = sites.size();
+    planDeposit(cut, cut.mass - static_cast<double>(placed) * unitMass_, grid, share);
+    std::vector<Eigen::Vector3d> kept;
+    for (const Eigen::Vector3d& p : sites)
+      if (surfaceClearance(grid.spec(), heights, p, r + gap) >= r + gap) kept.push_back(p);
+    sites.swap(kept);
+  }
+  return sites;
 }
 
 void HybridSoil::unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
@@ -529,148 +542,181 @@ void HybridSoil::updateTimers(const DemState& s, double h) {
   anchor_.swap(anchor);
 }
 
-HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& grid,
-                               DemWorld& dem, MassLedger& ledger, double h) {
-  HybridStats out;
-  const DemState& s = dem.state();
-  updateTimers(s, h);
-  const int n = static_cast<int>(s.position.size());
-  const GridSpec& spec = grid.spec();
-  const double loose = soil_.material.looseDensity;
-  const std::size_t cells = static_cast<std::size_t>(grid.nx() * grid.ny());
-  if (raise_.size() != cells) raise_.assign(cells, 0.0);
+namespace {
 
+// One settle-and-merge pass over a snapshot of the particles (see the note at the top of
+// HybridSoil.h): strays removed, candidates chosen, members found bottom up (rule 3), the merge
+// spread to the slow particles its rise would sink (rule 4), the rest lifted clear, the members
+// merged. Every decision reads the snapshot, in ascending particle order.
+class SettlePass {
+ public:
   enum class Fate : std::uint8_t { kStays, kMerges, kRemoved };
-  std::vector<Fate> fate(n, Fate::kStays);
-  std::vector<int> cellOf(n, -1);  // grid cell beneath each particle still on the grid
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d& p = s.position[i];
-    // A non-finite particle is left alone: the step's divergence check reports it.
-    if (!p.allFinite()) continue;
-    int ci = 0, cj = 0;
-    if (!grid.cellAt(p.x(), p.y(), ci, cj)) {
-      ledger.leftDomain += s.mass[i];
-    } else if (p.z() < grid.bedrockHeightAt(p.x(), p.y())) {
-      grid.addMass(ci, cj, s.mass[i], loose);
-    } else {
-      cellOf[i] = grid.index(ci, cj);
-      continue;
+
+  SettlePass(const HybridSettings& settings, const SoilSettings& soil, const std::vector<double>& slowTime,
+             std::vector<double>& raise, const std::vector<ToolShape>& tools, HeightGrid& grid,
+             DemWorld& dem, MassLedger& ledger, HybridStats& out)
+      : settings_(settings), slowTime_(slowTime), raise_(raise), tools_(tools), grid_(grid), dem_(dem),
+        ledger_(ledger), out_(out), s_(dem.state()), n_(static_cast<int>(s_.position.size())),
+        loose_(soil.material.looseDensity), fate_(n_, Fate::kStays), cellOf_(n_, -1),
+        candidate_(n_, 0), joinable_(n_, 0), onGrid_(n_, 0), member_(n_, 0) {
+    const std::size_t cells = static_cast<std::size_t>(grid.nx() * grid.ny());
+    if (raise_.size() != cells) raise_.assign(cells, 0.0);
+  }
+
+  void run() {
+    removeStrays();
+    classify();
+    for (int i = 0; i < n_; ++i)
+      if (candidate_[i]) order_.push_back(i);
+    if (order_.empty()) return;
+    std::sort(order_.begin(), order_.end(), [this](int x, int y) { return bottomUp(x, y); });
+    near_ = std::make_unique<LinkedCells>(lo_, hi_, 2.0 * rMax_ * (1.0 + settings_.restGap));
+    for (int i = 0; i < n_; ++i)
+      if (cellOf_[i] >= 0) near_->insert(s_.position[i], s_.radius[i], i);
+    chooseMembers();
+    spreadMerge();
+    liftStaying();
+    for (int k : raised_) raise_[k] = 0.0;
+    mergeMembers();
+  }
+
+  const std::vector<Fate>& fate() const { return fate_; }
+
+ private:
+  // Particles whose centre left the grid's extent (to leftDomain) or fell below bedrock (back to
+  // the cell beneath); the rest get their cell. A non-finite particle is left alone: the step's
+  // divergence check reports it.
+  void removeStrays() {
+    for (int i = 0; i < n_; ++i) {
+      const Eigen::Vector3d& p = s_.position[i];
+      if (!p.allFinite()) continue;
+      int ci = 0, cj = 0;
+      if (!grid_.cellAt(p.x(), p.y(), ci, cj)) {
+        ledger_.leftDomain += s_.mass[i];
+      } else if (p.z() < grid_.bedrockHeightAt(p.x(), p.y())) {
+        grid_.addMass(ci, cj, s_.mass[i], loose_);
+      } else {
+        cellOf_[i] = grid_.index(ci, cj);
+        continue;
+      }
+      ledger_.particleMass -= s_.mass[i];
+      fate_[i] = Fate::kRemoved;
+      ++out_.removed;
+      out_.removedMass += s_.mass[i];
     }
-    ledger.particleMass -= s.mass[i];
-    fate[i] = Fate::kRemoved;
-    ++out.removed;
-    out.removedMass += s.mass[i];
   }
 
-  // Candidates: slow long enough, clear of every tool's no-merge zone.
-  // Joinable: slow this step and clear of the tools (a merge's rise may pull it in, rule (4)).
-  std::vector<std::uint8_t> candidate(n, 0), joinable(n, 0), onGrid(n, 0);
-  double rMax = 0.0;
-  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
-  Eigen::Vector3d hi = -lo;
-  for (int i = 0; i < n; ++i) {
-    if (cellOf[i] < 0) continue;
-    rMax = std::max(rMax, s.radius[i]);
-    lo = lo.cwiseMin(s.position[i]);
-    hi = hi.cwiseMax(s.position[i]);
-    if (!(slowTime_[i] > 0.0)) continue;
-    bool clearOfTools = true;
-    for (const ToolShape& t : tools)
-      if (toolMoves(t, s.position[i], settings_.settleSpeed) &&
-          boxDistance(t, s.position[i]) - s.radius[i] <= settings_.toolMargin)
-        clearOfTools = false;
-    if (!clearOfTools) continue;
-    joinable[i] = 1;
-    if (slowTime_[i] < settings_.settleTime) continue;
-    candidate[i] = 1;
-    const double r = s.radius[i];
-    const double restGap = settings_.restGap * r;
-    onGrid[i] = surfaceClearance(spec, GridHeights{grid}, s.position[i], r + restGap) - r <= restGap;
-    // Soil that spilled onto a parked tool (resting on a face that looks up) merges as if on the
-    // grid: into the cell beneath, where the tool's next cut pushes it aside as grid soil.
-    for (const ToolShape& t : tools)
-      onGrid[i] = onGrid[i] || (boxDistance(t, s.position[i]) - r <= restGap &&
-                                boxNormal(t, s.position[i]).z() > 0.5);
+  // Candidates: slow long enough, clear of every tool's no-merge zone. Joinable: slow this step
+  // and clear of the tools (a merge's rise may pull it in, rule 4). On the grid: resting on it, or
+  // on a parked tool's upward face (soil spilled onto the blade merges into the cell beneath,
+  // where the tool's next cut pushes it aside as grid soil).
+  void classify() {
+    lo_ = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+    hi_ = -lo_;
+    const GridSpec& spec = grid_.spec();
+    for (int i = 0; i < n_; ++i) {
+      if (cellOf_[i] < 0) continue;
+      rMax_ = std::max(rMax_, s_.radius[i]);
+      lo_ = lo_.cwiseMin(s_.position[i]);
+      hi_ = hi_.cwiseMax(s_.position[i]);
+      if (!(slowTime_[i] > 0.0)) continue;
+      bool clearOfTools = true;
+      for (const ToolShape& t : tools_)
+        if (toolMoves(t, s_.position[i], settings_.settleSpeed) &&
+            boxDistance(t, s_.position[i]) - s_.radius[i] <= settings_.toolMargin)
+          clearOfTools = false;
+      if (!clearOfTools) continue;
+      joinable_[i] = 1;
+      if (slowTime_[i] < settings_.settleTime) continue;
+      candidate_[i] = 1;
+      const double r = s_.radius[i];
+      const double restGap = settings_.restGap * r;
+      onGrid_[i] = surfaceClearance(spec, GridHeights{grid_}, s_.position[i], r + restGap) - r <= restGap;
+      for (const ToolShape& t : tools_)
+        onGrid_[i] = onGrid_[i] || (boxDistance(t, s_.position[i]) - r <= restGap &&
+                                    boxNormal(t, s_.position[i]).z() > 0.5);
+    }
   }
 
-  std::vector<int> order;  // candidates bottom up, ties by index
-  for (int i = 0; i < n; ++i)
-    if (candidate[i]) order.push_back(i);
-  if (!order.empty()) {
-    const auto bottomUp = [&](int x, int y) {
-      const double zx = s.position[x].z(), zy = s.position[y].z();
-      return zx != zy ? zx < zy : x < y;
-    };
-    std::sort(order.begin(), order.end(), bottomUp);
-    // The lower neighbours in contact (within the rest gap) of particle i: f(index) for each.
-    LinkedCells near(lo, hi, 2.0 * rMax * (1.0 + settings_.restGap));
-    for (int i = 0; i < n; ++i)
-      if (cellOf[i] >= 0) near.insert(s.position[i], s.radius[i], i);
-    const auto forEachLowerContact = [&](int i, auto&& f) {
-      const Eigen::Vector3d& p = s.position[i];
-      near.forEachNear(p, [&](const LinkedCells::Entry& q) {
-        if (q.tag == i || !(q.p.z() < p.z())) return;
-        const double reach = (s.radius[i] + q.r) * (1.0 + 0.5 * settings_.restGap);
-        if ((q.p - p).squaredNorm() <= reach * reach) f(q.tag);
-      });
-    };
-    std::vector<std::vector<int>> lowerOf(n);
-    for (int i : order) forEachLowerContact(i, [&](int j) { lowerOf[i].push_back(j); });
-    // Members, rule (3): candidates resting on the grid, or on lower members only.
-    std::vector<std::uint8_t> member(n, 0);
-    for (int i : order) {
-      bool ok = onGrid[i] != 0;
+  bool bottomUp(int x, int y) const {
+    const double zx = s_.position[x].z(), zy = s_.position[y].z();
+    return zx != zy ? zx < zy : x < y;
+  }
+
+  // f(j) for each lower neighbour j in contact (within the rest gap) of particle i.
+  template <class F>
+  void forEachLowerContact(int i, F&& f) const {
+    const Eigen::Vector3d& p = s_.position[i];
+    near_->forEachNear(p, [&](const LinkedCells::Entry& q) {
+      if (q.tag == i || !(q.p.z() < p.z())) return;
+      const double reach = (s_.radius[i] + q.r) * (1.0 + 0.5 * settings_.restGap);
+      if ((q.p - p).squaredNorm() <= reach * reach) f(q.tag);
+    });
+  }
+
+  // Rule 3: candidates resting on the grid, or on lower members only.
+  void chooseMembers() {
+    std::vector<std::vector<int>> lowerOf(n_);
+    for (int i : order_) forEachLowerContact(i, [&](int j) { lowerOf[i].push_back(j); });
+    for (int i : order_) {
+      bool ok = onGrid_[i] != 0;
       if (!ok) {
         ok = !lowerOf[i].empty();
-        for (int j : lowerOf[i]) ok = ok && member[j];
+        for (int j : lowerOf[i]) ok = ok && member_[j];
       }
-      member[i] = ok ? 1 : 0;
+      member_[i] = ok ? 1 : 0;
     }
+  }
 
-    // Rule (4) by contagion: a particle that stays and that the planned rise would sink deeper than
-    // it is joins the merge when it is joinable (slow this step, clear of the tools), so a resting
-    // pile merges as a whole; a moving one is lifted instead (below). The members only grow, so this ends; each round checks
-    // the particles near the cells the round before raised. The checks use the xy positions of
-    // all particles on the grid, in a linked-cell grid of the reach of a cell's rise.
-    Eigen::Vector3d flatLo = lo, flatHi = hi;
+  void raiseCell(int i, std::vector<int>& fresh) {
+    if (raise_[cellOf_[i]] == 0.0) raised_.push_back(cellOf_[i]);
+    raise_[cellOf_[i]] += s_.mass[i] / (loose_ * grid_.cellArea());
+    fresh.push_back(cellOf_[i]);
+  }
+
+  // m, how much deeper the planned rise sinks particle k, raised by `up` (m), into the surface
+  // than it is now; normal: the raised surface's contact normal there.
+  double extraSink(int k, double up = 0.0, Eigen::Vector3d* normal = nullptr) const {
+    const GridSpec& spec = grid_.spec();
+    const Eigen::Vector3d& p = s_.position[k];
+    const double r = s_.radius[k];
+    const double before = std::max(0.0, r - surfaceClearance(spec, GridHeights{grid_}, p, r));
+    const double after = r - surfaceClearance(spec, RaisedHeights{grid_, raise_},
+                                              p + Eigen::Vector3d(0.0, 0.0, up), r, normal);
+    return after - before;
+  }
+
+  // The particles that are not members and lie within a cell's rise of the given cells, sorted.
+  std::vector<int> nearCells(const std::vector<int>& cells) const {
+    std::vector<int> found;
+    for (int c : cells) {
+      const Eigen::Vector2d centre = grid_.cellCenter(c % grid_.nx(), c / grid_.nx());
+      flat_->forEachNear(Eigen::Vector3d(centre.x(), centre.y(), 0.0), [&](const LinkedCells::Entry& q) {
+        if (!member_[q.tag] &&
+            std::max(std::abs(q.p.x() - centre.x()), std::abs(q.p.y() - centre.y())) <= grid_.dx() + q.r)
+          found.push_back(q.tag);
+      });
+    }
+    std::sort(found.begin(), found.end());
+    found.erase(std::unique(found.begin(), found.end()), found.end());
+    return found;
+  }
+
+  // Rule 4 by contagion: a particle that stays and that the planned rise would sink deeper than it
+  // is joins the merge when it is joinable, so a resting pile merges as a whole; a moving one is
+  // lifted instead (liftStaying). The members only grow, so this ends; each round checks the
+  // particles near the cells the round before raised, found by their xy positions in a
+  // linked-cell grid of the reach of a cell's rise.
+  void spreadMerge() {
+    Eigen::Vector3d flatLo = lo_, flatHi = hi_;
     flatLo.z() = flatHi.z() = 0.0;
-    LinkedCells flat(flatLo, flatHi, 1.5 * grid.dx() + rMax);
-    for (int i = 0; i < n; ++i)
-      if (cellOf[i] >= 0) flat.insert(Eigen::Vector3d(s.position[i].x(), s.position[i].y(), 0.0), s.radius[i], i);
-    const RaisedHeights raisedHeights{grid, raise_};
-    std::vector<int> raised;  // cells with a planned raise
-    auto raiseCell = [&](int i, std::vector<int>& fresh) {
-      if (raise_[cellOf[i]] == 0.0) raised.push_back(cellOf[i]);
-      raise_[cellOf[i]] += s.mass[i] / (loose * grid.cellArea());
-      fresh.push_back(cellOf[i]);
-    };
-    // m, how much deeper the planned rise sinks particle k, raised by `up` (m), into the surface
-    // than it is now; normal: the raised surface's contact normal there.
-    auto extraSink = [&](int k, double up = 0.0, Eigen::Vector3d* normal = nullptr) {
-      const Eigen::Vector3d& p = s.position[k];
-      const double r = s.radius[k];
-      const double before = std::max(0.0, r - surfaceClearance(spec, GridHeights{grid}, p, r));
-      const double after =
-          r - surfaceClearance(spec, raisedHeights, p + Eigen::Vector3d(0.0, 0.0, up), r, normal);
-      return after - before;
-    };
-    auto nearCells = [&](const std::vector<int>& cells) {
-      std::vector<int> found;
-      for (int c : cells) {
-        const Eigen::Vector2d centre = grid.cellCenter(c % grid.nx(), c / grid.nx());
-        flat.forEachNear(Eigen::Vector3d(centre.x(), centre.y(), 0.0), [&](const LinkedCells::Entry& q) {
-          if (!member[q.tag] &&
-              std::max(std::abs(q.p.x() - centre.x()), std::abs(q.p.y() - centre.y())) <= grid.dx() + q.r)
-            found.push_back(q.tag);
-        });
-      }
-      std::sort(found.begin(), found.end());
-      found.erase(std::unique(found.begin(), found.end()), found.end());
-      return found;
-    };
+    flat_ = std::make_unique<LinkedCells>(flatLo, flatHi, 1.5 * grid_.dx() + rMax_);
+    for (int i = 0; i < n_; ++i)
+      if (cellOf_[i] >= 0)
+        flat_->insert(Eigen::Vector3d(s_.position[i].x(), s_.position[i].y(), 0.0), s_.radius[i], i);
     std::vector<int> fresh;
-    for (int i = 0; i < n; ++i)
-      if (member[i]) raiseCell(i, fresh);
+    for (int i = 0; i < n_; ++i)
+      if (member_[i]) raiseCell(i, fresh);
     while (!fresh.empty()) {
       std::vector<int> cells;
       cells.swap(fresh);
@@ -678,19 +724,21 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
       cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
       std::vector<int> joining;
       for (int k : nearCells(cells))
-        if (joinable[k] && extraSink(k) > 0.0) joining.push_back(k);
+        if (joinable_[k] && extraSink(k) > 0.0) joining.push_back(k);
       for (int k : joining) {
-        member[k] = 1;
+        member_[k] = 1;
         raiseCell(k, fresh);
       }
     }
+  }
 
-    // Lifts: each particle that stays and would sink deeper moves up by the extra sink, and so does
-    // whatever rests on it (bottom up: a particle rises with the highest of its lower contacts),
-    // so the pile above keeps its contacts instead of being thrown off.
-    std::vector<double> lift(n, 0.0);
+  // Each particle that stays and would sink deeper moves up by the extra sink, and so does whatever
+  // rests on it (bottom up: a particle rises with the highest of its lower contacts), so the pile
+  // above keeps its contacts instead of being thrown off.
+  void liftStaying() {
+    std::vector<double> lift(n_, 0.0);
     bool anyLift = false;
-    for (int k : nearCells(raised)) {
+    for (int k : nearCells(raised_)) {
       // Vertically, by the extra sink over the normal's vertical part, a few times over: the
       // nearest point of a stepped surface can change as the particle rises.
       Eigen::Vector3d normal;
@@ -701,39 +749,70 @@ HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& 
       }
       anyLift = anyLift || lift[k] > 0.0;
     }
-    if (anyLift) {
-      std::vector<int> staying;
-      for (int i = 0; i < n; ++i)
-        if (cellOf[i] >= 0 && !member[i]) staying.push_back(i);
-      std::sort(staying.begin(), staying.end(), bottomUp);
-      for (int k : staying)  // members have no lift
-        forEachLowerContact(k, [&](int j) { lift[k] = std::max(lift[k], lift[j]); });
-      for (int k : staying)
-        if (lift[k] > 0.0) {
-          dem.setPosition(k, s.position[k] + Eigen::Vector3d(0.0, 0.0, lift[k]));
-          ++out.lifted;
-        }
-    }
-    for (int k : raised) raise_[k] = 0.0;
+    if (!anyLift) return;
+    std::vector<int> staying;
+    for (int i = 0; i < n_; ++i)
+      if (cellOf_[i] >= 0 && !member_[i]) staying.push_back(i);
+    std::sort(staying.begin(), staying.end(), [this](int x, int y) { return bottomUp(x, y); });
+    for (int k : staying)  // members have no lift
+      forEachLowerContact(k, [&](int j) { lift[k] = std::max(lift[k], lift[j]); });
+    for (int k : staying)
+      if (lift[k] > 0.0) {
+        dem_.setPosition(k, s_.position[k] + Eigen::Vector3d(0.0, 0.0, lift[k]));
+        ++out_.lifted;
+      }
+  }
 
-    for (int i = 0; i < n; ++i) {
-      if (!member[i]) continue;
-      grid.addMass(cellOf[i] % grid.nx(), cellOf[i] / grid.nx(), s.mass[i], loose);
-      ledger.particleMass -= s.mass[i];
-      fate[i] = Fate::kMerges;
-      ++out.merged;
-      out.mergedMass += s.mass[i];
+  void mergeMembers() {
+    for (int i = 0; i < n_; ++i) {
+      if (!member_[i]) continue;
+      grid_.addMass(cellOf_[i] % grid_.nx(), cellOf_[i] / grid_.nx(), s_.mass[i], loose_);
+      ledger_.particleMass -= s_.mass[i];
+      fate_[i] = Fate::kMerges;
+      ++out_.merged;
+      out_.mergedMass += s_.mass[i];
     }
   }
 
+  const HybridSettings& settings_;
+  const std::vector<double>& slowTime_;
+  std::vector<double>& raise_;
+  const std::vector<ToolShape>& tools_;
+  HeightGrid& grid_;
+  DemWorld& dem_;
+  MassLedger& ledger_;
+  HybridStats& out_;
+  const DemState& s_;
+  const int n_;
+  const double loose_;  // kg/m^3
+  std::vector<Fate> fate_;
+  std::vector<int> cellOf_;  // [n] grid cell beneath each particle still on the grid, else -1
+  std::vector<std::uint8_t> candidate_, joinable_, onGrid_, member_;  // [n]
+  double rMax_ = 0.0;
+  Eigen::Vector3d lo_, hi_;  // m, bounds of the particles on the grid
+  std::vector<int> order_;   // candidates bottom up, ties by index
+  std::vector<int> raised_;  // cells with a planned raise
+  std::unique_ptr<LinkedCells> near_, flat_;
+};
+
+}  // namespace
+
+HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& grid,
+                               DemWorld& dem, MassLedger& ledger, double h) {
+  HybridStats out;
+  updateTimers(dem.state(), h);
+  SettlePass pass(settings_, soil_, slowTime_, raise_, tools, grid, dem, ledger, out);
+  pass.run();
+  const std::vector<SettlePass::Fate>& fate = pass.fate();
+  const int n = static_cast<int>(fate.size());
   std::vector<int> gone;
   for (int i = 0; i < n; ++i)
-    if (fate[i] != Fate::kStays) gone.push_back(i);
+    if (fate[i] != SettlePass::Fate::kStays) gone.push_back(i);
   if (!gone.empty()) {
     dem.removeParticles(gone);
     std::size_t w = 0;
     for (int i = 0; i < n; ++i) {
-      if (fate[i] != Fate::kStays) continue;
+      if (fate[i] != SettlePass::Fate::kStays) continue;
       timerId_[w] = timerId_[i];
       slowTime_[w] = slowTime_[i];
       anchor_[w] = anchor_[i];

@@ -214,6 +214,25 @@ class HybridSoil {
   // Spawns tool `t`'s cut; room: particles that may still be created.
   void spawnTool(int t, const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
                  MassLedger& ledger, double h, int room, HybridStats& out);
+  // The lattice of spawn sites ahead of a tool's leading face, in the tool's frame (m).
+  struct SpawnLattice {
+    double sigma = 1.0;             // +1 the working face leads, -1 the back
+    double x0 = 0, y0 = 0, z0 = 0;  // m, the first site
+    double a = 0;                   // m, site spacing
+    double jitter = 0, gap = 0;     // m
+    int nAcross = 1, nUp = 1, nRows = 1;
+  };
+  SpawnLattice spawnLattice(const ToolShape& tool, const DeformationZone& zone, const ZoneCut& cut,
+                            const HeightGrid& grid) const;
+  // Shares (kg) of a deposit of `kg` over the cut's cells, in proportion to what each gave, and
+  // their planned rise in raise_.
+  void planDeposit(const ZoneCut& cut, double kg, const HeightGrid& grid, std::vector<double>& share);
+  // Up to `count` sites of the lattice clear of the tools, the grid (raised by the planned deposit)
+  // and the particles; re-plans the deposit for the spheres that found none.
+  std::vector<Eigen::Vector3d> placeSpheres(int t, const std::vector<ToolShape>& tools,
+                                            const HeightGrid& grid, const DemWorld& dem,
+                                            const SpawnLattice& lattice, long count, const ZoneCut& cut,
+                                            std::vector<double>& share);
   // Brings the settle timers in line with the DEM's particles (matched by id) and advances them.
   void updateTimers(const DemState& s, double h);
   // Merges the particles a tool presses into the grid or has engulfed (see the note at the top).
