@@ -68,8 +68,6 @@ ToolLoads SoilWorld::byRole(const ToolSet& tools, const std::vector<ToolLoad>& f
 void SoilWorld::excavate(const ToolSet& tools, double h) {
   const std::vector<ToolShape> flat = flatten(tools);
   std::vector<ToolLoad> gridLoads(flat.size());
-  sceneToolNames_.clear();
-  for (const NamedTool& t : tools.scene) sceneToolNames_.push_back(t.name);
   if (hybrid_) {
     report_.hybrid = hybrid_->spawn(flat, grid_, *dem_, ledger_, h);
     report_.excavation.cutMass = report_.hybrid.cutMass;
@@ -119,12 +117,6 @@ void SoilWorld::relax() { report_.avalancheCells = avalanche_.relax(grid_, ledge
 void SoilWorld::checkLedger() {
   report_.gridMass = grid_.totalMass();  // O(1): the grid keeps its exact sum
   report_.massDrift = ledger_.drift(report_.gridMass);
-}
-
-const ToolLoad* SoilWorld::loadOf(const std::string& name) const {
-  for (std::size_t k = 0; k < sceneToolNames_.size() && k < loads_.scene.size(); ++k)
-    if (sceneToolNames_[k] == name) return &loads_.scene[k];
-  return nullptr;
 }
 
 double SoilWorld::terrainVolume() const {

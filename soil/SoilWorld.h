@@ -91,8 +91,6 @@ class SoilWorld {
   /// The soil's load on each tool of the last step, by role (world frame, torque about each box
   /// centre): the grid-mode load or the particles' plus the bank's in hybrid mode.
   const ToolLoads& loads() const { return loads_; }
-  /// The scene tool called `name`'s load, or null when there is none.
-  const ToolLoad* loadOf(const std::string& name) const;
   const SoilStepReport& lastStep() const { return report_; }
   /// Clears the last step's report (the caller starts a step).
   void beginStep() { report_ = SoilStepReport{}; }
@@ -135,7 +133,6 @@ class SoilWorld {
   std::unique_ptr<DemWorld> dem_;
   std::unique_ptr<HybridSoil> hybrid_;
   ToolLoads loads_;
-  std::vector<std::string> sceneToolNames_;  // of the last step's scene tools, for loadOf()
   SoilStepReport report_;
 };
 

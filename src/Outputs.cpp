@@ -24,7 +24,7 @@ std::string hex(std::uint64_t v) {
 
 }  // namespace
 
-MetricsWriter::MetricsWriter(const std::string& path) {
+MetricsWriter::MetricsWriter(const std::string& path, const std::vector<SceneTool>& tools) {
   file_ = std::fopen(path.c_str(), "w");
   if (!file_) throw InputError(path, 0, "cannot create the metrics file");
   std::fputs(
@@ -37,6 +37,9 @@ MetricsWriter::MetricsWriter(const std::string& path) {
       "blade_torque_z_nm",
       file_);
   for (const char* stage : kStageNames) std::fprintf(file_, ",t_%s_s", stage);
+  for (const SceneTool& t : tools)
+    for (const char* column : {"fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "travel_m"})
+      std::fprintf(file_, ",tool_%s_%s", t.name.c_str(), column);
   std::fputc('\n', file_);
 }
 
@@ -66,6 +69,12 @@ void MetricsWriter::write(const Simulation& sim) {
                r.dem.kineticEnergy, r.dem.maxOverlapRatio, r.dem.residual, r.dem.iterations,
                r.dem.contacts, r.bladeLoad.torque.x(), r.bladeLoad.torque.y(), r.bladeLoad.torque.z());
   for (double t : sim.profile().last) std::fprintf(file_, ",%.3e", t);
+  const std::vector<SceneTool>& tools = sim.scene().tools;
+  for (std::size_t k = 0; k < tools.size() && k < r.toolLoads.size(); ++k) {
+    const soil::ToolLoad& load = r.toolLoads[k];
+    std::fprintf(file_, ",%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g", load.force.x(), load.force.y(), load.force.z(),
+                 load.torque.x(), load.torque.y(), load.torque.z(), sceneToolState(tools[k], sim.time()).travel);
+  }
   std::fputc('\n', file_);
 }
 

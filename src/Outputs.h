@@ -4,9 +4,11 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "soil/HeightGrid.h"
 #include "soil/dem/DemState.h"
+#include "src/Scene.h"
 
 namespace soilbox {
 
@@ -15,7 +17,9 @@ class Simulation;
 /// One CSV row per step; the header names every column with its unit.
 class MetricsWriter {
  public:
-  explicit MetricsWriter(const std::string& path);  // throws InputError if it cannot be created
+  /// The scene's tools add their force, torque and travel columns, tool_<name>_fx_n and so on.
+  /// Throws InputError if the file cannot be created.
+  MetricsWriter(const std::string& path, const std::vector<SceneTool>& tools);
   ~MetricsWriter();
   MetricsWriter(const MetricsWriter&) = delete;
   MetricsWriter& operator=(const MetricsWriter&) = delete;

@@ -189,7 +189,7 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     particles = std::make_unique<ParticleSink>(options.particlesOutDir, scene.output.fps);
   }
   std::unique_ptr<MetricsWriter> metrics;
-  if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath);
+  if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath, scene.tools);
 
   const long totalSteps = static_cast<long>(std::llround(scene.sim.duration / scene.sim.step));
   const auto start = Clock::now();

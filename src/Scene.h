@@ -2,6 +2,7 @@
 // A scene: everything a run reads, gathered from the scene TOML (or the built-in default) and the
 // command line. See docs/scene-format.md for every key, its unit and its default.
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <optional>
 #include <cstdint>
 #include <string>
@@ -97,6 +98,45 @@ struct ParticleSettings {
   bool any(Fidelity f) const { return f == Fidelity::Hybrid || !blocks.empty() || !walls.empty(); }
 };
 
+/// One box of a scene tool, in the tool's frame (x the push direction, y along the cutting edge, z
+/// up the face; the box's cutting edge is its lower front edge, as soil/Tool.h describes).
+struct SceneToolBox {
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();           ///< m, in the tool's frame
+  Eigen::Vector3d size = Eigen::Vector3d(0.05, 2.0, 1.2);     ///< m, full extents along the box's axes
+  double pitchDeg = 0.0;  ///< deg, the box's own pitch about the tool's y axis (a fan of boxes: a curved blade)
+  int line = 0;
+};
+
+/// Where a scene tool is at a time; between keyframes position and pitch are linear in time.
+struct ToolKeyframe {
+  double time = 0.0;                                    ///< s
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();   ///< m, world, of the tool frame's origin
+  double pitchDeg = 0.0;  ///< deg, about the tool's y axis; positive turns the face (+x) downwards
+};
+
+/// A kinematic tool with no vehicle (a soil bin's plate or blade): rigid boxes moved along
+/// keyframes. It cuts the grid as the blade does when `cuts`, and meets particles in any case.
+struct SceneTool {
+  std::string name;
+  bool cuts = true;
+  double headingDeg = 0.0;  ///< deg, constant yaw of the tool frame about world z, 0 = pushing along +x
+  std::vector<SceneToolBox> boxes;
+  std::vector<ToolKeyframe> keyframes;  ///< at least one, times increasing
+  int line = 0;
+};
+
+/// A scene tool's pose and motion at a time.
+struct SceneToolState {
+  Eigen::Isometry3d frame = Eigen::Isometry3d::Identity();  ///< the tool frame in the world
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();       ///< m/s, of the frame's origin
+  Eigen::Vector3d angularVelocity = Eigen::Vector3d::Zero();  ///< rad/s, world
+  double travel = 0.0;  ///< m, path length of the origin since the first keyframe
+};
+
+/// Where the tool is at time t (s): held at its first keyframe before it and at its last after it,
+/// linear in between; the velocity is the segment's that t falls in (zero outside them).
+SceneToolState sceneToolState(const SceneTool& tool, double t);
+
 struct SceneConfig {
   std::string sourcePath;             ///< scene file, or "<default>" for the built-in scene
   std::string name = "default";
@@ -106,6 +146,7 @@ struct SceneConfig {
   soil::SoilSettings soil;
   ParticleSettings particles;
   std::optional<vehicle::DozerSettings> dozer = vehicle::DozerSettings{};  ///< none: no vehicle
+  std::vector<SceneTool> tools;       ///< the scene's own kinematic tools ([[tools]])
   std::string replayPath;             ///< replay named by the scene, resolved against it; may be empty
   CameraSettings camera;
   OutputSettings output;

@@ -3,6 +3,7 @@
 #include <toml++/toml.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -598,6 +599,54 @@ std::string footprintProblem(const vehicle::DozerSettings& d, const TerrainSetti
   return {};
 }
 
+// [[tools]]: kinematic tools of a soil bin, each boxes on a keyframed path.
+void readTools(std::vector<TableReader>& readers, std::vector<SceneTool>& tools) {
+  for (TableReader& r : readers) {
+    SceneTool t;
+    t.line = r.line();
+    if (!r.text("name", t.name))
+      r.fail(r.line(), "[[tools]]: expected a 'name' (letters, digits and '_'; it names the metrics columns)");
+    const bool wordy = !t.name.empty() && std::all_of(t.name.begin(), t.name.end(), [](char c) {
+      return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+    });
+    if (!wordy) r.failKey("name", "expected letters, digits and '_' only, got \"" + t.name + "\"");
+    for (const SceneTool& other : tools)
+      if (other.name == t.name)
+        r.failKey("name", "expected a name no other tool has, \"" + t.name + "\" is the tool's at line " +
+                              std::to_string(other.line));
+    r.flag("cuts", t.cuts);
+    r.number("heading_deg", t.headingDeg, interval(-360.0, false, 360.0, false, "deg"));
+    for (TableReader& b : r.tables("box")) {
+      SceneToolBox box;
+      box.line = b.line();
+      if (!b.has("size")) b.fail(b.line(), "[[tools.box]]: expected a 'size' [x, y, z] (m)");
+      b.vector3("center", box.center, finite("m"));
+      b.vector3("size", box.size, positive("m"));
+      b.number("pitch_deg", box.pitchDeg, interval(-90.0, false, 90.0, false, "deg"));
+      b.finish();
+      t.boxes.push_back(box);
+    }
+    if (t.boxes.empty()) r.fail(r.line(), "[[tools]] '" + t.name + "': expected at least one [[tools.box]]");
+    for (TableReader& k : r.tables("keyframe")) {
+      ToolKeyframe f;
+      if (!k.has("t") || !k.has("position"))
+        k.fail(k.line(), "[[tools.keyframe]]: expected 't' (s) and 'position' [x, y, z] (m)");
+      k.number("t", f.time, nonNegative("s"));
+      k.vector3("position", f.position, finite("m"));
+      k.number("pitch_deg", f.pitchDeg, interval(-90.0, false, 90.0, false, "deg"));
+      k.finish();
+      if (!t.keyframes.empty() && !(f.time > t.keyframes.back().time))
+        k.failKey("t", "expected keyframe times increasing, got " + fmt(f.time) + " s after " +
+                           fmt(t.keyframes.back().time) + " s");
+      t.keyframes.push_back(f);
+    }
+    if (t.keyframes.empty())
+      r.fail(r.line(), "[[tools]] '" + t.name + "': expected at least one [[tools.keyframe]]");
+    r.finish();
+    tools.push_back(std::move(t));
+  }
+}
+
 void readCamera(TableReader& r, CameraSettings& c) {
   r.choice("mode", c.mode, {{"follow", CameraMode::Follow}, {"fixed", CameraMode::Fixed}});
   r.vector3("position", c.position, finite("m"));
@@ -642,6 +691,8 @@ SceneConfig readScene(const toml::table& root, const std::string& sourceName,
   readVehicle(vehicleReader, sc.dozer);
   TableReader particles = top.table("particles");
   readParticles(particles, sc.soil.material, sc.particles);
+  std::vector<TableReader> toolReaders = top.tables("tools");
+  readTools(toolReaders, sc.tools);
   TableReader camera = top.table("camera");
   readCamera(camera, sc.camera);
   TableReader output = top.table("output");

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <sstream>
 
+#include "soil/Constants.h"
 #include "src/InputError.h"
 #include "src/TerrainBuilder.h"
 
@@ -70,7 +71,8 @@ void Simulation::step() {
   if (dozer_) driveVehicle(h, t);
   // The blade cuts; the hull meets the particles that reach it (a berm spilling over the blade,
   // soil the tracks drive onto).
-  const soil::ToolSet tools = dozer_ ? dozer_->tools(soil_.hasParticles()) : soil::ToolSet{};
+  soil::ToolSet tools = dozer_ ? dozer_->tools(soil_.hasParticles()) : soil::ToolSet{};
+  addSceneTools(t + h, tools);
   if (!tools.empty()) {
     StageTimer timer(profile_, Stage::Excavation);
     soil_.excavate(tools, h);
@@ -99,7 +101,45 @@ void Simulation::step() {
   }
   static_cast<soil::SoilStepReport&>(report_) = soil_.lastStep();
   report_.bladeLoad = dozer_ ? soil_.loads().blade : soil::ToolLoad{};
+  report_.toolLoads = sceneToolLoads(t + h, tools);
   ++steps_;
+}
+
+// Like the dozer's, the tools take their pose at the end of the step (the dozer's is the pose its
+// substeps reached) and the velocity of the path they are on.
+void Simulation::addSceneTools(double t, soil::ToolSet& tools) const {
+  for (const SceneTool& tool : scene_.tools) {
+    const SceneToolState st = sceneToolState(tool, t);
+    for (const SceneToolBox& box : tool.boxes) {
+      soil::NamedTool named;
+      named.name = tool.name;
+      soil::ToolShape& shape = named.shape;
+      Eigen::Isometry3d local = Eigen::Isometry3d::Identity();
+      local.linear() = Eigen::AngleAxisd(soil::degToRad(box.pitchDeg), Eigen::Vector3d::UnitY()).toRotationMatrix();
+      local.translation() = box.center;
+      shape.pose = st.frame * local;
+      shape.halfExtents = 0.5 * box.size;
+      shape.angularVelocity = st.angularVelocity;
+      shape.linearVelocity = st.velocity + st.angularVelocity.cross(shape.pose.translation() - st.frame.translation());
+      shape.cuts = tool.cuts;
+      tools.scene.push_back(named);
+    }
+  }
+}
+
+std::vector<soil::ToolLoad> Simulation::sceneToolLoads(double t, const soil::ToolSet& tools) const {
+  std::vector<soil::ToolLoad> out(scene_.tools.size());
+  const std::vector<soil::ToolLoad>& boxes = soil_.loads().scene;
+  std::size_t b = 0;
+  for (std::size_t k = 0; k < scene_.tools.size(); ++k) {
+    const Eigen::Vector3d origin = sceneToolState(scene_.tools[k], t).frame.translation();
+    for (std::size_t n = 0; n < scene_.tools[k].boxes.size() && b < boxes.size(); ++n, ++b) {
+      const Eigen::Vector3d arm = tools.scene[b].shape.pose.translation() - origin;
+      out[k].force += boxes[b].force;
+      out[k].torque += boxes[b].torque + arm.cross(boxes[b].force);
+    }
+  }
+  return out;
 }
 
 void Simulation::driveVehicle(double h, double t) {

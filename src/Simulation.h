@@ -32,6 +32,9 @@ class DivergenceError : public std::runtime_error {
 /// takes into the next step.
 struct StepReport : soil::SoilStepReport {
   soil::ToolLoad bladeLoad;  ///< soil load on the blade applied in the next step
+  /// [scene tools] the soil's load on each scene tool (world frame, torque about its frame's
+  /// origin), summed over its boxes
+  std::vector<soil::ToolLoad> toolLoads;
 };
 
 class Simulation {
@@ -84,6 +87,10 @@ class Simulation {
   void driveVehicle(double h, double t);
   // Hands the soil's loads to the dozer and books the blade's work.
   void applySoilLoads(const soil::ToolSet& tools, double h);
+  // The scene's tools at time t, one soil tool per box, in scene order.
+  void addSceneTools(double t, soil::ToolSet& tools) const;
+  // Sums the boxes' loads of each scene tool about its frame's origin at time t.
+  std::vector<soil::ToolLoad> sceneToolLoads(double t, const soil::ToolSet& tools) const;
 
   SceneConfig scene_;
   Replay replay_;
