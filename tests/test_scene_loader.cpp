@@ -431,7 +431,7 @@ TEST(SceneLoader, DocsExampleIsAValidScene) {
 }
 
 TEST(SceneLoader, AssetScenesLoadAndBuild) {
-  for (const char* name : {"default", "slope", "heightmap", "bank", "softsoil", "bin-plate"}) {
+  for (const char* name : {"default", "slope", "heightmap", "bank", "softsoil"}) {
     SCOPED_TRACE(name);
     const SceneConfig s = loadScene(kScenesDir + "/" + name + ".toml");
     EXPECT_EQ(s.name, name);

@@ -120,3 +120,12 @@ TEST(SceneTools, PlateInABinFeelsPassivePressurePlusBermFriction) {
       EXPECT_GT(sim.lastStep().excavation.bermMass, 0.0);
     }
 }
+
+TEST(SceneTools, CommittedBinSceneLoads) {
+  const SceneConfig s = loadScene(std::string(SOILBOX_SOURCE_DIR) + "/assets/scenes/bin-plate.toml");
+  EXPECT_FALSE(s.dozer.has_value());
+  ASSERT_EQ(s.tools.size(), 1u);
+  EXPECT_EQ(s.tools[0].name, "plate");
+  EXPECT_EQ(s.tools[0].boxes.size(), 1u);
+  EXPECT_EQ(s.tools[0].keyframes.size(), 2u);
+}
