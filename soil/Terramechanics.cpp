@@ -170,23 +170,49 @@ double TrackSoilContact::wallWork(double top, double bottom) const {
   return bekkerK_ * (std::pow(b, n1) - std::pow(a, n1)) / n1;
 }
 
+// One substep of the contact, stage by stage: the frame, the cells under the patches, the rut
+// fill, the normal pass (pressure, plastic flow), the shear transport, the shear forces and the
+// compaction resistance. Each stage is one function below; the order of the sums is fixed.
 TrackContactResult TrackSoilContact::step(const TrackState& track, double h, HeightGrid& grid,
                                           MassLedger& ledger) {
   TrackContactResult out;
-  const Eigen::Matrix3d rot = track.pose.linear();
-  const Eigen::Vector3d origin = track.pose.translation();
-  const Eigen::Vector3d plateNormal = rot.col(2);
+  const Frame f = frameOf(track, h);
+  locatePatches(track, grid);
+  fillRuts(grid);
+  pressPatches(track, f, grid, ledger, out);
+  transportShear(slipVelocity_, rowInContact_, track.beltSpeed, h);
+  recordPressed(grid);
+  const Eigen::Vector3d localShear = applyShear(track, f, out);
+  applyCompactionResistance(track, f, h, grid, out);
+
+  out.meanSinkage = patchesInContact_ > 0 ? sinkageSum_ / patchesInContact_ : 0.0;
+  out.shearForce = localShear.x();
+  const double groundSpeed = (f.rot.transpose() * track.linearVelocity).x();
+  out.slip = std::fabs(track.beltSpeed) > kStillBelt ? 1.0 - groundSpeed / track.beltSpeed : 0.0;
+  return out;
+}
+
+TrackSoilContact::Frame TrackSoilContact::frameOf(const TrackState& track, double h) const {
+  Frame f;
+  f.rot = track.pose.linear();
+  f.origin = track.pose.translation();
+  f.plateNormal = f.rot.col(2);
   // Sinkage and penetration are measured along the plate's normal, as Bekker's plate test
   // measures them; the grid stores vertical columns, so a vertical depth d is a normal depth
   // d cos(tilt). A plate steeper than kMaxTilt is not a track on the ground.
-  const double cosTilt = std::max(plateNormal.z(), std::cos(kMaxTiltDeg * kPi / 180.0));
-  const double ke = bekker_.elasticStiffness;
-  const double patchArea = rowPitch_ * colPitch_;
+  f.cosTilt = std::max(f.plateNormal.z(), std::cos(kMaxTiltDeg * kPi / 180.0));
+  f.ke = bekker_.elasticStiffness;
+  f.patchArea = rowPitch_ * colPitch_;
   // Implicit damper: the force -C v_{n+1} with v_{n+1} = v_n / (1 + h C / m) for the supported
   // mass m and the whole track's damping C = c A (an upper bound on the contact's share), i.e.
   // backward Euler on the dashpot. Unconditionally stable, close to critical at small h.
   const double dampFactor = 1.0 / (1.0 + h * damping_ * length_ * width_ / supportedMass_);
-  const double dampCoeff = damping_ * dampFactor;
+  f.dampCoeff = damping_ * dampFactor;
+  return f;
+}
+
+double TrackSoilContact::plateHeightAt(const Frame& f, const Eigen::Vector3d& q,
+                                       const Eigen::Vector2d& c) const {
   // Plate height at a cell's centre (x, y): the plate is compared with the column at the
   // column's own centre. Comparing the plate at the patch's sample point instead would, on a
   // slope, misplace it by up to dx/2 tan(slope) (13 mm at 15 deg), eighty times the elastic
@@ -195,188 +221,214 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
   // bounded at kMaxTilt: a plate near vertical (or upside down) has no height at c worth the name,
   // and the plane's 1 / n_z would put it metres below the bedrock beside the patch (-36 m measured
   // at n_z = 0.001 on the bank, a bedrock penalty of 3.6e9 Pa).
-  auto plateHeightAt = [&](const Eigen::Vector3d& q, const Eigen::Vector2d& c) {
-    return q.z() - (plateNormal.x() * (c.x() - q.x()) + plateNormal.y() * (c.y() - q.y())) / cosTilt;
-  };
+  return q.z() - (f.plateNormal.x() * (c.x() - q.x()) + f.plateNormal.y() * (c.y() - q.y())) / f.cosTilt;
+}
 
+Eigen::Vector3d TrackSoilContact::patchPoint(const TrackState& track, int r, int c) const {
+  return track.pose * Eigen::Vector3d(0.5 * length_ - (r + 0.5) * rowPitch_,
+                                      -0.5 * width_ + (c + 0.5) * colPitch_, 0.0);
+}
+
+void TrackSoilContact::locatePatches(const TrackState& track, const HeightGrid& grid) {
   // The cell beneath each patch (-1: off the grid), and the sorted set of them.
-  std::vector<int> patchCell(static_cast<std::size_t>(rows_) * cols_, -1);
+  patchCell_.assign(static_cast<std::size_t>(rows_) * cols_, -1);
   for (int r = 0; r < rows_; ++r)
     for (int c = 0; c < cols_; ++c) {
-      const Eigen::Vector3d p = track.pose * Eigen::Vector3d(0.5 * length_ - (r + 0.5) * rowPitch_,
-                                                             -0.5 * width_ + (c + 0.5) * colPitch_, 0.0);
+      const Eigen::Vector3d p = patchPoint(track, r, c);
       int i = 0, j = 0;
       if (grid.cellAt(p.x(), p.y(), i, j))
-        patchCell[static_cast<std::size_t>(r) * cols_ + c] = grid.index(i, j);
+        patchCell_[static_cast<std::size_t>(r) * cols_ + c] = grid.index(i, j);
     }
-  std::vector<int> cells;
-  for (int k : patchCell)
-    if (k >= 0) cells.push_back(k);
-  std::sort(cells.begin(), cells.end());
-  cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+  cells_.clear();
+  for (int k : patchCell_)
+    if (k >= 0) cells_.push_back(k);
+  std::sort(cells_.begin(), cells_.end());
+  cells_.erase(std::unique(cells_.begin(), cells_.end()), cells_.end());
+}
+
+void TrackSoilContact::fillRuts(HeightGrid& grid) const {
   // Soil that fell into the rut since the last substep (avalanche off the rut's walls, the blade's
   // spill) fills it: it makes the rut shallower and leaves the load's sinkage, measured from the
   // reference, where it was. addMass raises the reference with the fill instead, and the plate
   // pressing that soil out again (squeezed sideways, reference kept) would add the fill to the
   // sinkage every substep: the yield pressure would ratchet up under a plate that does not move.
-  for (int k : cells) {
+  for (int k : cells_) {
     const auto it = std::lower_bound(pressed_.begin(), pressed_.end(), std::make_pair(k, -1e300));
     if (it == pressed_.end() || it->first != k) continue;
     const int i = k % grid.nx(), j = k / grid.nx();
     grid.fillRut(i, j, grid.height(i, j) - it->second);
   }
+}
 
-  std::vector<Eigen::Vector2d> slipVelocity(rows_, Eigen::Vector2d::Zero());
-  std::vector<char> rowInContact(rows_, 0);
-  std::vector<double> patchPressure(static_cast<std::size_t>(rows_) * cols_, -1.0);  // Pa, <0: none
-  // m, plastic sinkage of the column under each patch in contact after this substep's flow
-  std::vector<double> patchSinkage(patchPressure.size(), 0.0);
-  double sinkageSum = 0.0;
-  int patchesInContact = 0;
-
-  for (int r = 0; r < rows_; ++r) {
-    const double xr = 0.5 * length_ - (r + 0.5) * rowPitch_;
-    for (int c = 0; c < cols_; ++c) {
-      const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
-      const Eigen::Vector3d p = track.pose * Eigen::Vector3d(xr, yc, 0.0);
-      int i = 0, j = 0;
-      if (!grid.cellAt(p.x(), p.y(), i, j)) continue;
-      const double plate = plateHeightAt(p, grid.cellCenter(i, j));
-      const double bed = grid.bedrock(i, j);
-      const double floor = std::max(plate, bed);  // the soil cannot be pressed below bedrock
-      double penetration = (grid.height(i, j) - floor) * cosTilt;
-      const bool onBedrock = plate < bed;
-      if (!(penetration > 0.0) && !onBedrock) continue;
-      sinkageSum += (grid.bekkerReference(i, j) - plate) * cosTilt;
-      ++patchesInContact;
-
-      // First cell beside the track that no patch of it presses, on the patch's side: where
-      // soil squeezed out of this column goes. (Testing for a cell centre outside the contact
-      // rectangle picks the patch's own cell where an edge patch's cell centre lies beyond the
-      // track's side, up to dx/2 out: soil put back there raises the reference with it, and
-      // squeezed out again without moving it, it ratchets the sinkage and the yield pressure up
-      // every substep, to 5 MPa on the bank.)
-      auto sidePointOf = [&]() {
-        const double side = 0.5 * width_;
-        const double sign = yc >= 0.0 ? 1.0 : -1.0;
-        Eigen::Vector3d sidePoint = p;
-        for (double offset = 0.5 * cellSize_;; offset += 0.5 * cellSize_) {
-          sidePoint = track.pose * Eigen::Vector3d(xr, sign * (side + offset), 0.0);
-          int si = 0, sj = 0;
-          if (!grid.cellAt(sidePoint.x(), sidePoint.y(), si, sj)) break;
-          if (!std::binary_search(cells.begin(), cells.end(), grid.index(si, sj))) break;
-        }
-        return sidePoint;
-      };
-
-      double soilPressure = 0.0;
-      double yield = 0.0;  // Pa, Bekker's pressure at this sinkage: the soil carries no more
-      bool flowing = false;
-      if (penetration > 0.0 && onBedrock) {
-        // The plate has reached the rock: the penalty's deflection stands for a rigid floor, not
-        // a gap, so the soil left between plate and rock has no thickness to stay in and is
-        // squeezed out sideways, all of it. Kept as a film, it would carry Bekker's pressure at
-        // the full sinkage of the layer (for 5 cm of sand under 40 t, a fifth of the load) on a
-        // thickness of yield / k_e, a tenth of a millimetre: Bekker's law is a law of deep soil
-        // and holds for no layer thinner than its sinkage.
-        lowerSurface(i, j, penetration / cosTilt, sidePointOf(), grid, ledger);
-        penetration = 0.0;
-      }
-      if (penetration > 0.0) {
-        const double sinkage = (grid.bekkerReference(i, j) - floor) * cosTilt;
-        yield = bekkerK_ * std::pow(std::max(sinkage, 0.0), bekker_.n);
-        if (ke * penetration > yield) {
-          flowing = true;
-          // Plastic flow: the surface drops until the elastic part carries the yield pressure.
-          lowerSurface(i, j, (penetration - yield / ke) / cosTilt, sidePointOf(), grid, ledger);
-          penetration = std::max(0.0, grid.height(i, j) - floor) * cosTilt;
-        }
-        soilPressure = ke * penetration;
-      }
-      // Bedrock: a rigid floor, as stiff as the soil's elastic contact so that the stable
-      // substep stays the same; it pushes along its own normal.
-      double rockPressure = onBedrock ? ke * (bed - plate) * cosTilt : 0.0;
-
-      // The dashpot acts on the rate at which the plate closes on the ground, its velocity along
-      // its own normal: sliding along its plane compresses nothing (fresh soil ahead is taken
-      // by the plastic branch), whereas the terrain normal, tilted on a slope or at a rut's edge,
-      // would turn the forward speed into a spurious damping pressure. It damps the floor where
-      // the track is on bedrock, else the soil. Where the soil flows this substep the pressure is
-      // Bekker's, rate-independent: the dashpot does not add to it. A plate trimmed by a small
-      // angle a and sliding at v closes on the soil at a v all along its length; the critical
-      // dashpot on that rate (3.3e6 Pa s/m x 0.03 m/s at a = 0.01 rad, 2.9 m/s) would carry the
-      // vehicle on a viscous pressure larger than the yield pressure and lift it out of its rut.
-      const Eigen::Vector3d vPoint = track.linearVelocity + track.angularVelocity.cross(p - origin);
-      const double dashpot = -dampCoeff * plateNormal.dot(vPoint);
-      if (onBedrock)
-        rockPressure = std::max(0.0, rockPressure + dashpot);
-      else if (flowing)
-        soilPressure = std::clamp(soilPressure + dashpot, 0.0, yield);
-      else
-        // Below the yield the dashpot damps the elastic contact, but its part of the pressure is
-        // bounded by the yield pressure: the damper stands for the soil's rate effects (the
-        // radiation of the elastic contact), and a soil at most doubles its strength by them.
-        // Unbounded, a track slamming back down (the dozer sliding back off a 30 degree bank,
-        // closing at 0.5 m/s) met 1.5-2 MPa of dashpot on soil yielding at 0.3-0.6 MPa, which
-        // threw its end up and pitched the dozer past 80 degrees. The implicit damper already
-        // keeps the dashpot below what stops the supported mass's normal motion in one substep,
-        // m |v_n| / (A h) per unit area, and a soil contact only pushes.
-        soilPressure = std::max(0.0, soilPressure + std::min(dashpot, yield));
-      const double pressure = soilPressure + rockPressure;
-      rowInContact[r] = 1;
-      patchPressure[static_cast<std::size_t>(r) * cols_ + c] = pressure;
-      patchSinkage[static_cast<std::size_t>(r) * cols_ + c] =
-          (grid.bekkerReference(i, j) - grid.height(i, j)) * cosTilt;
-
-      Eigen::Vector3d force = soilPressure * patchArea * terrainNormal(grid, i, j);
-      if (onBedrock) force += rockPressure * patchArea * bedrockNormal(grid, i, j);
-      out.normalLoad += pressure * patchArea;
-      out.force += force;
-      out.torque += (p - origin).cross(force);
-      out.contactArea += patchArea;
-    }
-    // Slip velocity of the belt against the ground at this row, track frame.
-    const Eigen::Vector3d rowPoint = track.pose * Eigen::Vector3d(xr, 0.0, 0.0);
-    const Eigen::Vector3d vRow = rot.transpose() * (track.linearVelocity +
-                                                    track.angularVelocity.cross(rowPoint - origin));
-    if (rowInContact[r]) slipVelocity[r] = Eigen::Vector2d(vRow.x() - track.beltSpeed, vRow.y());
-  }
-  transportShear(slipVelocity, rowInContact, track.beltSpeed, h);
+void TrackSoilContact::recordPressed(const HeightGrid& grid) {
   pressed_.clear();
-  for (std::size_t q = 0; q < patchCell.size(); ++q) {
-    const int k = patchCell[q];
-    if (k >= 0 && patchPressure[q] >= 0.0) pressed_.emplace_back(k, grid.height(k % grid.nx(), k / grid.nx()));
+  for (std::size_t q = 0; q < patchCell_.size(); ++q) {
+    const int k = patchCell_[q];
+    if (k >= 0 && patchPressure_[q] >= 0.0) pressed_.emplace_back(k, grid.height(k % grid.nx(), k / grid.nx()));
   }
   std::sort(pressed_.begin(), pressed_.end());
   pressed_.erase(std::unique(pressed_.begin(), pressed_.end()), pressed_.end());
+}
 
+Eigen::Vector3d TrackSoilContact::sidePointOf(const TrackState& track, const HeightGrid& grid,
+                                              double xr, double yc, const Eigen::Vector3d& p) const {
+  // First cell beside the track that no patch of it presses, on the patch's side: where soil
+  // squeezed out of this column goes. (Testing for a cell centre outside the contact rectangle
+  // picks the patch's own cell where an edge patch's cell centre lies beyond the track's side, up
+  // to dx/2 out: soil put back there raises the reference with it, and squeezed out again without
+  // moving it, it ratchets the sinkage and the yield pressure up every substep, to 5 MPa on the
+  // bank.)
+  const double side = 0.5 * width_;
+  const double sign = yc >= 0.0 ? 1.0 : -1.0;
+  Eigen::Vector3d sidePoint = p;
+  for (double offset = 0.5 * cellSize_;; offset += 0.5 * cellSize_) {
+    sidePoint = track.pose * Eigen::Vector3d(xr, sign * (side + offset), 0.0);
+    int si = 0, sj = 0;
+    if (!grid.cellAt(sidePoint.x(), sidePoint.y(), si, sj)) break;
+    if (!std::binary_search(cells_.begin(), cells_.end(), grid.index(si, sj))) break;
+  }
+  return sidePoint;
+}
+
+void TrackSoilContact::pressPatches(const TrackState& track, const Frame& f, HeightGrid& grid,
+                                    MassLedger& ledger, TrackContactResult& out) {
+  slipVelocity_.assign(rows_, Eigen::Vector2d::Zero());
+  rowInContact_.assign(rows_, 0);
+  patchPressure_.assign(static_cast<std::size_t>(rows_) * cols_, -1.0);
+  patchSinkage_.assign(patchPressure_.size(), 0.0);
+  sinkageSum_ = 0.0;
+  patchesInContact_ = 0;
+  for (int r = 0; r < rows_; ++r) {
+    const double xr = 0.5 * length_ - (r + 0.5) * rowPitch_;
+    for (int c = 0; c < cols_; ++c) pressPatch(track, f, r, c, grid, ledger, out);
+    // Slip velocity of the belt against the ground at this row, track frame.
+    const Eigen::Vector3d rowPoint = track.pose * Eigen::Vector3d(xr, 0.0, 0.0);
+    const Eigen::Vector3d vRow = f.rot.transpose() * (track.linearVelocity +
+                                                      track.angularVelocity.cross(rowPoint - f.origin));
+    if (rowInContact_[r]) slipVelocity_[r] = Eigen::Vector2d(vRow.x() - track.beltSpeed, vRow.y());
+  }
+}
+
+void TrackSoilContact::pressPatch(const TrackState& track, const Frame& f, int r, int c,
+                                  HeightGrid& grid, MassLedger& ledger, TrackContactResult& out) {
+  const double xr = 0.5 * length_ - (r + 0.5) * rowPitch_;
+  const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
+  const Eigen::Vector3d p = track.pose * Eigen::Vector3d(xr, yc, 0.0);
+  int i = 0, j = 0;
+  if (!grid.cellAt(p.x(), p.y(), i, j)) return;
+  const double plate = plateHeightAt(f, p, grid.cellCenter(i, j));
+  const double bed = grid.bedrock(i, j);
+  const double floor = std::max(plate, bed);  // the soil cannot be pressed below bedrock
+  double penetration = (grid.height(i, j) - floor) * f.cosTilt;
+  const bool onBedrock = plate < bed;
+  if (!(penetration > 0.0) && !onBedrock) return;
+  sinkageSum_ += (grid.bekkerReference(i, j) - plate) * f.cosTilt;
+  ++patchesInContact_;
+
+  double soilPressure = 0.0;
+  double yield = 0.0;  // Pa, Bekker's pressure at this sinkage: the soil carries no more
+  bool flowing = false;
+  if (penetration > 0.0 && onBedrock) {
+    // The plate has reached the rock: the penalty's deflection stands for a rigid floor, not
+    // a gap, so the soil left between plate and rock has no thickness to stay in and is
+    // squeezed out sideways, all of it. Kept as a film, it would carry Bekker's pressure at
+    // the full sinkage of the layer (for 5 cm of sand under 40 t, a fifth of the load) on a
+    // thickness of yield / k_e, a tenth of a millimetre: Bekker's law is a law of deep soil
+    // and holds for no layer thinner than its sinkage.
+    lowerSurface(i, j, penetration / f.cosTilt, sidePointOf(track, grid, xr, yc, p), grid, ledger);
+    penetration = 0.0;
+  }
+  if (penetration > 0.0) {
+    const double sinkage = (grid.bekkerReference(i, j) - floor) * f.cosTilt;
+    yield = bekkerK_ * std::pow(std::max(sinkage, 0.0), bekker_.n);
+    if (f.ke * penetration > yield) {
+      flowing = true;
+      // Plastic flow: the surface drops until the elastic part carries the yield pressure.
+      lowerSurface(i, j, (penetration - yield / f.ke) / f.cosTilt, sidePointOf(track, grid, xr, yc, p),
+                   grid, ledger);
+      penetration = std::max(0.0, grid.height(i, j) - floor) * f.cosTilt;
+    }
+    soilPressure = f.ke * penetration;
+  }
+  // Bedrock: a rigid floor, as stiff as the soil's elastic contact so that the stable
+  // substep stays the same; it pushes along its own normal.
+  double rockPressure = onBedrock ? f.ke * (bed - plate) * f.cosTilt : 0.0;
+  const Eigen::Vector3d vPoint = track.linearVelocity + track.angularVelocity.cross(p - f.origin);
+  const double dashpot = -f.dampCoeff * f.plateNormal.dot(vPoint);
+  if (onBedrock)
+    rockPressure = std::max(0.0, rockPressure + dashpot);
+  else
+    soilPressure = dampedSoilPressure(soilPressure, dashpot, yield, flowing);
+  const double pressure = soilPressure + rockPressure;
+  const std::size_t q = static_cast<std::size_t>(r) * cols_ + c;
+  rowInContact_[r] = 1;
+  patchPressure_[q] = pressure;
+  patchSinkage_[q] = (grid.bekkerReference(i, j) - grid.height(i, j)) * f.cosTilt;
+
+  Eigen::Vector3d force = soilPressure * f.patchArea * terrainNormal(grid, i, j);
+  if (onBedrock) force += rockPressure * f.patchArea * bedrockNormal(grid, i, j);
+  out.normalLoad += pressure * f.patchArea;
+  out.force += force;
+  out.torque += (p - f.origin).cross(force);
+  out.contactArea += f.patchArea;
+}
+
+double TrackSoilContact::dampedSoilPressure(double soilPressure, double dashpot, double yield,
+                                            bool flowing) {
+  // The dashpot acts on the rate at which the plate closes on the ground, its velocity along
+  // its own normal: sliding along its plane compresses nothing (fresh soil ahead is taken
+  // by the plastic branch), whereas the terrain normal, tilted on a slope or at a rut's edge,
+  // would turn the forward speed into a spurious damping pressure. It damps the floor where
+  // the track is on bedrock, else the soil. Where the soil flows this substep the pressure is
+  // Bekker's, rate-independent: the dashpot does not add to it. A plate trimmed by a small
+  // angle a and sliding at v closes on the soil at a v all along its length; the critical
+  // dashpot on that rate (3.3e6 Pa s/m x 0.03 m/s at a = 0.01 rad, 2.9 m/s) would carry the
+  // vehicle on a viscous pressure larger than the yield pressure and lift it out of its rut.
+  if (flowing) return std::clamp(soilPressure + dashpot, 0.0, yield);
+  // Below the yield the dashpot damps the elastic contact, but its part of the pressure is
+  // bounded by the yield pressure: the damper stands for the soil's rate effects (the
+  // radiation of the elastic contact), and a soil at most doubles its strength by them.
+  // Unbounded, a track slamming back down (the dozer sliding back off a 30 degree bank,
+  // closing at 0.5 m/s) met 1.5-2 MPa of dashpot on soil yielding at 0.3-0.6 MPa, which
+  // threw its end up and pitched the dozer past 80 degrees. The implicit damper already
+  // keeps the dashpot below what stops the supported mass's normal motion in one substep,
+  // m |v_n| / (A h) per unit area, and a soil contact only pushes.
+  return std::max(0.0, soilPressure + std::min(dashpot, yield));
+}
+
+Eigen::Vector3d TrackSoilContact::applyShear(const TrackState& track, const Frame& f,
+                                             TrackContactResult& out) const {
   // Shear, Janosi-Hanamoto on this substep's displacement, plus the radiation dashpot on its
   // rate, the sum bounded by the Mohr-Coulomb strength c + p tan(phi).
   Eigen::Vector3d localShear = Eigen::Vector3d::Zero();
   for (int r = 0; r < rows_; ++r) {
-    if (!rowInContact[r]) continue;
+    if (!rowInContact_[r]) continue;
     const double xr = 0.5 * length_ - (r + 0.5) * rowPitch_;
     const Eigen::Vector2d& jr = shear_[r];
     const double jNorm = jr.norm();
     const double mobilised = 1.0 - std::exp(-jNorm / bekker_.shearModulusK);
     const Eigen::Vector2d direction = jNorm > 0.0 ? Eigen::Vector2d(jr / jNorm) : Eigen::Vector2d::Zero();
     for (int c = 0; c < cols_; ++c) {
-      const double pressure = patchPressure[static_cast<std::size_t>(r) * cols_ + c];
+      const double pressure = patchPressure_[static_cast<std::size_t>(r) * cols_ + c];
       if (pressure < 0.0) continue;
       const double strength = bekker_.cohesion + pressure * tanPhi_;
       Eigen::Vector2d tau = -strength * mobilised * direction - shearDamping_ * shearRate_[r];
       const double magnitude = tau.norm();
       if (magnitude > strength) tau *= strength / magnitude;
-      const Eigen::Vector3d shearLocal(tau.x() * patchArea, tau.y() * patchArea, 0.0);
+      const Eigen::Vector3d shearLocal(tau.x() * f.patchArea, tau.y() * f.patchArea, 0.0);
       const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
       const Eigen::Vector3d p = track.pose * Eigen::Vector3d(xr, yc, 0.0);
-      const Eigen::Vector3d force = rot * shearLocal;
+      const Eigen::Vector3d force = f.rot * shearLocal;
       localShear += shearLocal;
       out.force += force;
-      out.torque += (p - origin).cross(force);
+      out.torque += (p - f.origin).cross(force);
     }
   }
+  return localShear;
+}
 
+void TrackSoilContact::applyCompactionResistance(const TrackState& track, const Frame& f, double h,
+                                                 const HeightGrid& grid, TrackContactResult& out) const {
   // Compaction resistance (Bekker), charged as the plastic work of making the rut per metre
   // travelled, which is how Bekker derives R_c. A strip of soil of width b passing under the
   // track is pressed, row after row, from the sinkage it arrived with to the deepest the plate
@@ -391,53 +443,45 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
   // The rut's leading wall is a vertical face of soil: it resists the travel over the ground,
   // horizontally, along the track's heading. Taken along the tilted track axis instead, on a
   // track pitched up a bank and sliding back, it pushes the track down into the ground.
-  const double vLong = (rot.transpose() * track.linearVelocity).x();
-  const Eigen::Vector3d heading(rot(0, 0), rot(1, 0), 0.0);
+  const Eigen::Vector3d heading(f.rot(0, 0), f.rot(1, 0), 0.0);
   const double headingNorm = heading.norm();
   const double vGround = headingNorm > 1e-6 ? track.linearVelocity.dot(heading) / headingNorm : 0.0;
   const double travel = vGround >= 0.0 ? 1.0 : -1.0;
   const double engaged = std::min(1.0, std::fabs(vGround) / kWallSpeedEps);
-  if (engaged > 0.0) {
-    const Eigen::Vector3d against = -travel * heading / headingNorm;
-    Eigen::Vector3d resistForce = Eigen::Vector3d::Zero(), resistTorque = Eigen::Vector3d::Zero();
-    double resistTotal = 0.0;
-    for (int c = 0; c < cols_; ++c) {
-      const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
-      const Eigen::Vector3d ahead =
-          track.pose * Eigen::Vector3d(travel * 0.5 * (length_ + rowPitch_), yc, 0.0);
-      int i = 0, j = 0;
-      double deepest = 0.0;  // m, deepest sinkage this strip has been pressed to so far
-      if (grid.cellAt(ahead.x(), ahead.y(), i, j))
-        deepest = std::max(0.0, (grid.bekkerReference(i, j) - grid.height(i, j)) * cosTilt);
-      for (int step = 0; step < rows_; ++step) {
-        const int r = travel > 0.0 ? step : rows_ - 1 - step;
-        const double sinkage = patchSinkage[static_cast<std::size_t>(r) * cols_ + c];
-        if (!(sinkage > deepest)) continue;
-        const double resistance = engaged * colPitch_ * wallWork(deepest, sinkage);
-        deepest = sinkage;
-        const double xr = 0.5 * length_ - (r + 0.5) * rowPitch_;
-        const Eigen::Vector3d q = track.pose * Eigen::Vector3d(xr, yc, 0.0);
-        const Eigen::Vector3d force = resistance * against;
-        resistTotal += resistance;
-        resistForce += force;
-        resistTorque += (q - origin).cross(force);
-      }
+  if (!(engaged > 0.0)) return;
+  const Eigen::Vector3d against = -travel * heading / headingNorm;
+  Eigen::Vector3d resistForce = Eigen::Vector3d::Zero(), resistTorque = Eigen::Vector3d::Zero();
+  double resistTotal = 0.0;
+  for (int c = 0; c < cols_; ++c) {
+    const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
+    const Eigen::Vector3d ahead =
+        track.pose * Eigen::Vector3d(travel * 0.5 * (length_ + rowPitch_), yc, 0.0);
+    int i = 0, j = 0;
+    double deepest = 0.0;  // m, deepest sinkage this strip has been pressed to so far
+    if (grid.cellAt(ahead.x(), ahead.y(), i, j))
+      deepest = std::max(0.0, (grid.bekkerReference(i, j) - grid.height(i, j)) * f.cosTilt);
+    for (int step = 0; step < rows_; ++step) {
+      const int r = travel > 0.0 ? step : rows_ - 1 - step;
+      const double sinkage = patchSinkage_[static_cast<std::size_t>(r) * cols_ + c];
+      if (!(sinkage > deepest)) continue;
+      const double resistance = engaged * colPitch_ * wallWork(deepest, sinkage);
+      deepest = sinkage;
+      const double xr = 0.5 * length_ - (r + 0.5) * rowPitch_;
+      const Eigen::Vector3d q = track.pose * Eigen::Vector3d(xr, yc, 0.0);
+      const Eigen::Vector3d force = resistance * against;
+      resistTotal += resistance;
+      resistForce += force;
+      resistTorque += (q - f.origin).cross(force);
     }
-    // The resistance opposes the travel and must not reverse it: applied explicitly, a force
-    // larger than the one that stops the supported mass within the substep, m |v| / h, would
-    // drive the track backwards and the next substep forwards again (a deep rut or a steep bank
-    // asks for more than that at low speed). Capped there, it is backward Euler on a rigid stop.
-    const double scale = std::min(1.0, supportedMass_ * std::fabs(vGround) / (h * resistTotal));
-    out.motionResistance = scale * resistTotal;
-    out.force += scale * resistForce;
-    out.torque += scale * resistTorque;
   }
-
-  out.meanSinkage = patchesInContact > 0 ? sinkageSum / patchesInContact : 0.0;
-  out.shearForce = localShear.x();
-  const double groundSpeed = vLong;
-  out.slip = std::fabs(track.beltSpeed) > kStillBelt ? 1.0 - groundSpeed / track.beltSpeed : 0.0;
-  return out;
+  // The resistance opposes the travel and must not reverse it: applied explicitly, a force
+  // larger than the one that stops the supported mass within the substep, m |v| / h, would
+  // drive the track backwards and the next substep forwards again (a deep rut or a steep bank
+  // asks for more than that at low speed). Capped there, it is backward Euler on a rigid stop.
+  const double scale = std::min(1.0, supportedMass_ * std::fabs(vGround) / (h * resistTotal));
+  out.motionResistance = scale * resistTotal;
+  out.force += scale * resistForce;
+  out.torque += scale * resistTorque;
 }
 
 }  // namespace soil

@@ -113,6 +113,42 @@ class TrackSoilContact {
   void transportShear(const std::vector<Eigen::Vector2d>& slipVelocity,
                       const std::vector<char>& rowInContact, double beltSpeed, double h);
 
+  // The stages of step(), in their order.
+  struct Frame {  // what every stage of one substep reads
+    Eigen::Matrix3d rot;          // track frame axes in world
+    Eigen::Vector3d origin;       // m, track frame origin
+    Eigen::Vector3d plateNormal;  // the plate's normal (track +z), world
+    double cosTilt = 1.0;         // -, plate normal's z, bounded at kMaxTilt
+    double ke = 0.0;              // Pa/m, elastic stiffness
+    double patchArea = 0.0;       // m^2
+    double dampCoeff = 0.0;       // Pa s/m, the implicit damper's coefficient this substep
+  };
+  Frame frameOf(const TrackState& track, double h) const;
+  double plateHeightAt(const Frame& f, const Eigen::Vector3d& q, const Eigen::Vector2d& c) const;
+  Eigen::Vector3d patchPoint(const TrackState& track, int r, int c) const;  // world, sample point
+  // The cell under each patch (patchCell_) and their sorted set (cells_).
+  void locatePatches(const TrackState& track, const HeightGrid& grid);
+  // Soil that fell into the rut since the last substep fills it (see the design note).
+  void fillRuts(HeightGrid& grid) const;
+  // Normal pass: pressure, plastic flow and the normal force of every patch; the slip velocity
+  // of every row in contact.
+  void pressPatches(const TrackState& track, const Frame& f, HeightGrid& grid, MassLedger& ledger,
+                    TrackContactResult& out);
+  void pressPatch(const TrackState& track, const Frame& f, int r, int c, HeightGrid& grid,
+                  MassLedger& ledger, TrackContactResult& out);
+  // Soil pressure with the dashpot's part (Pa), bounded as the design note says.
+  static double dampedSoilPressure(double soilPressure, double dashpot, double yield, bool flowing);
+  // World point beside the track where soil squeezed out of a patch's column goes.
+  Eigen::Vector3d sidePointOf(const TrackState& track, const HeightGrid& grid, double xr, double yc,
+                              const Eigen::Vector3d& p) const;
+  // Remembers the surface of every pressed cell (pressed_) for the next substep's rut fill.
+  void recordPressed(const HeightGrid& grid);
+  // Janosi-Hanamoto shear of every patch in contact; returns the shear's sum in the track frame.
+  Eigen::Vector3d applyShear(const TrackState& track, const Frame& f, TrackContactResult& out) const;
+  // Bekker's compaction resistance, the plastic work of the rut per metre travelled.
+  void applyCompactionResistance(const TrackState& track, const Frame& f, double h,
+                                 const HeightGrid& grid, TrackContactResult& out) const;
+
   BekkerParams bekker_;
   SoilMaterial material_;
   double length_, width_, cellSize_, supportedMass_;
@@ -128,6 +164,15 @@ class TrackSoilContact {
   // (cell index, surface height in m) of every cell the track pressed in the last substep, sorted
   // by index: soil found above that height has fallen into the rut since (see step()).
   std::vector<std::pair<int, double>> pressed_;
+  // Scratch of one substep (rebuilt by every step(), not state).
+  std::vector<int> patchCell_;               // [rows * cols] cell index under each patch, -1: off the grid
+  std::vector<int> cells_;                   // sorted distinct cells of patchCell_
+  std::vector<Eigen::Vector2d> slipVelocity_;// [rows] m/s, belt against ground, track frame
+  std::vector<char> rowInContact_;           // [rows]
+  std::vector<double> patchPressure_;        // [rows * cols] Pa, < 0: not in contact
+  std::vector<double> patchSinkage_;         // [rows * cols] m, plastic sinkage after this substep's flow
+  double sinkageSum_ = 0.0;                  // m, over patches in contact
+  int patchesInContact_ = 0;
 };
 
 /// Bekker-Wong static sinkage (m) of a plate of width b (m) under pressure p (Pa):
