@@ -8,8 +8,10 @@ namespace soil {
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
-// Below this belt speed (m/s) slip is reported as 0: 1 - v/v_b is meaningless for a still belt.
-constexpr double kStillBelt = 1e-3;
+// m/s, the speed scale below which slip fades to 0 (belt and ground both nearly still): where
+// 1 - v / v_b would divide by a still belt. It is the resting vehicle's jitter bound that
+// kWallSpeedEps uses too, well under driving speeds.
+constexpr double kSlipSpeedFloor = 0.05;
 // deg, plate tilt beyond which sinkage is no longer measured along the plate's normal (a track on
 // its side); it only bounds the 1 / cos of the slope correction.
 constexpr double kMaxTiltDeg = 75.0;
@@ -41,6 +43,18 @@ Eigen::Vector3d bedrockNormal(const HeightGrid& grid, int i, int j) {
   return fieldNormal(grid, i, j, [&grid](int a, int b) { return grid.bedrock(a, b); });
 }
 }  // namespace
+
+double trackSlip(double beltSpeed, double groundSpeed) {
+  // Wong's slip, i = 1 - v / v_b, while the belt is the faster (driving), and his skid,
+  // i = v_b / v - 1, while the ground is (braking): both are (v_b - v) / max(|v_b|, |v|), signed
+  // along the faster of the two, so that reversing reads as forward does. A belt running one way
+  // while the ground moves the other is full slip (+1, driving) or a full skid (-1); the scale
+  // never falls below kSlipSpeedFloor, so slip goes to 0 continuously as both come to rest.
+  const double scale = std::max({std::fabs(beltSpeed), std::fabs(groundSpeed), kSlipSpeedFloor});
+  const double direction = std::fabs(beltSpeed) >= std::fabs(groundSpeed) ? (beltSpeed >= 0.0 ? 1.0 : -1.0)
+                                                                         : (groundSpeed >= 0.0 ? 1.0 : -1.0);
+  return std::clamp(direction * (beltSpeed - groundSpeed) / scale, -1.0, 1.0);
+}
 
 double bekkerSinkage(const BekkerParams& bekker, double width, double pressure) {
   if (!(pressure > 0.0)) return 0.0;
@@ -154,12 +168,31 @@ void TrackSoilContact::transportShear(const std::vector<Eigen::Vector2d>& slipVe
     const int r = forward ? step : n - 1 - step;
     const double distance = step == 0 ? 0.5 * rowPitch_ : rowPitch_;
     const double courant = speed * h / distance;
-    Eigen::Vector2d j = (shear_[r] + h * slipVelocity[r] + courant * upstream) / (1.0 + courant);
+    const Eigen::Vector2d carried = (shear_[r] + courant * upstream) / (1.0 + courant);
+    Eigen::Vector2d j = shearIncrement(carried, h * slipVelocity[r] / (1.0 + courant));
     if (!rowInContact[r]) j.setZero();  // a belt element off the ground carries no shear
     shearRate_[r] = rowInContact[r] ? Eigen::Vector2d((j - shear_[r]) / h) : Eigen::Vector2d::Zero();
     shear_[r] = j;
     upstream = j;
   }
+}
+
+Eigen::Vector2d TrackSoilContact::shearIncrement(const Eigen::Vector2d& j, const Eigen::Vector2d& dj) const {
+  // Janosi-Hanamoto is a loading curve: the stress follows it while the displacement grows.
+  // Soil sheared and then unloaded answers elastically, at the curve's initial stiffness
+  // (c + p tan phi) / K, as Wong's repetitive shear tests show (Wong, Terramechanics and Off-Road
+  // Vehicle Engineering, 2nd ed. 2010, sec. 2.6: the shear stress drops steeply on unloading and
+  // the plastic displacement stays); j then goes back only as far as that stress drop asks. Taken
+  // as an elastic displacement instead, a belt stopped after a metre of slip kept the full
+  // strength on it until the ground had moved a metre back: the parked machine crept, and the
+  // stored shear, larger than the driveline's force, spun a released belt up to 3.45 m/s.
+  if (!(j.dot(dj) < 0.0)) return j + dj;
+  const double k = bekker_.shearModulusK;
+  const double norm = j.norm();
+  const Eigen::Vector2d mobilised = (1.0 - std::exp(-norm / k)) / norm * j + dj / k;
+  const double m = std::min(mobilised.norm(), 1.0 - 1e-12);
+  if (!(m > 0.0)) return Eigen::Vector2d::Zero();
+  return (-k * std::log1p(-m) / m) * mobilised;
 }
 
 double TrackSoilContact::wallWork(double top, double bottom) const {
@@ -188,7 +221,7 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
   out.meanSinkage = patchesInContact_ > 0 ? sinkageSum_ / patchesInContact_ : 0.0;
   out.shearForce = localShear.x();
   const double groundSpeed = (f.rot.transpose() * track.linearVelocity).x();
-  out.slip = std::fabs(track.beltSpeed) > kStillBelt ? 1.0 - groundSpeed / track.beltSpeed : 0.0;
+  out.slip = trackSlip(track.beltSpeed, groundSpeed);
   return out;
 }
 

@@ -30,6 +30,9 @@
 //     small slip that law is a stiff spring in j (the vehicle rings on it at ~2.5 Hz); the soil's
 //     radiation dashpot rho V_s on the rate of j in the track frame damps it and is zero in steady
 //     slip; shear and dashpot together never exceed the Mohr-Coulomb strength c + p tan(phi).
+//     Janosi-Hanamoto is the loading curve; a shear increment against j unloads elastically at
+//     the curve's initial stiffness (c + p tan(phi)) / K (shearIncrement), so a stopped belt
+//     keeps no more stress than the soil's elastic recovery leaves.
 //   - compaction resistance: the plastic work of making the rut per metre travelled, charged row
 //     by row (each row pays b int p ds from the deepest sinkage ahead of it to its own), which
 //     sums to Bekker's R_c = b (kc / b + kphi) z^(n+1) / (n+1) for the rut depth z; it acts
@@ -69,7 +72,7 @@ struct TrackContactResult {
   Eigen::Vector3d torque = Eigen::Vector3d::Zero();  ///< N m, world, about the track frame origin
   double meanSinkage = 0.0;   ///< m, mean depth of the track bottom below the Bekker reference, over patches in contact
   double contactArea = 0.0;   ///< m^2, area of the patches in contact
-  double slip = 0.0;          ///< -, 1 - v_ground / v_belt (0 when the belt is nearly still)
+  double slip = 0.0;          ///< -, in [-1, 1]: trackSlip(belt speed, ground speed along the track)
   double shearForce = 0.0;    ///< N, longitudinal shear force along the track's +x (thrust)
   double normalLoad = 0.0;    ///< N, sum of the normal forces' magnitudes
   double motionResistance = 0.0;  ///< N, compaction resistance of the rut's leading wall (>= 0), against the travel
@@ -110,6 +113,9 @@ class TrackSoilContact {
   // Bekker pressure integrated over sinkage from `top` to `bottom` (m): the horizontal force per
   // unit width (N/m) of a face that presses soil from the one sinkage to the other.
   double wallWork(double top, double bottom) const;
+  // Shear displacement after an increment dj (m) from j (m): along Janosi-Hanamoto's curve while
+  // loading, elastic at its initial stiffness while unloading.
+  Eigen::Vector2d shearIncrement(const Eigen::Vector2d& j, const Eigen::Vector2d& dj) const;
   void transportShear(const std::vector<Eigen::Vector2d>& slipVelocity,
                       const std::vector<char>& rowInContact, double beltSpeed, double h);
 
@@ -174,6 +180,13 @@ class TrackSoilContact {
   double sinkageSum_ = 0.0;                  // m, over patches in contact
   int patchesInContact_ = 0;
 };
+
+/// Slip (-, in [-1, 1]) of a belt running at beltSpeed (m/s, + forward) over ground passing at
+/// groundSpeed (m/s, along the track's +x): Wong's slip 1 - v / v_b when the belt is the faster,
+/// his skid v_b / v - 1 when the ground is, signed along the faster one; +1 full slip (no ground
+/// progress, or the ground moving against the belt), -1 a locked belt sliding; defined for every
+/// speed, going to 0 as both fall below 0.05 m/s.
+double trackSlip(double beltSpeed, double groundSpeed);
 
 /// Bekker-Wong static sinkage (m) of a plate of width b (m) under pressure p (Pa):
 /// z = (p / (kc / b + kphi))^(1/n).

@@ -132,6 +132,7 @@ SceneConfig applyOverrides(SceneConfig scene, const RunOptions& o) {
     if (!std::isfinite(*o.duration) || *o.duration < 0.0)
       throw InputError("--duration", 0, "expected a duration in seconds >= 0");
     scene.sim.duration = *o.duration;
+    scene.sim.durationSet = true;
   }
   if (o.fps) {
     if (!std::isfinite(*o.fps) || *o.fps <= 0.0)
@@ -144,6 +145,11 @@ SceneConfig applyOverrides(SceneConfig scene, const RunOptions& o) {
       scene.output.height > 8192)
     throw InputError("--size", 0, "expected WxH with each side between 16 and 8192 pixels");
   return scene;
+}
+
+double runDuration(const SceneConfig& scene, const Replay& replay) {
+  if (scene.sim.durationSet || replay.events().empty()) return scene.sim.duration;
+  return replay.endTime() + kReplaySettle;
 }
 
 nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
@@ -174,7 +180,8 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
   std::unique_ptr<MetricsWriter> metrics;
   if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath);
 
-  const long totalSteps = static_cast<long>(std::llround(scene.sim.duration / scene.sim.step));
+  const double duration = runDuration(scene, replay);
+  const long totalSteps = static_cast<long>(std::llround(duration / scene.sim.step));
   const auto start = Clock::now();
   auto lastReport = start;
   const auto wall = [&start] { return std::chrono::duration<double>(Clock::now() - start).count(); };
@@ -201,7 +208,7 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
       if (options.progress && Clock::now() - lastReport > std::chrono::seconds(2)) {
         lastReport = Clock::now();
         const double w = wall();
-        log << "soilbox: t = " << sim.time() << " / " << scene.sim.duration << " s ("
+        log << "soilbox: t = " << sim.time() << " / " << duration << " s ("
             << (100 * sim.steps() / std::max(1L, totalSteps)) << "%), real-time factor "
             << (w > 0 ? sim.time() / w : 0.0) << std::endl;
       }

@@ -28,6 +28,15 @@ struct RunOptions {
   static constexpr int kMaxThreads = 64;
 };
 
+/// s, simulated time a run goes on after its replay's last event when neither the scene nor
+/// --duration sets a duration: long enough for a released machine to stop and the soil it moved
+/// to settle (the avalanche at the default step relaxes a berm's slope within about 2 s).
+inline constexpr double kReplaySettle = 5.0;
+
+/// Simulated time of a run: the scene's (or --duration's) duration when one of them set it, else
+/// the replay's last event plus kReplaySettle (a scene without a replay: the scene's default).
+double runDuration(const SceneConfig& scene, const Replay& replay);
+
 /// Applies the command-line overrides to the scene and checks them. Throws InputError.
 SceneConfig applyOverrides(SceneConfig scene, const RunOptions& options);
 

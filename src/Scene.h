@@ -27,7 +27,10 @@ enum class CameraMode { Follow, Fixed };
 struct SimulationSettings {
   double step = 1.0 / 60.0;           ///< s, fixed step h
   double maxVehicleSubstep = 1.0 / 240.0;  ///< s, upper bound of the vehicle substep h_v
-  double duration = 20.0;             ///< s, simulated time when the command line gives none
+  /// s, simulated time when the command line gives none; unless the scene sets it (or
+  /// --duration does), a run lasts as long as its replay plus kReplaySettle (runDuration()).
+  double duration = 20.0;
+  bool durationSet = false;           ///< the scene or --duration set duration
   Fidelity fidelity = Fidelity::Grid;
   Preset preset = Preset::Grid;       ///< the preset the knobs the scene leaves out come from
 };

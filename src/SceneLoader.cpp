@@ -316,6 +316,7 @@ void readSimulation(TableReader& r, SimulationSettings& s) {
   // Bounded so that step counts (duration / step, step / substep) stay far inside a long.
   r.number("step", s.step, interval(1e-6, false, 1.0, false, "s"));
   r.number("max_vehicle_substep", s.maxVehicleSubstep, interval(1e-6, false, 1.0, false, "s"));
+  s.durationSet = r.has("duration");
   r.number("duration", s.duration, interval(0.0, true, 1e6, false, "s"));
   r.finish();
 }

@@ -185,3 +185,27 @@ TEST(Cli, FidelityPresetKeepsTheScenesOwnKnobs) {
   EXPECT_DOUBLE_EQ(own["settings"]["max_vehicle_substep_s"].get<double>(), 1.0 / 120.0);
   EXPECT_EQ(runCli("run " + (d / "plain.toml").string() + " --fidelity fastest --duration 0.1 --quiet"), 2);
 }
+
+// Without --duration a run lasts as long as its replay plus the 5 s settle (a 40 s replay on the
+// default scene ran 20 s before); a scene's own duration and --duration still win.
+TEST(Cli, RunLastsAsLongAsItsReplayPlusTheSettle) {
+  const fs::path d = freshDir("duration");
+  std::ofstream(d / "short.keys") << "0.0 W down\n1.5 W up\n";
+  std::ofstream(d / "long.keys") << "0.0 S down\n0.5 S up\n24.0 SPACE down\n24.5 SPACE up\n";
+  const std::string base = "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\n"
+                           "origin_x = -2.0\norigin_y = -2.0\n";
+  std::ofstream(d / "plain.toml") << base;
+  std::ofstream(d / "own.toml") << base << "[simulation]\nduration = 2.0\n";
+  auto simTime = [&](const std::string& args, const std::string& name) {
+    EXPECT_EQ(runCli("run " + args + " --quiet --summary " + (d / name).string()), 0) << args;
+    return readJson(d / name)["sim_time_s"].get<double>();
+  };
+  const double h = 1.0 / 60.0;
+  EXPECT_NEAR(simTime((d / "plain.toml").string() + " --replay " + (d / "short.keys").string(), "a.json"), 6.5, 0.5 * h);
+  EXPECT_NEAR(simTime((d / "plain.toml").string() + " --replay " + (d / "long.keys").string(), "b.json"), 29.5, 0.5 * h);
+  EXPECT_NEAR(simTime((d / "own.toml").string() + " --replay " + (d / "long.keys").string(), "c.json"), 2.0, 0.5 * h);
+  EXPECT_NEAR(simTime((d / "plain.toml").string() + " --replay " + (d / "long.keys").string() + " --duration 1",
+                      "e.json"),
+              1.0, 0.5 * h);
+  EXPECT_NEAR(simTime((d / "plain.toml").string(), "f.json"), 20.0, 0.5 * h);  // no replay: 20 s
+}

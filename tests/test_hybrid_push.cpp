@@ -28,13 +28,11 @@ Replay pushReplay() { return Replay::parse(builtinPushReplay(), "<builtin push>"
 
 TEST(HybridPush, LedgerHoldsAndEveryParticleMergesOnceParked) {
   Simulation sim(hybridScene(), pushReplay());
-  // The replay ends at 15 s with the dozer stalled in its trench against the berm (the bank's
-  // cutting resistance). Its tracks then creep back over the ground it reworked at 1-3 cm/s (on
-  // untouched ground a parked dozer holds: 0.07 mm/s), and each time the creep shakes the blade
-  // past settle_speed it cuts a little and spawns a few spheres behind it. So the oracle is the
-  // soil of the push: every particle alive when the replay ends has merged 13 s later; the later
-  // ones are counted and printed.
-  const long parkedAt = std::lround(15.0 / sim.scene().sim.step);
+  // The push ends at 10 s (throttle released, the blade lifted) with the dozer stalled in its
+  // trench against the berm (the bank's cutting resistance); it then brakes, backs out of its
+  // trench and parks at 15 s. The oracle is the soil of the push: every particle alive when the
+  // push ends has merged 18 s later; the later ones are counted and printed.
+  const long parkedAt = std::lround(10.0 / sim.scene().sim.step);
   const long n = std::lround(28.0 / sim.scene().sim.step);
   double worst = 0.0, worstPenetration = 0.0;
   std::vector<std::uint32_t> atParking;
@@ -58,12 +56,12 @@ TEST(HybridPush, LedgerHoldsAndEveryParticleMergesOnceParked) {
   for (std::uint32_t id : end) survivors += std::binary_search(atParking.begin(), atParking.end(), id);
   std::printf("hybrid push: spawned %d, merged %d, lifted %d, removed %d, cap hits %d, peak alive %d, "
               "worst drift %.2e, deepest particle bottom below the surface %.4f m, left the site "
-              "%.3f kg; alive at 15 s %zu, of them alive at 28 s %d; alive at 28 s %zu\n",
+              "%.3f kg; alive at 10 s %zu, of them alive at 28 s %d; alive at 28 s %zu\n",
               t.spawned, t.merged, t.lifted, t.removed, t.capHits, sim.peakParticles(), worst,
               worstPenetration, sim.ledger().leftDomain, atParking.size(), survivors, end.size());
   EXPECT_GT(t.spawned, 100) << "the push should turn cut soil into particles";
-  EXPECT_GT(atParking.size(), 100u) << "the berm should still be particles when the replay ends";
-  EXPECT_EQ(survivors, 0) << "particles of the push still alive after 13 s parked";
+  EXPECT_GT(atParking.size(), 100u) << "the berm should still be particles when the push ends";
+  EXPECT_EQ(survivors, 0) << "particles of the push still alive 18 s after it ended";
   // The berm stays on the site: before the bank's cutting load the dozer dug to bedrock and pushed
   // 178 t over the far edge. What still leaves is the odd sphere thrown from the stalled blade
   // (measured: one, 1.8 kg, of 7,057 spawned), bounded here at 0.1% of the spawned mass.

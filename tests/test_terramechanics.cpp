@@ -208,3 +208,68 @@ TEST(Terramechanics, StableSubstepFollowsContactStiffness) {
   EXPECT_NEAR(contact.damping() * 2.7 * 0.56, 2.0 * std::sqrt(bekker.elasticStiffness * 2.7 * 0.56 * 1e4),
               1e-6);
 }
+
+TEST(Terramechanics, SlipIsWongsSlipAndSkidWithinTheUnitRange) {
+  // Wong: slip 1 - v / v_b while the belt is the faster (driving), skid v_b / v - 1 while the
+  // ground is (braking); both within [-1, 1], for either direction of travel, and continuous
+  // through rest (they read 16.5, 4.1 and -6.0 near zero speeds before).
+  for (double vb = -4.0; vb <= 4.0; vb += 0.0625)
+    for (double v = -4.0; v <= 4.0; v += 0.0625) {
+      const double s = soil::trackSlip(vb, v);
+      ASSERT_GE(s, -1.0) << vb << " " << v;
+      ASSERT_LE(s, 1.0) << vb << " " << v;
+      if (vb * v > 0.0 && std::fabs(vb) >= std::fabs(v) && std::fabs(vb) > 0.05) {
+        EXPECT_NEAR(s, 1.0 - v / vb, 1e-12) << vb << " " << v;
+      }
+      if (vb * v > 0.0 && std::fabs(v) > std::fabs(vb) && std::fabs(v) > 0.05) {
+        EXPECT_NEAR(s, vb / v - 1.0, 1e-12) << vb << " " << v;
+      }
+      if (vb * v < 0.0) {
+        EXPECT_EQ(std::fabs(s), 1.0) << vb << " " << v;  // opposite ways: full
+      }
+    }
+  EXPECT_EQ(soil::trackSlip(0.0, 0.0), 0.0);
+  EXPECT_EQ(soil::trackSlip(2.9, 0.0), 1.0);   // spinning in place
+  EXPECT_EQ(soil::trackSlip(0.0, -1.0), -1.0); // locked belt sliding back
+  EXPECT_NEAR(soil::trackSlip(-2.0, -1.5), 0.25, 1e-12);  // reversing reads as forward
+  // Near rest it fades to 0 with the speeds: no jump at a still belt.
+  EXPECT_NEAR(soil::trackSlip(1e-3, -2e-3), -3e-3 / 0.05, 1e-12);  // signed along the ground
+}
+
+TEST(Terramechanics, ShearUnloadsElasticallyWhenTheSlipReverses) {
+  // A track spun at full slip (belt 2 m/s, ground still) for 2 s mobilises the soil's whole
+  // strength. Then the belt stops and the track moves forward, slowly, over the ground (the
+  // machine lurching as the thrust lets go): Janosi-Hanamoto is a loading curve, and unloading
+  // follows the curve's initial stiffness (c + p tan phi) / K (Wong's repetitive shear tests),
+  // so the thrust falls by about the share moved / K: half after K / 2, nearly all after K.
+  // Taken as an elastic displacement instead (the model before), j ~ i x ~ 1 m at the rear rows
+  // kept the full strength until the track had moved a metre.
+  const BekkerParams bekker;
+  const SoilMaterial material;
+  const double length = 2.7, width = 0.56, load = 98100.0, h = 1.0 / 240.0;
+  const double sinkage = soil::bekkerSinkage(bekker, width, load / (length * width));
+  HeightGrid grid = flatGrid(8.0, 3.0, 0.1, 2.0, 1800.0);
+  MassLedger ledger;
+  TrackSoilContact contact(bekker, material, length, width, grid.dx(), load / kGravity);
+  TrackState track;
+  track.pose.translation() = Eigen::Vector3d(3.0, 1.5, -sinkage);
+  track.beltSpeed = 2.0;
+  double full = 0.0;
+  for (int s = 0; s < 480; ++s) full = contact.step(track, h, grid, ledger).shearForce;
+  track.beltSpeed = 0.0;
+  const double speed = 0.005, k = bekker.shearModulusK;  // m/s: 1.2 mm per substep
+  track.linearVelocity = Eigen::Vector3d(speed, 0.0, 0.0);
+  double atHalf = 0.0, atOne = 0.0, x = 3.0;
+  for (int s = 1; x < 3.0 + k; ++s) {
+    x = 3.0 + speed * h * s;
+    track.pose.translation() = Eigen::Vector3d(x, 1.5, -sinkage);
+    const double f = contact.step(track, h, grid, ledger).shearForce;
+    if (x <= 3.0 + 0.5 * k) atHalf = f;
+    atOne = f;
+  }
+  std::printf("[unload] thrust at full slip %.0f N; after K/2 forward %.0f N (%.3f), after K %.0f N (%.3f)\n",
+              full, atHalf, atHalf / full, atOne, atOne / full);
+  EXPECT_GT(full, 0.9 * soil::wongThrust(bekker, length, width, load, 1.0));
+  EXPECT_NEAR(atHalf / full, 0.5, 0.1);
+  EXPECT_LT(std::fabs(atOne / full), 0.1);
+}

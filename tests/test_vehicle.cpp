@@ -432,3 +432,51 @@ TEST(Dozer, HullToolsMoveWithTheirBodiesAndTheirLoadsActOnThem) {
               loaded, loaded - free);
   EXPECT_NEAR(loaded - free, 40000.0, 0.005 * 40000.0);
 }
+
+// Released keys stop the belts, and a machine that spun its tracks at full slip comes to rest
+// where it is: pushed against a load larger than the soil's thrust (the blade stalled in a berm)
+// at full throttle, forward or in reverse, then the keys and the load let go. The shear the soil
+// stored unloads elastically within its modulus K (2 cm), so the machine moves no more than a
+// few K; before, the belts spun up to 3.45 m/s after release and the stored shear pushed the
+// machine along for as long as the slip had lasted.
+TEST(Dozer, BeltsStopAndTheMachineRestsWhenTheKeysAreReleased) {
+  const DozerSettings s;
+  for (const char* key : {"W", "S"}) {
+    Drive d(s, soil::SoilSettings{}, makeGrid(-10.0, 20.0, -5.0, 10.0, 0.0, 2.0));
+    const double h = 1.0 / 60.0, sign = key[0] == 'W' ? 1.0 : -1.0;
+    // A wall of 250 kN, above the ~107 kN thrust limit: as the blade's soil load does, it resists
+    // the travel into it and fades below 0.05 m/s of it, so it never pushes the machine away.
+    std::vector<soil::ToolLoad> loads(3);
+    for (int n = 0; n < 180; ++n) {
+      const double into = sign * d.dozer.telemetry().forwardSpeed;
+      loads[0].force = Eigen::Vector3d(-sign * 250e3 * std::clamp(into / 0.05, 0.0, 1.0), 0.0, 0.0);
+      d.dozer.setHullLoads(loads);
+      d.step(keys(key), h);
+    }
+    const vehicle::DozerTelemetry spun = d.dozer.telemetry();
+    d.dozer.setHullLoads(std::vector<soil::ToolLoad>(3));
+    double worstBelt = 0.0, beltRun = 0.0;  // m/s after 1 s; m the belts ran after release
+    Eigen::Vector3d released = spun.position;
+    for (int n = 0; n < 240; ++n) {
+      d.step(keys(""), h);
+      const vehicle::DozerTelemetry t = d.dozer.telemetry();
+      beltRun += 0.5 * (std::fabs(t.tracks[0].beltSpeed) + std::fabs(t.tracks[1].beltSpeed)) * h;
+      if (n == 59) released = t.position;
+      if (n >= 60)
+        for (const vehicle::TrackTelemetry& tr : t.tracks) worstBelt = std::max(worstBelt, std::fabs(tr.beltSpeed));
+    }
+    const vehicle::DozerTelemetry rest = d.dozer.telemetry();
+    const double moved = (rest.position - spun.position).head<2>().norm();
+    const double after = (rest.position - released).head<2>().norm();
+    std::printf("[release %s] slip %.3f %.3f at release; belts after 1 s <= %.2e m/s; moved %.4f m while "
+                "the belts ran down %.4f m (%.4f m in the last 3 s), speed %.2e m/s\n",
+                key, spun.tracks[0].slip, spun.tracks[1].slip, worstBelt, moved, beltRun, after,
+                rest.forwardSpeed);
+    EXPECT_GT(std::fabs(spun.tracks[0].slip), 0.9) << key;
+    EXPECT_LT(worstBelt, 1e-3) << key;
+    // The machine goes no further than its belts ran while the drive was cut, plus a few K.
+    EXPECT_LT(moved, beltRun + 5.0 * soil::BekkerParams{}.shearModulusK) << key;
+    EXPECT_LT(after, 0.01) << key;
+    EXPECT_LT(std::fabs(rest.forwardSpeed), 1e-3) << key;
+  }
+}

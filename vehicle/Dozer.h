@@ -42,7 +42,7 @@ struct BodyBox {
 
 struct TrackTelemetry {
   double beltSpeed = 0.0;    ///< m/s, + forward
-  double slip = 0.0;         ///< -, 1 - v_ground / v_belt (0 for a still belt)
+  double slip = 0.0;         ///< -, in [-1, 1], soil::trackSlip (Wong's slip and skid)
   double meanSinkage = 0.0;  ///< m, below the Bekker reference, over patches in contact
   double shearForce = 0.0;   ///< N, longitudinal soil shear on the track (+ = thrust)
 };
