@@ -181,7 +181,7 @@ Eigen::Vector2d TrackSoilContact::shearIncrement(const Eigen::Vector2d& j, const
   // Janosi-Hanamoto is a loading curve: the stress follows it while the displacement grows.
   // Soil sheared and then unloaded answers elastically, at the curve's initial stiffness
   // (c + p tan phi) / K, as Wong's repetitive shear tests show (Wong, Terramechanics and Off-Road
-  // Vehicle Engineering, 2nd ed. 2010, sec. 2.6: the shear stress drops steeply on unloading and
+  // Vehicle Engineering, 2nd ed. 2010, on repetitive shear loading: the shear stress drops steeply on unloading and
   // the plastic displacement stays); j then goes back only as far as that stress drop asks. Taken
   // as an elastic displacement instead, a belt stopped after a metre of slip kept the full
   // strength on it until the ground had moved a metre back: the parked machine crept, and the

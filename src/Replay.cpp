@@ -24,14 +24,54 @@ bool parseKey(const std::string& word, Key& key) {
   return false;
 }
 
-void apply(vehicle::KeyState& s, const KeyEvent& e) {
+// The continuous inputs: name, the range of the value, what the message calls it.
+struct InputSpec {
+  const char* name;
+  Input input;
+  double lo, hi;
+  const char* what;
+};
+constexpr InputSpec kInputs[] = {
+    {"THROTTLE", Input::Throttle, -1.0, 1.0, "a throttle in [-1, 1]"},
+    {"STEER", Input::Steer, -1.0, 1.0, "a steering in [-1, 1] (+ left)"},
+    {"BLADE", Input::Blade, -1.0, 1.0, "a blade rate in [-1, 1] (+ up)"},
+    {"HOLD", Input::Hold, -1.0, 1.0, "a hold depth in m in [-1, 1] (+ below the ground)"},
+};
+
+const InputSpec* inputNamed(const std::string& word) {
+  for (const InputSpec& s : kInputs)
+    if (word == s.name) return &s;
+  return nullptr;
+}
+
+// A finite number that is the whole word, or false.
+bool parseNumber(const std::string& word, double& value) {
+  std::size_t used = 0;
+  try {
+    value = std::stod(word, &used);
+  } catch (const std::exception&) {
+    return false;
+  }
+  return used == word.size() && std::isfinite(value);
+}
+
+// A key event leaves its axis to the keys again; BLADE and HOLD replace each other.
+void apply(vehicle::OperatorInput& in, const KeyEvent& e) {
+  vehicle::KeyState& s = in.keys;
+  switch (e.input) {
+    case Input::Throttle: in.throttle = e.value; return;
+    case Input::Steer: in.steer = e.value; return;
+    case Input::Blade: in.bladeRate = e.value; in.holdDepth.reset(); return;
+    case Input::Hold: in.holdDepth = e.value; in.bladeRate.reset(); return;
+    case Input::None: break;
+  }
   switch (e.key) {
-    case Key::W: s.forward = e.down; break;
-    case Key::S: s.backward = e.down; break;
-    case Key::A: s.left = e.down; break;
-    case Key::D: s.right = e.down; break;
-    case Key::Q: s.bladeUp = e.down; break;
-    case Key::E: s.bladeDown = e.down; break;
+    case Key::W: s.forward = e.down; in.throttle.reset(); break;
+    case Key::S: s.backward = e.down; in.throttle.reset(); break;
+    case Key::A: s.left = e.down; in.steer.reset(); break;
+    case Key::D: s.right = e.down; in.steer.reset(); break;
+    case Key::Q: s.bladeUp = e.down; in.bladeRate.reset(); in.holdDepth.reset(); break;
+    case Key::E: s.bladeDown = e.down; in.bladeRate.reset(); in.holdDepth.reset(); break;
     case Key::Space: s.brake = e.down; break;
   }
 }
@@ -52,7 +92,8 @@ Replay Replay::parse(const std::string& text, const std::string& file) {
     std::string timeWord, keyWord, stateWord, extra;
     if (!(line >> timeWord)) continue;  // blank or comment-only line
     if (!(line >> keyWord >> stateWord) || (line >> extra))
-      throw InputError(file, lineNo, "expected '<time_s> <KEY> <down|up>', got '" + raw + "'");
+      throw InputError(file, lineNo,
+                       "expected '<time_s> <KEY> <down|up>' or '<time_s> <INPUT> <value>', got '" + raw + "'");
     KeyEvent e;
     e.line = lineNo;
     std::size_t used = 0;
@@ -67,9 +108,16 @@ Replay Replay::parse(const std::string& text, const std::string& file) {
     if (e.time < lastTime)
       throw InputError(file, lineNo, "times must never decrease: " + timeWord + " s comes after " +
                                          lastTimeWord + " s");
-    if (!parseKey(keyWord, e.key))
-      throw InputError(file, lineNo, "unknown key '" + keyWord + "' (expected W, S, A, D, Q, E or SPACE)");
-    if (stateWord == "down") e.down = true;
+    if (const InputSpec* spec = inputNamed(keyWord)) {
+      e.input = spec->input;
+      if (!parseNumber(stateWord, e.value) || e.value < spec->lo || e.value > spec->hi)
+        throw InputError(file, lineNo, std::string("expected ") + spec->what + " after " + spec->name +
+                                           ", got '" + stateWord + "'");
+    } else if (!parseKey(keyWord, e.key)) {
+      throw InputError(file, lineNo,
+                       "unknown key '" + keyWord +
+                           "' (expected W, S, A, D, Q, E or SPACE, or THROTTLE, STEER, BLADE or HOLD)");
+    } else if (stateWord == "down") e.down = true;
     else if (stateWord == "up") e.down = false;
     else throw InputError(file, lineNo, "expected 'down' or 'up', got '" + stateWord + "'");
     lastTime = e.time;
@@ -91,13 +139,15 @@ Replay Replay::load(const std::string& path) {
   return parse(ss.str(), path);
 }
 
-vehicle::KeyState Replay::stateAt(double t) const {
-  vehicle::KeyState s;
+vehicle::KeyState Replay::stateAt(double t) const { return inputAt(t).keys; }
+
+vehicle::OperatorInput Replay::inputAt(double t) const {
+  vehicle::OperatorInput in;
   for (const KeyEvent& e : events_) {
     if (e.time > t) break;
-    apply(s, e);
+    apply(in, e);
   }
-  return s;
+  return in;
 }
 
 const char* builtinPushReplay() { return embedded::kPushReplay; }

@@ -68,7 +68,7 @@ void Simulation::step() {
   if (dozer_) {
     {
       StageTimer timer(profile_, Stage::Controls);
-      vehicle::updateControls(controls_, replay_.stateAt(t), *scene_.dozer, h);
+      vehicle::updateControls(controls_, replay_.inputAt(t), *scene_.dozer, h);
     }
     {
       StageTimer timer(profile_, Stage::Vehicle);

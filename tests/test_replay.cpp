@@ -134,3 +134,60 @@ TEST(Replay, ErrorsNameTheFileAndLine) {
     EXPECT_NE(std::string(e.what()).find("is a folder"), std::string::npos) << e.what();
   }
 }
+
+// The continuous inputs: THROTTLE, STEER and BLADE take their axis from its keys, HOLD takes the
+// blade; a key of the axis (down or up) hands it back, BLADE and HOLD replace each other.
+TEST(Replay, ContinuousInputsTakeTheirAxisUntilAKeyTakesItBack) {
+  const Replay r = Replay::parse(
+      "0 THROTTLE 0.5\n0 STEER -0.25\n1 HOLD 0.1\n2 W down\n3 BLADE -0.5\n4 HOLD 0.2\n"
+      "5 Q down\n5.5 Q up\n6 A down\n",
+      "c.keys");
+  ASSERT_EQ(r.events().size(), 9u);
+  EXPECT_EQ(r.events()[0].input, Input::Throttle);
+  EXPECT_EQ(r.events()[0].value, 0.5);
+  EXPECT_EQ(r.events()[2].input, Input::Hold);
+  EXPECT_EQ(r.events()[6].input, Input::None);
+  const vehicle::OperatorInput at0 = r.inputAt(0.0), at1 = r.inputAt(1.0), at2 = r.inputAt(2.0);
+  EXPECT_EQ(at0.throttle.value_or(9), 0.5);
+  EXPECT_EQ(at0.steer.value_or(9), -0.25);
+  EXPECT_FALSE(at0.holdDepth || at0.bladeRate);
+  EXPECT_EQ(at1.holdDepth.value_or(9), 0.1);
+  EXPECT_FALSE(at2.throttle);  // W took the throttle back
+  EXPECT_TRUE(at2.keys.forward);
+  EXPECT_EQ(at2.steer.value_or(9), -0.25);
+  const vehicle::OperatorInput at3 = r.inputAt(3.0), at4 = r.inputAt(4.0), at5 = r.inputAt(5.0);
+  EXPECT_EQ(at3.bladeRate.value_or(9), -0.5);
+  EXPECT_FALSE(at3.holdDepth);  // BLADE replaced the hold
+  EXPECT_EQ(at4.holdDepth.value_or(9), 0.2);
+  EXPECT_FALSE(at4.bladeRate);  // and HOLD the blade rate
+  EXPECT_FALSE(at5.holdDepth);  // a blade key took the blade back
+  EXPECT_TRUE(at5.keys.bladeUp);
+  EXPECT_FALSE(r.inputAt(5.5).holdDepth);
+  EXPECT_FALSE(r.inputAt(6.0).steer);
+  EXPECT_TRUE(r.stateAt(6.0).left);
+  EXPECT_EQ(r.endTime(), 6.0);
+}
+
+// The controls follow the values at their rates: THROTTLE 0.5 ramps to half throttle, the brake
+// still cuts it, HOLD hands the lift to the dozer (the lever rests at 0).
+TEST(Replay, ControlsFollowContinuousInputs) {
+  const vehicle::DozerSettings s;
+  vehicle::Controls c;
+  vehicle::OperatorInput in;
+  in.throttle = 0.5;
+  in.steer = -1.0;
+  in.bladeRate = 0.25;
+  for (int k = 0; k < 120; ++k) vehicle::updateControls(c, in, s, 1.0 / 60.0);
+  EXPECT_NEAR(c.throttle, 0.5, 1e-12);
+  EXPECT_NEAR(c.steer, -1.0, 1e-12);
+  EXPECT_NEAR(c.bladeLift, 0.25, 1e-12);
+  EXPECT_FALSE(c.hold);
+  in.keys.brake = true;
+  in.bladeRate.reset();
+  in.holdDepth = 0.1;
+  for (int k = 0; k < 120; ++k) vehicle::updateControls(c, in, s, 1.0 / 60.0);
+  EXPECT_EQ(c.throttle, 0.0);
+  EXPECT_TRUE(c.hold);
+  EXPECT_EQ(c.holdDepth, 0.1);
+  EXPECT_EQ(c.bladeLift, 0.0);
+}

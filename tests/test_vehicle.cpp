@@ -5,8 +5,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
+#include "soil/Excavation.h"
 #include "vehicle/Dozer.h"
 
 using soil::GridSpec;
@@ -479,4 +481,49 @@ TEST(Dozer, BeltsStopAndTheMachineRestsWhenTheKeysAreReleased) {
     EXPECT_LT(after, 0.01) << key;
     EXPECT_LT(std::fabs(rest.forwardSpeed), 1e-3) << key;
   }
+}
+
+// The blade's depth hold (a replay's HOLD) works as grade control: the cutting edge stays at the
+// asked depth below the ground over 10 m of cutting, on flat ground and up and down a 5 degree
+// slope, with the grid-mode excavation cutting and pushing the berm (the load pitches the machine
+// and its tracks run into the cut), at THROTTLE 0.5 (1.45 m/s, a dozing speed). Oracle: the
+// ground as it was, z = x tan(slope), under the edge, minus the depth; allowed 2 cm, once the
+// edge has reached the depth (after 3 m). (At full throttle, 2.9 m/s, the edge dips up to 4 cm
+// where the machine tips into its own cut: the lift's 0.35 m/s cannot follow. At 0.15 m the
+// berm grows past the thrust the soil gives within 10 m and the machine stalls.)
+TEST(Dozer, DepthHoldKeepsTheEdgeAtItsDepthOnFlatGroundAndOnASlope) {
+  const DozerSettings s;
+  for (double slopeDeg : {0.0, 5.0, -5.0})
+    for (double depth : {0.05, 0.1}) {
+      Drive d(s, soil::SoilSettings{}, makeGrid(-6.0, 30.0, -5.0, 10.0, slopeDeg, 2.0));
+      soil::GridExcavator excavator(soil::SoilSettings{});
+      const double h = 1.0 / 60.0, rise = std::tan(slopeDeg * 3.14159265358979323846 / 180.0);
+      vehicle::OperatorInput in;
+      in.throttle = 0.5;  // 1.45 m/s, a dozing speed
+      in.holdDepth = depth;
+      double worst = 0.0, startX = 0.0, meanErr = 0.0, travelled = 0.0;
+      int samples = 0;
+      for (int n = 0; n < 1200 && travelled < 13.0; ++n) {
+        vehicle::updateControls(d.controls, in, s, h);
+        d.dozer.advance(h, kMaxSubstep, d.controls, d.grid, d.ledger);
+        const soil::ToolShape blade = d.dozer.bladeTool();
+        const soil::ExcavationStep cut = excavator.step(blade, d.grid, d.ledger, h);
+        d.dozer.setBladeLoad(cut.load);
+        const Eigen::Vector3d edge =
+            blade.pose * Eigen::Vector3d(blade.halfExtents.x(), 0.0, -blade.halfExtents.z());
+        if (n == 0) startX = edge.x();
+        travelled = edge.x() - startX;
+        if (travelled < 3.0) continue;
+        const double err = edge.z() - (rise * edge.x() - depth);
+        worst = std::max(worst, std::fabs(err));
+        meanErr += err;
+        ++samples;
+      }
+      std::printf("[hold] slope %+.0f deg, depth %.2f m: over %.1f m, edge error mean %+.4f m, worst %.4f m "
+                  "(%d steps), speed %.2f m/s\n",
+                  slopeDeg, depth, travelled - 3.0, meanErr / std::max(samples, 1), worst, samples,
+                  d.dozer.telemetry().forwardSpeed);
+      EXPECT_GE(travelled, 13.0) << slopeDeg << " " << depth;
+      EXPECT_LT(worst, 0.02) << slopeDeg << " " << depth;
+    }
 }

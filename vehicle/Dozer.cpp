@@ -246,13 +246,39 @@ void Dozer::advance(double h, double maxSubstep, const Controls& c, soil::Height
   const double hv = h / n;
   for (int k = 0; k < n; ++k) substep(hv, c, grid, ledger);
   lastSubsteps_ = n;
-  lastLiftCommand_ = c.bladeLift;
+  if (!c.hold) lastLiftCommand_ = c.bladeLift;
+  lastHold_ = c.hold;
 }
 
-void Dozer::driveBlade(double hv, const Controls& c) {
+double Dozer::holdLiftCommand(double depth, const soil::HeightGrid& grid) const {
   const DozerSettings& s = settings_;
-  // The lift speed follows the valve command at the hydraulic acceleration limit.
-  const double target = std::clamp(c.bladeLift, -1.0, 1.0) * s.bladeLiftSpeed;
+  const soil::ToolShape blade = bladeTool();
+  const Eigen::Vector3d edge = blade.pose * Eigen::Vector3d(blade.halfExtents.x(), 0.0, -blade.halfExtents.z());
+  const Eigen::Vector3d vEdge = blade.velocityAt(edge);
+  Eigen::Vector3d ahead = chassisBox(*world_).linear().col(0);
+  ahead.z() = 0.0;
+  if (!(ahead.norm() > 1e-6)) return 0.0;  // pointing straight up or down: no ground ahead to read
+  ahead.normalize();
+  const Eigen::Vector3d near = edge + s.holdLookahead * ahead;
+  const Eigen::Vector3d far = near + s.holdBaseline * ahead;
+  const double zNear = grid.surfaceHeightAt(near.x(), near.y());
+  const double slope = (grid.surfaceHeightAt(far.x(), far.y()) - zNear) / s.holdBaseline;
+  const double target = zNear - slope * s.holdLookahead - depth;  // m, world z asked of the edge
+  // The edge rises at the lift speed plus what the body's pitch and heave give it; the lift
+  // supplies the rest of the rate asked: the error over the time constant plus the ground's own
+  // rise under the travel (slope times the edge's speed along the heading).
+  const double fromBody = vEdge.z() - liftSpeed_;
+  const double rate = (target - edge.z()) / s.holdTimeConstant + slope * vEdge.dot(ahead) - fromBody;
+  return std::clamp(rate / s.bladeLiftSpeed, -1.0, 1.0);
+}
+
+void Dozer::driveBlade(double hv, const Controls& c, const soil::HeightGrid& grid) {
+  const DozerSettings& s = settings_;
+  // The lift speed follows the valve command at the hydraulic acceleration limit; the depth
+  // hold opens the valve itself.
+  const double command = c.hold ? holdLiftCommand(c.holdDepth, grid) : std::clamp(c.bladeLift, -1.0, 1.0);
+  if (c.hold) lastLiftCommand_ = command;
+  const double target = command * s.bladeLiftSpeed;
   liftSpeed_ = approach(liftSpeed_, target, s.bladeLiftAccel * hv);
   const double angle = kBulletHingeSign * world_->hinge->getHingeAngle();
   // d(edge height)/d(angle): the edge's horizontal reach from the pivot, kept away from zero.
@@ -267,7 +293,7 @@ void Dozer::driveBlade(double hv, const Controls& c) {
 void Dozer::substep(double hv, const Controls& c, soil::HeightGrid& grid, soil::MassLedger& ledger) {
   const DozerSettings& s = settings_;
   VehicleWorld& w = *world_;
-  driveBlade(hv, c);
+  driveBlade(hv, c, grid);
 
   const double steer = std::clamp(c.steer, -1.0, 1.0) * s.steerRatio;
   const double throttle = std::clamp(c.throttle, -1.0, 1.0);
@@ -372,6 +398,7 @@ DozerTelemetry Dozer::telemetry() const {
   t.bladeEdgeHeight = edge.z();
   t.bladeEdgeRelative = (chassis.inverse() * edge).z() + settings_.chassisHeight;
   t.bladeLiftCommand = lastLiftCommand_;
+  t.bladeHold = lastHold_;
   t.substeps = lastSubsteps_;
   return t;
 }

@@ -57,6 +57,7 @@ struct DozerTelemetry {
   double bladeEdgeHeight = 0.0;    ///< m, world z of the cutting edge's midpoint
   double bladeEdgeRelative = 0.0;  ///< m, cutting edge above the track bottom (dozer frame)
   double bladeLiftCommand = 0.0;   ///< -, [-1, 1], the lift command of the last advance
+  bool bladeHold = false;          ///< the depth hold set the lift in the last advance
   int substeps = 0;                ///< substeps used in the last advance
 };
 
@@ -103,7 +104,10 @@ class Dozer {
 
  private:
   void substep(double hv, const Controls& c, soil::HeightGrid& grid, soil::MassLedger& ledger);
-  void driveBlade(double hv, const Controls& c);
+  void driveBlade(double hv, const Controls& c, const soil::HeightGrid& grid);
+  // Valve command ([-1, 1]) of the depth hold: the cutting edge to `depth` (m) below the ground
+  // ahead (see DozerSettings::holdLookahead).
+  double holdLiftCommand(double depth, const soil::HeightGrid& grid) const;
   double edgeHeightAt(double angle) const;  // m, cutting edge above track bottom at hinge angle
 
   DozerSettings settings_;
@@ -113,6 +117,7 @@ class Dozer {
   std::array<soil::TrackContactResult, 2> lastContact_{};
   double liftSpeed_ = 0.0;   // m/s, cutting-edge speed the hydraulics currently deliver
   double lastLiftCommand_ = 0.0;
+  bool lastHold_ = false;
   int lastSubsteps_ = 0;
   soil::ToolLoad bladeLoad_;
   std::array<soil::ToolLoad, 3> hullLoads_{};  // chassis, left track, right track

@@ -25,6 +25,8 @@ std::string validate(const DozerSettings& s) {
     return "vehicle.blade_min_height must be a number below blade_max_height (m)";
   if (!positive(s.bladeLiftSpeed) || !positive(s.bladeLiftAccel) || !positive(s.bladeLiftMaxTorque))
     return "vehicle blade lift speed, acceleration and torque must be positive";
+  if (!positive(s.holdLookahead) || !positive(s.holdBaseline) || !positive(s.holdTimeConstant))
+    return "vehicle blade hold look-ahead, baseline and time constant must be positive";
   if (!positive(s.maxBeltSpeed) || !positive(s.maxReverseSpeed))
     return "vehicle.max_speed and max_reverse_speed must be positive (m/s)";
   if (!positive(s.enginePower) || !positive(s.maxTractiveForce) || !positive(s.beltInertiaMass))

@@ -42,6 +42,15 @@ struct DozerSettings {
   double bladeLiftSpeed = 0.35;     ///< m/s, hydraulic cutting-edge speed at full command
   double bladeLiftAccel = 1.5;      ///< m/s^2, how fast the lift speed follows the command
   double bladeLiftMaxTorque = 6e5;  ///< N m, lift cylinder limit about the arm pivot
+  // Blade depth hold (a replay's HOLD): a grade control that reads the ground at two points
+  // ahead of the cutting edge, on the machine's heading, and sets the edge at the asked depth
+  // below the line through them (on a uniform slope, exactly the ground under the edge). The
+  // nearer point lies beyond the berm a full blade pushes (a 1.3 m pile at a 33 degree repose
+  // runs out about 2 m ahead of the moldboard); the time constant is several substeps and
+  // shorter than the hydraulics' 0.23 s to full speed (design choices, not measured figures).
+  double holdLookahead = 3.0;       ///< m, nearer ground sample ahead of the cutting edge
+  double holdBaseline = 1.0;        ///< m, from the nearer ground sample to the farther one
+  double holdTimeConstant = 0.15;   ///< s, the edge's height error closes at error / this
 
   // Driveline (per track).
   double maxBeltSpeed = 2.9;        ///< m/s, top forward speed (about 10.5 km/h)
