@@ -159,3 +159,33 @@ TEST(Simulation, TheDozersWorkDoesNotDependOnTheSiteSize) {
     for (int i = 0; i < small.grid().nx(); ++i)
       ASSERT_EQ(small.grid().mass(i, j), large.grid().mass(i, j)) << "cell " << i << ", " << j;
 }
+
+// Out of the trap it digs (the case): the blade held 8 cm below the tracks dives along its
+// own cut, the dozer stalls against the berm and spins its tracks at full slip for 5 s in a
+// 0.7 m deep slot; then the blade is raised and full reverse is held for 3 s. A 20 t crawler on
+// dry sand backs out of that at a small slip: behind it lies its own slot, and the soil gives
+// c A + W tan(phi) = 0.54 W of thrust against the few per cent of W the rut's compaction and the
+// slot's entry ramp ask. Before the tracks' shear unloaded elastically, it moved back 0.14 m in
+// those 3 s while its tracks sank from 0.15 to 0.26 m: the forward shear stored at full slip held it.
+TEST(Simulation, DozerBacksOutOfTheCutItStalledIn) {
+  const Replay trap = Replay::parse(
+      "0.0 W down\n1.0 E down\n1.8 E up\n9.0 Q down\n9.6 Q up\n10.0 W up\n10.5 SPACE down\n"
+      "11.5 SPACE up\n12.0 S down\n15.0 S up\n",
+      "trap.keys");
+  Simulation sim(defaultScene(), trap);
+  runFor(sim, 9.0);
+  const vehicle::DozerTelemetry stalled = sim.dozer()->telemetry();
+  runFor(sim, 3.0);
+  const vehicle::DozerTelemetry before = sim.dozer()->telemetry();
+  runFor(sim, 3.0);
+  const vehicle::DozerTelemetry after = sim.dozer()->telemetry();
+  std::printf("[trap] stalled at x %.2f m, z %.3f m (chassis %.2f m below its start), slip %.3f %.3f; reverse 3 s: x %.2f -> "
+              "%.2f m, z %.3f m, speed %.2f m/s, slip %.3f %.3f, sinkage %.3f m\n",
+              stalled.position.x(), stalled.position.z(), 1.193 - stalled.position.z(),
+              stalled.tracks[0].slip, stalled.tracks[1].slip, before.position.x(), after.position.x(),
+              after.position.z(), after.forwardSpeed, after.tracks[0].slip, after.tracks[1].slip,
+              after.tracks[0].meanSinkage);
+  EXPECT_GT(stalled.tracks[0].slip, 0.9) << "the push should stall at full slip";
+  EXPECT_LT(after.position.x(), before.position.x() - 3.0) << "reverse should back it out of its cut";
+  EXPECT_LT(after.tracks[0].meanSinkage, 0.2);
+}

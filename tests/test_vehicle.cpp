@@ -527,3 +527,37 @@ TEST(Dozer, DepthHoldKeepsTheEdgeAtItsDepthOnFlatGroundAndOnASlope) {
       EXPECT_LT(worst, 0.02) << slopeDeg << " " << depth;
     }
 }
+
+// Out of the trap it digs: held by a wall it cannot push (250 kN, above the soil's thrust) at full
+// throttle for 6 s, the dozer spins its tracks at full slip in place; then, blade carried, full
+// reverse backs it out of that slip pit. The oracle is Wong's traction: on open ground behind it
+// the soil gives the full-slip thrust c A + W tan(phi) (0.54 W), and reversing needs only the
+// compaction resistance of its own rut, so a real 20 t crawler on dry sand backs out at a small
+// slip. (Before the shear unloaded elastically, the forward shear stored in the pit held it.)
+TEST(Dozer, BacksOutOfAPitItDugAtFullSlip) {
+  const DozerSettings s;
+  const double h = 1.0 / 60.0;
+  Drive d(s, soil::SoilSettings{}, makeGrid(-14.0, 28.0, -5.0, 10.0, 0.0, 2.0));
+  std::vector<soil::ToolLoad> loads(3);
+  for (int n = 0; n < 360; ++n) {
+    const double into = d.dozer.telemetry().forwardSpeed;
+    loads[0].force = Eigen::Vector3d(-250e3 * std::clamp(into / 0.05, 0.0, 1.0), 0.0, 0.0);
+    d.dozer.setHullLoads(loads);
+    d.step(keys("W"), h);
+  }
+  const vehicle::DozerTelemetry dug = d.dozer.telemetry();
+  d.dozer.setHullLoads(std::vector<soil::ToolLoad>(3));
+  double slipSum = 0.0;
+  for (int n = 0; n < 240; ++n) {
+    d.step(keys("S"), h);
+    if (n >= 180) slipSum += 0.5 * (d.dozer.telemetry().tracks[0].slip + d.dozer.telemetry().tracks[1].slip) / 60.0;
+  }
+  const vehicle::DozerTelemetry out = d.dozer.telemetry();
+  std::printf("[slip pit] after 6 s at slip %.3f: sinkage %.3f m, at x %.3f; 4 s of reverse: x %.3f, "
+              "speed %.2f m/s, slip %.3f in the last second\n",
+              dug.tracks[0].slip, dug.tracks[0].meanSinkage, dug.position.x(), out.position.x(),
+              out.forwardSpeed, slipSum);
+  EXPECT_GT(dug.tracks[0].slip, 0.9);
+  EXPECT_LT(out.position.x(), dug.position.x() - 6.0);
+  EXPECT_LT(slipSum, 0.2);
+}
