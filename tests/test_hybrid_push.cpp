@@ -1,4 +1,4 @@
-// Hybrid fidelity over the whole step on the default push: the ledger holds at every step, two
+// Hybrid fidelity over the whole step on the stalling push (below): the ledger holds at every step, two
 // runs are bit-identical, no particle ends inside the grid or below bedrock, and once the dozer has
 // backed off and parked every particle has settled and merged back into the grid.
 #include <gtest/gtest.h>
@@ -22,7 +22,15 @@ SceneConfig hybridScene() {
   return s;
 }
 
-Replay pushReplay() { return Replay::parse(builtinPushReplay(), "<builtin push>"); }
+// The stalling push (the default push before the operator's controls): forward at full
+// throttle with the blade held 8 cm below the tracks, so the blade dives along its cut and the
+// dozer stalls against its berm at full slip, lifts at 9 s, brakes and backs off 12-15 s. Its
+// heavy load and the berm it leaves are what these tests need.
+Replay pushReplay() {
+  return Replay::parse("0.0 W down\n1.0 E down\n1.8 E up\n9.0 Q down\n9.6 Q up\n10.0 W up\n"
+                       "10.5 SPACE down\n11.5 SPACE up\n12.0 S down\n15.0 S up\n",
+                       "<stalling push>");
+}
 
 }  // namespace
 

@@ -98,17 +98,19 @@ TEST(Replay, BuiltinPushIsTheAssetFileAndLoadsByItsPath) {
   const Replay builtin = Replay::load(kBuiltinPushReplayPath);
   const Replay file = Replay::load(path);
   ASSERT_EQ(builtin.events().size(), file.events().size());
-  // The push: forward from 0 s, blade down 1.0-1.8 s, lift 9.0-9.6 s, release W at 10 s,
-  // brake 10.5-11.5 s, reverse 12-15 s.
-  EXPECT_TRUE(builtin.stateAt(0.0).forward);
-  EXPECT_TRUE(builtin.stateAt(1.5).bladeDown);
-  EXPECT_FALSE(builtin.stateAt(2.0).bladeDown);
-  EXPECT_TRUE(builtin.stateAt(9.3).bladeUp);
-  EXPECT_FALSE(builtin.stateAt(10.2).forward);
-  EXPECT_TRUE(builtin.stateAt(11.0).brake);
-  EXPECT_TRUE(builtin.stateAt(13.0).backward);
-  EXPECT_FALSE(builtin.stateAt(15.0).backward);
-  EXPECT_EQ(builtin.endTime(), 15.0);
+  // The push: half throttle and a 0.10 m depth hold from 0 s, the carry at ground level from
+  // 6.5 s, the lift at 14.5 s, brake 16-17 s, reverse with an S-bend 17.5-26 s, brake, the second
+  // pass from 27.5 s, spilled at 42 s, brake at 43.5 s.
+  EXPECT_EQ(builtin.inputAt(0.0).throttle.value_or(9), 0.5);
+  EXPECT_EQ(builtin.inputAt(1.0).holdDepth.value_or(9), 0.10);
+  EXPECT_EQ(builtin.inputAt(7.0).holdDepth.value_or(9), 0.0);
+  EXPECT_EQ(builtin.inputAt(15.0).holdDepth.value_or(9), -0.5);
+  EXPECT_TRUE(builtin.stateAt(16.5).brake);
+  EXPECT_EQ(builtin.inputAt(18.0).throttle.value_or(9), -0.8);
+  EXPECT_EQ(builtin.inputAt(18.0).steer.value_or(9), 0.4);
+  EXPECT_EQ(builtin.inputAt(30.0).holdDepth.value_or(9), 0.10);
+  EXPECT_EQ(builtin.inputAt(44.0).throttle.value_or(9), 0.0);
+  EXPECT_EQ(builtin.endTime(), 44.5);
 }
 
 TEST(Replay, ErrorsNameTheFileAndLine) {
