@@ -453,6 +453,7 @@ Eigen::Vector3d TrackSoilContact::applyShear(const TrackState& track, const Fram
       const Eigen::Vector3d p = track.pose * Eigen::Vector3d(xr, yc, 0.0);
       const Eigen::Vector3d force = f.rot * shearLocal;
       localShear += shearLocal;
+      out.shearWorld += force;
       out.force += force;
       out.torque += (p - f.origin).cross(force);
     }
@@ -513,6 +514,7 @@ void TrackSoilContact::applyCompactionResistance(const TrackState& track, const 
   // asks for more than that at low speed). Capped there, it is backward Euler on a rigid stop.
   const double scale = std::min(1.0, supportedMass_ * std::fabs(vGround) / (h * resistTotal));
   out.motionResistance = scale * resistTotal;
+  out.resistanceWorld = scale * resistForce;
   out.force += scale * resistForce;
   out.torque += scale * resistTorque;
 }

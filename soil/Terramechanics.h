@@ -76,6 +76,8 @@ struct TrackContactResult {
   double shearForce = 0.0;    ///< N, longitudinal shear force along the track's +x (thrust)
   double normalLoad = 0.0;    ///< N, sum of the normal forces' magnitudes
   double motionResistance = 0.0;  ///< N, compaction resistance of the rut's leading wall (>= 0), against the travel
+  Eigen::Vector3d shearWorld = Eigen::Vector3d::Zero();       ///< N, world: the shear's part of force
+  Eigen::Vector3d resistanceWorld = Eigen::Vector3d::Zero();  ///< N, world: the compaction resistance's part
 };
 
 class TrackSoilContact {

@@ -34,7 +34,8 @@ MetricsWriter::MetricsWriter(const std::string& path) {
       "cut_depth_m,avalanche_cells,grid_mass_kg,particle_mass_kg,left_domain_kg,mass_drift_rel,"
       "substeps,particles_alive,particles_spawned,particles_merged,particle_ke_j,max_overlap_ratio,"
       "pgs_residual_mps,pgs_iterations,dem_contacts,blade_torque_x_nm,blade_torque_y_nm,"
-      "blade_torque_z_nm",
+      "blade_torque_z_nm,budget_thrust_n,budget_compaction_n,budget_bulldozing_n,budget_grade_n,"
+      "budget_blade_n,budget_hull_n,budget_inertia_n",
       file_);
   for (const char* stage : kStageNames) std::fprintf(file_, ",t_%s_s", stage);
   std::fputc('\n', file_);
@@ -55,7 +56,7 @@ void MetricsWriter::write(const Simulation& sim) {
   std::fprintf(file_,
                "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,"
                "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%.17g,%.17g,%.17g,%.6e,%d,%d,%d,%d,%.9g,%.6g,"
-               "%.6g,%d,%d,%.9g,%.9g,%.9g",
+               "%.6g,%d,%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g",
                sim.time(), d.position.x(), d.position.y(), d.position.z(), d.heading, d.forwardSpeed,
                d.yawRate, d.tracks[0].beltSpeed, d.tracks[1].beltSpeed, d.tracks[0].slip,
                d.tracks[1].slip, d.tracks[0].meanSinkage, d.tracks[1].meanSinkage, d.bladeEdgeHeight,
@@ -64,7 +65,9 @@ void MetricsWriter::write(const Simulation& sim) {
                r.gridMass, l.particleMass, l.leftDomain, r.massDrift, d.substeps,
                sim.dem() ? sim.dem()->particleCount() : 0, r.hybrid.spawned, r.hybrid.merged,
                r.dem.kineticEnergy, r.dem.maxOverlapRatio, r.dem.residual, r.dem.iterations,
-               r.dem.contacts, r.bladeLoad.torque.x(), r.bladeLoad.torque.y(), r.bladeLoad.torque.z());
+               r.dem.contacts, r.bladeLoad.torque.x(), r.bladeLoad.torque.y(), r.bladeLoad.torque.z(),
+               d.budget.thrust, d.budget.compaction, d.budget.bulldozing, d.budget.grade, d.budget.blade,
+               d.budget.hull, d.budget.inertia);
   for (double t : sim.profile().last) std::fprintf(file_, ",%.3e", t);
   std::fputc('\n', file_);
 }

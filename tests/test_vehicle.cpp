@@ -561,3 +561,57 @@ TEST(Dozer, BacksOutOfAPitItDugAtFullSlip) {
   EXPECT_LT(out.position.x(), dug.position.x() - 6.0);
   EXPECT_LT(slipSum, 0.2);
 }
+
+// The traction budget adds up: along the heading, the tracks' thrust, compaction and bulldozing
+// resistance, grade, the blade's and the hull's loads and the inertia term sum to zero (Newton's
+// second law for the four bodies; the joints' forces are internal). Over a push (grid-mode cut at
+// a 0.1 m depth hold), a stall (full throttle into a 250 kN wall) and a climb (15 degrees), every
+// step's sum stays within 2% of the step's largest term.
+TEST(Dozer, TractionBudgetSumsToZero) {
+  const DozerSettings s;
+  const double h = 1.0 / 60.0;
+  struct Case { const char* name; double slopeDeg; bool cut, wall; };
+  for (const Case& c : {Case{"push", 0.0, true, false}, Case{"stall", 0.0, false, true},
+                        Case{"climb", 15.0, false, false}}) {
+    Drive d(s, soil::SoilSettings{}, makeGrid(-6.0, 30.0, -5.0, 10.0, c.slopeDeg, 2.0));
+    soil::GridExcavator excavator(soil::SoilSettings{});
+    vehicle::OperatorInput in;
+    in.keys.forward = true;
+    if (c.cut) in.holdDepth = 0.1;
+    std::vector<soil::ToolLoad> loads(3);
+    double worst = 0.0, largestSeen = 0.0;
+    vehicle::TractionBudget mean;
+    const int steps = 300;
+    for (int n = 0; n < steps; ++n) {
+      if (c.wall) {
+        const double into = d.dozer.telemetry().forwardSpeed;
+        loads[0].force = Eigen::Vector3d(-250e3 * std::clamp(into / 0.05, 0.0, 1.0), 0.0, 0.0);
+        d.dozer.setHullLoads(loads);
+      }
+      vehicle::updateControls(d.controls, in, s, h);
+      d.dozer.advance(h, kMaxSubstep, d.controls, d.grid, d.ledger);
+      if (c.cut) d.dozer.setBladeLoad(excavator.step(d.dozer.bladeTool(), d.grid, d.ledger, h).load);
+      const vehicle::TractionBudget b = d.dozer.telemetry().budget;
+      const double largest = std::max({std::fabs(b.thrust), std::fabs(b.compaction), std::fabs(b.bulldozing),
+                                       std::fabs(b.grade), std::fabs(b.blade), std::fabs(b.hull),
+                                       std::fabs(b.inertia)});
+      worst = std::max(worst, std::fabs(b.residual()) / largest);
+      largestSeen = std::max(largestSeen, largest);
+      if (n >= steps - 60) {
+        mean.thrust += b.thrust / 60;
+        mean.compaction += b.compaction / 60;
+        mean.bulldozing += b.bulldozing / 60;
+        mean.grade += b.grade / 60;
+        mean.blade += b.blade / 60;
+        mean.hull += b.hull / 60;
+        mean.inertia += b.inertia / 60;
+      }
+    }
+    std::printf("[budget %s] last second (kN): thrust %.1f compaction %.1f bulldozing %.1f grade %.1f "
+                "blade %.1f hull %.1f inertia %.1f; worst |sum| / largest term %.2e\n",
+                c.name, mean.thrust / 1e3, mean.compaction / 1e3, mean.bulldozing / 1e3, mean.grade / 1e3,
+                mean.blade / 1e3, mean.hull / 1e3, mean.inertia / 1e3, worst);
+    EXPECT_LT(worst, 0.02) << c.name;
+    EXPECT_GT(largestSeen, 1e4) << c.name;
+  }
+}

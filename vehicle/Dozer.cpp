@@ -244,7 +244,11 @@ void Dozer::advance(double h, double maxSubstep, const Controls& c, soil::Height
   const double limit = std::min(maxSubstep, stableSubstep());
   const int n = std::max(1, static_cast<int>(std::ceil(h / limit - 1e-9)));
   const double hv = h / n;
+  budget_ = TractionBudget{};
   for (int k = 0; k < n; ++k) substep(hv, c, grid, ledger);
+  for (double* term : {&budget_.thrust, &budget_.compaction, &budget_.bulldozing, &budget_.grade,
+                       &budget_.blade, &budget_.hull, &budget_.inertia})
+    *term /= n;
   lastSubsteps_ = n;
   if (!c.hold) lastLiftCommand_ = c.bladeLift;
   lastHold_ = c.hold;
@@ -295,6 +299,18 @@ void Dozer::substep(double hv, const Controls& c, soil::HeightGrid& grid, soil::
   VehicleWorld& w = *world_;
   driveBlade(hv, c, grid);
 
+  // The force balance along the heading: the external forces this substep, and the momentum.
+  const Eigen::Vector3d ahead = chassisBox(w).linear().col(0);
+  auto momentum = [&w]() {
+    Eigen::Vector3d p = Eigen::Vector3d::Zero();
+    for (const auto& b : w.bodies()) p += toEigen(b->getLinearVelocity()) / b->getInvMass();
+    return p;
+  };
+  const Eigen::Vector3d momentumBefore = momentum();
+  budget_.grade += -kGravity * totalMass() * ahead.z();
+  budget_.blade += bladeLoad_.force.dot(ahead);
+  for (const soil::ToolLoad& l : hullLoads_) budget_.hull += l.force.dot(ahead);
+
   const double steer = std::clamp(c.steer, -1.0, 1.0) * s.steerRatio;
   const double throttle = std::clamp(c.throttle, -1.0, 1.0);
   for (int k = 0; k < 2; ++k) {
@@ -309,6 +325,9 @@ void Dozer::substep(double hv, const Controls& c, soil::HeightGrid& grid, soil::
     state.beltSpeed = beltSpeed_[k];
     const soil::TrackContactResult r = contacts_[k].step(state, hv, grid, ledger);
     lastContact_[k] = r;
+    budget_.thrust += r.shearWorld.dot(ahead);
+    budget_.compaction += r.resistanceWorld.dot(ahead);
+    budget_.bulldozing += (r.force - r.shearWorld - r.resistanceWorld).dot(ahead);
     body->applyCentralForce(toBt(r.force));
     body->applyTorque(toBt(Eigen::Vector3d(r.torque + arm.cross(r.force))));
 
@@ -337,6 +356,7 @@ void Dozer::substep(double hv, const Controls& c, soil::HeightGrid& grid, soil::
     w.tracks[k]->applyTorque(toBt(hullLoads_[1 + k].torque));
   }
   w.world().stepSimulation(hv, 0);
+  budget_.inertia -= (momentum() - momentumBefore).dot(ahead) / hv;
 }
 
 soil::ToolShape Dozer::bladeTool() const {
@@ -399,6 +419,7 @@ DozerTelemetry Dozer::telemetry() const {
   t.bladeEdgeRelative = (chassis.inverse() * edge).z() + settings_.chassisHeight;
   t.bladeLiftCommand = lastLiftCommand_;
   t.bladeHold = lastHold_;
+  t.budget = budget_;
   t.substeps = lastSubsteps_;
   return t;
 }

@@ -47,6 +47,20 @@ struct TrackTelemetry {
   double shearForce = 0.0;   ///< N, longitudinal soil shear on the track (+ = thrust)
 };
 
+/// The machine's force balance along its heading (the chassis x axis), N, averaged over the last
+/// advance's substeps: every external force on the four bodies, and the rate of change of their
+/// momentum. Newton's second law makes them sum to zero, inertia included (see the test).
+struct TractionBudget {
+  double thrust = 0.0;       ///< the tracks' soil shear (Janosi-Hanamoto), + forward
+  double compaction = 0.0;   ///< the tracks' compaction resistance (Bekker R_c), <= 0 when driving
+  double bulldozing = 0.0;   ///< the tracks' normal pressure's part: rut walls, banks, slopes
+  double grade = 0.0;        ///< gravity, - m g sin(pitch): < 0 climbing
+  double blade = 0.0;        ///< the soil's load on the blade
+  double hull = 0.0;         ///< particle loads on the chassis and track frames (hybrid)
+  double inertia = 0.0;      ///< - d(momentum)/dt: the sum of the six above minus this is zero
+  double residual() const { return thrust + compaction + bulldozing + grade + blade + hull + inertia; }
+};
+
 struct DozerTelemetry {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< m, chassis centre
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();  ///< m/s, chassis centre, world
@@ -59,6 +73,7 @@ struct DozerTelemetry {
   double bladeLiftCommand = 0.0;   ///< -, [-1, 1], the lift command of the last advance
   bool bladeHold = false;          ///< the depth hold set the lift in the last advance
   int substeps = 0;                ///< substeps used in the last advance
+  TractionBudget budget;           ///< N, along the heading, averaged over the last advance
 };
 
 class VehicleWorld;
@@ -118,6 +133,7 @@ class Dozer {
   double liftSpeed_ = 0.0;   // m/s, cutting-edge speed the hydraulics currently deliver
   double lastLiftCommand_ = 0.0;
   bool lastHold_ = false;
+  TractionBudget budget_;  // accumulated over the current advance's substeps
   int lastSubsteps_ = 0;
   soil::ToolLoad bladeLoad_;
   std::array<soil::ToolLoad, 3> hullLoads_{};  // chassis, left track, right track
