@@ -14,3 +14,7 @@ target_link_libraries(dem-stability PRIVATE soil soilbox_flags)
 # Per-step cost and memory of scenes run side by side (tools/bench-site, tools/scaling).
 add_executable(scaling-probe ${PROJECT_SOURCE_DIR}/tools/scaling-probe/main.cpp)
 target_link_libraries(scaling-probe PRIVATE soilbox_core soilbox_flags)
+
+# Drawbar pull against slip of the default track, the soil model beside Wong (docs/drawbar.csv).
+add_executable(drawbar ${PROJECT_SOURCE_DIR}/tools/drawbar/main.cpp)
+target_link_libraries(drawbar PRIVATE soil soilbox_flags)
