@@ -30,6 +30,9 @@
 //     small slip that law is a stiff spring in j (the vehicle rings on it at ~2.5 Hz); the soil's
 //     radiation dashpot rho V_s on the rate of j in the track frame damps it and is zero in steady
 //     slip; shear and dashpot together never exceed the Mohr-Coulomb strength c + p tan(phi).
+//     Janosi-Hanamoto is the loading curve; a shear increment against j unloads elastically at
+//     the curve's initial stiffness (c + p tan(phi)) / K (shearIncrement), so a stopped belt
+//     keeps no more stress than the soil's elastic recovery leaves.
 //   - compaction resistance: the plastic work of making the rut per metre travelled, charged row
 //     by row (each row pays b int p ds from the deepest sinkage ahead of it to its own), which
 //     sums to Bekker's R_c = b (kc / b + kphi) z^(n+1) / (n+1) for the rut depth z; it acts
@@ -70,10 +73,12 @@ struct TrackContactResult {
   Eigen::Vector3d torque = Eigen::Vector3d::Zero();  ///< N m, world, about the track frame origin
   double meanSinkage = 0.0;   ///< m, mean depth of the track bottom below the Bekker reference, over patches in contact
   double contactArea = 0.0;   ///< m^2, area of the patches in contact
-  double slip = 0.0;          ///< -, 1 - v_ground / v_belt (0 when the belt is nearly still)
+  double slip = 0.0;          ///< -, in [-1, 1]: trackSlip(belt speed, ground speed along the track)
   double shearForce = 0.0;    ///< N, longitudinal shear force along the track's +x (thrust)
   double normalLoad = 0.0;    ///< N, sum of the normal forces' magnitudes
   double motionResistance = 0.0;  ///< N, compaction resistance of the rut's leading wall (>= 0), against the travel
+  Eigen::Vector3d shearWorld = Eigen::Vector3d::Zero();       ///< N, world: the shear's part of force
+  Eigen::Vector3d resistanceWorld = Eigen::Vector3d::Zero();  ///< N, world: the compaction resistance's part
 };
 
 class TrackSoilContact {
@@ -116,8 +121,47 @@ class TrackSoilContact {
   // Bekker pressure integrated over sinkage from `top` to `bottom` (m): the horizontal force per
   // unit width (N/m) of a face that presses soil from the one sinkage to the other.
   double wallWork(double top, double bottom) const;
+  // Shear displacement after an increment dj (m) from j (m): along Janosi-Hanamoto's curve while
+  // loading, elastic at its initial stiffness while unloading.
+  Eigen::Vector2d shearIncrement(const Eigen::Vector2d& j, const Eigen::Vector2d& dj) const;
   void transportShear(const std::vector<Eigen::Vector2d>& slipVelocity,
                       const std::vector<char>& rowInContact, double beltSpeed, double h);
+
+  // The stages of step(), in their order.
+  struct Frame {  // what every stage of one substep reads
+    Eigen::Matrix3d rot;          // track frame axes in world
+    Eigen::Vector3d origin;       // m, track frame origin
+    Eigen::Vector3d plateNormal;  // the plate's normal (track +z), world
+    double cosTilt = 1.0;         // -, plate normal's z, bounded at kMaxTilt
+    double ke = 0.0;              // Pa/m, elastic stiffness
+    double patchArea = 0.0;       // m^2
+    double dampCoeff = 0.0;       // Pa s/m, the implicit damper's coefficient this substep
+  };
+  Frame frameOf(const TrackState& track, double h) const;
+  double plateHeightAt(const Frame& f, const Eigen::Vector3d& q, const Eigen::Vector2d& c) const;
+  Eigen::Vector3d patchPoint(const TrackState& track, int r, int c) const;  // world, sample point
+  // The cell under each patch (patchCell_) and their sorted set (cells_).
+  void locatePatches(const TrackState& track, const HeightGrid& grid);
+  // Soil that fell into the rut since the last substep fills it (see the design note).
+  void fillRuts(HeightGrid& grid) const;
+  // Normal pass: pressure, plastic flow and the normal force of every patch; the slip velocity
+  // of every row in contact.
+  void pressPatches(const TrackState& track, const Frame& f, HeightGrid& grid, MassLedger& ledger,
+                    TrackContactResult& out);
+  void pressPatch(const TrackState& track, const Frame& f, int r, int c, HeightGrid& grid,
+                  MassLedger& ledger, TrackContactResult& out);
+  // Soil pressure with the dashpot's part (Pa), bounded as the design note says.
+  static double dampedSoilPressure(double soilPressure, double dashpot, double yield, bool flowing);
+  // World point beside the track where soil squeezed out of a patch's column goes.
+  Eigen::Vector3d sidePointOf(const TrackState& track, const HeightGrid& grid, double xr, double yc,
+                              const Eigen::Vector3d& p) const;
+  // Remembers the surface of every pressed cell (pressed_) for the next substep's rut fill.
+  void recordPressed(const HeightGrid& grid);
+  // Janosi-Hanamoto shear of every patch in contact; returns the shear's sum in the track frame.
+  Eigen::Vector3d applyShear(const TrackState& track, const Frame& f, TrackContactResult& out) const;
+  // Bekker's compaction resistance, the plastic work of the rut per metre travelled.
+  void applyCompactionResistance(const TrackState& track, const Frame& f, double h,
+                                 const HeightGrid& grid, TrackContactResult& out) const;
 
   BekkerParams bekker_;
   SoilMaterial material_;
@@ -134,7 +178,23 @@ class TrackSoilContact {
   // (cell index, surface height in m) of every cell the track pressed in the last substep, sorted
   // by index: soil found above that height has fallen into the rut since (see step()).
   std::vector<std::pair<int, double>> pressed_;
+  // Scratch of one substep (rebuilt by every step(), not state).
+  std::vector<int> patchCell_;               // [rows * cols] cell index under each patch, -1: off the grid
+  std::vector<int> cells_;                   // sorted distinct cells of patchCell_
+  std::vector<Eigen::Vector2d> slipVelocity_;// [rows] m/s, belt against ground, track frame
+  std::vector<char> rowInContact_;           // [rows]
+  std::vector<double> patchPressure_;        // [rows * cols] Pa, < 0: not in contact
+  std::vector<double> patchSinkage_;         // [rows * cols] m, plastic sinkage after this substep's flow
+  double sinkageSum_ = 0.0;                  // m, over patches in contact
+  int patchesInContact_ = 0;
 };
+
+/// Slip (-, in [-1, 1]) of a belt running at beltSpeed (m/s, + forward) over ground passing at
+/// groundSpeed (m/s, along the track's +x): Wong's slip 1 - v / v_b when the belt is the faster,
+/// his skid v_b / v - 1 when the ground is, signed along the faster one; +1 full slip (no ground
+/// progress, or the ground moving against the belt), -1 a locked belt sliding; defined for every
+/// speed, going to 0 as both fall below 0.05 m/s.
+double trackSlip(double beltSpeed, double groundSpeed);
 
 /// Bekker-Wong static sinkage (m) of a plate of width b (m) under pressure p (Pa):
 /// z = (p / (kc / b + kphi))^(1/n).

@@ -145,7 +145,7 @@ std::vector<soil::ToolLoad> Simulation::sceneToolLoads(double t, const soil::Too
 void Simulation::driveVehicle(double h, double t) {
   {
     StageTimer timer(profile_, Stage::Controls);
-    vehicle::updateControls(controls_, replay_.stateAt(t), *scene_.dozer, h);
+    vehicle::updateControls(controls_, replay_.inputAt(t), *scene_.dozer, h);
   }
   {
     StageTimer timer(profile_, Stage::Vehicle);
@@ -174,6 +174,8 @@ void Simulation::writeState(soil::StateWriter& out) const {
   out.put(controls_.steer);
   out.put(controls_.bladeLift);
   out.put(static_cast<std::uint8_t>(controls_.brake));
+  out.put(static_cast<std::uint8_t>(controls_.hold));
+  out.put(controls_.holdDepth);
   soil_.save(out);
   out.put(static_cast<std::uint8_t>(dozer_ ? 1 : 0));
   if (dozer_) dozer_->save(out);
@@ -201,9 +203,12 @@ void Simulation::restore(const std::vector<unsigned char>& bytes) {
   in.get(controls_.throttle);
   in.get(controls_.steer);
   in.get(controls_.bladeLift);
-  std::uint8_t brake = 0;
+  std::uint8_t brake = 0, hold = 0;
   in.get(brake);
   controls_.brake = brake != 0;
+  in.get(hold);
+  controls_.hold = hold != 0;
+  in.get(controls_.holdDepth);
   soil_.restore(in);
   std::uint8_t hasDozer = 0;
   in.get(hasDozer);

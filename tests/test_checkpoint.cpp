@@ -98,7 +98,7 @@ TEST(Checkpoint, DefaultPushGoldenHashes) {
   const struct {
     Preset preset;
     std::uint64_t golden;
-  } cases[] = {{Preset::Grid, 0x329663c4799e741eull}, {Preset::Balanced, 0xd1ddde66fe1e0b54ull}};
+  } cases[] = {{Preset::Grid, 0x17abaab3183256ceull}, {Preset::Balanced, 0x49701536ccc6b87dull}};
   for (const auto& c : cases) {
     Simulation sim(pushScene(c.preset), pushReplay());
     runSteps(sim, 180);

@@ -5,8 +5,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
+#include "soil/Excavation.h"
 #include "vehicle/Dozer.h"
 
 using soil::GridSpec;
@@ -431,4 +433,185 @@ TEST(Dozer, HullToolsMoveWithTheirBodiesAndTheirLoadsActOnThem) {
   std::printf("[hull] steady thrust %.1f N free, %.1f N with 40 kN on the chassis: +%.1f N\n", free,
               loaded, loaded - free);
   EXPECT_NEAR(loaded - free, 40000.0, 0.005 * 40000.0);
+}
+
+// Released keys stop the belts, and a machine that spun its tracks at full slip comes to rest
+// where it is: pushed against a load larger than the soil's thrust (the blade stalled in a berm)
+// at full throttle, forward or in reverse, then the keys and the load let go. The shear the soil
+// stored unloads elastically within its modulus K (2 cm), so the machine moves no more than a
+// few K; before, the belts spun up to 3.45 m/s after release and the stored shear pushed the
+// machine along for as long as the slip had lasted.
+TEST(Dozer, BeltsStopAndTheMachineRestsWhenTheKeysAreReleased) {
+  const DozerSettings s;
+  for (const char* key : {"W", "S"}) {
+    Drive d(s, soil::SoilSettings{}, makeGrid(-10.0, 20.0, -5.0, 10.0, 0.0, 2.0));
+    const double h = 1.0 / 60.0, sign = key[0] == 'W' ? 1.0 : -1.0;
+    // A wall of 250 kN, above the ~107 kN thrust limit: as the blade's soil load does, it resists
+    // the travel into it and fades below 0.05 m/s of it, so it never pushes the machine away.
+    std::vector<soil::ToolLoad> loads(3);
+    for (int n = 0; n < 180; ++n) {
+      const double into = sign * d.dozer.telemetry().forwardSpeed;
+      loads[0].force = Eigen::Vector3d(-sign * 250e3 * std::clamp(into / 0.05, 0.0, 1.0), 0.0, 0.0);
+      d.dozer.setHullLoads(loads);
+      d.step(keys(key), h);
+    }
+    const vehicle::DozerTelemetry spun = d.dozer.telemetry();
+    d.dozer.setHullLoads(std::vector<soil::ToolLoad>(3));
+    double worstBelt = 0.0, beltRun = 0.0;  // m/s after 1 s; m the belts ran after release
+    Eigen::Vector3d released = spun.position;
+    for (int n = 0; n < 240; ++n) {
+      d.step(keys(""), h);
+      const vehicle::DozerTelemetry t = d.dozer.telemetry();
+      beltRun += 0.5 * (std::fabs(t.tracks[0].beltSpeed) + std::fabs(t.tracks[1].beltSpeed)) * h;
+      if (n == 59) released = t.position;
+      if (n >= 60)
+        for (const vehicle::TrackTelemetry& tr : t.tracks) worstBelt = std::max(worstBelt, std::fabs(tr.beltSpeed));
+    }
+    const vehicle::DozerTelemetry rest = d.dozer.telemetry();
+    const double moved = (rest.position - spun.position).head<2>().norm();
+    const double after = (rest.position - released).head<2>().norm();
+    std::printf("[release %s] slip %.3f %.3f at release; belts after 1 s <= %.2e m/s; moved %.4f m while "
+                "the belts ran down %.4f m (%.4f m in the last 3 s), speed %.2e m/s\n",
+                key, spun.tracks[0].slip, spun.tracks[1].slip, worstBelt, moved, beltRun, after,
+                rest.forwardSpeed);
+    EXPECT_GT(std::fabs(spun.tracks[0].slip), 0.9) << key;
+    EXPECT_LT(worstBelt, 1e-3) << key;
+    // The machine goes no further than its belts ran while the drive was cut, plus a few K.
+    EXPECT_LT(moved, beltRun + 5.0 * soil::BekkerParams{}.shearModulusK) << key;
+    EXPECT_LT(after, 0.01) << key;
+    EXPECT_LT(std::fabs(rest.forwardSpeed), 1e-3) << key;
+  }
+}
+
+// The blade's depth hold (a replay's HOLD) works as grade control: the cutting edge stays at the
+// asked depth below the ground over 10 m of cutting, on flat ground and up and down a 5 degree
+// slope, with the grid-mode excavation cutting and pushing the berm (the load pitches the machine
+// and its tracks run into the cut), at THROTTLE 0.5 (1.45 m/s, a dozing speed). Oracle: the
+// ground as it was, z = x tan(slope), under the edge, minus the depth; allowed 2 cm, once the
+// edge has reached the depth (after 3 m). (At full throttle, 2.9 m/s, the edge dips up to 4 cm
+// where the machine tips into its own cut: the lift's 0.35 m/s cannot follow. At 0.15 m the
+// berm grows past the thrust the soil gives within 10 m and the machine stalls.)
+TEST(Dozer, DepthHoldKeepsTheEdgeAtItsDepthOnFlatGroundAndOnASlope) {
+  const DozerSettings s;
+  for (double slopeDeg : {0.0, 5.0, -5.0})
+    for (double depth : {0.05, 0.1}) {
+      Drive d(s, soil::SoilSettings{}, makeGrid(-6.0, 30.0, -5.0, 10.0, slopeDeg, 2.0));
+      soil::GridExcavator excavator(soil::SoilSettings{});
+      const double h = 1.0 / 60.0, rise = std::tan(slopeDeg * 3.14159265358979323846 / 180.0);
+      vehicle::OperatorInput in;
+      in.throttle = 0.5;  // 1.45 m/s, a dozing speed
+      in.holdDepth = depth;
+      double worst = 0.0, startX = 0.0, meanErr = 0.0, travelled = 0.0;
+      int samples = 0;
+      for (int n = 0; n < 1200 && travelled < 13.0; ++n) {
+        vehicle::updateControls(d.controls, in, s, h);
+        d.dozer.advance(h, kMaxSubstep, d.controls, d.grid, d.ledger);
+        const soil::ToolShape blade = d.dozer.bladeTool();
+        const soil::ExcavationStep cut = excavator.step(blade, d.grid, d.ledger, h);
+        d.dozer.setBladeLoad(cut.load);
+        const Eigen::Vector3d edge =
+            blade.pose * Eigen::Vector3d(blade.halfExtents.x(), 0.0, -blade.halfExtents.z());
+        if (n == 0) startX = edge.x();
+        travelled = edge.x() - startX;
+        if (travelled < 3.0) continue;
+        const double err = edge.z() - (rise * edge.x() - depth);
+        worst = std::max(worst, std::fabs(err));
+        meanErr += err;
+        ++samples;
+      }
+      std::printf("[hold] slope %+.0f deg, depth %.2f m: over %.1f m, edge error mean %+.4f m, worst %.4f m "
+                  "(%d steps), speed %.2f m/s\n",
+                  slopeDeg, depth, travelled - 3.0, meanErr / std::max(samples, 1), worst, samples,
+                  d.dozer.telemetry().forwardSpeed);
+      EXPECT_GE(travelled, 13.0) << slopeDeg << " " << depth;
+      EXPECT_LT(worst, 0.02) << slopeDeg << " " << depth;
+    }
+}
+
+// Out of the trap it digs: held by a wall it cannot push (250 kN, above the soil's thrust) at full
+// throttle for 6 s, the dozer spins its tracks at full slip in place; then, blade carried, full
+// reverse backs it out of that slip pit. The oracle is Wong's traction: on open ground behind it
+// the soil gives the full-slip thrust c A + W tan(phi) (0.54 W), and reversing needs only the
+// compaction resistance of its own rut, so a real 20 t crawler on dry sand backs out at a small
+// slip. (Before the shear unloaded elastically, the forward shear stored in the pit held it.)
+TEST(Dozer, BacksOutOfAPitItDugAtFullSlip) {
+  const DozerSettings s;
+  const double h = 1.0 / 60.0;
+  Drive d(s, soil::SoilSettings{}, makeGrid(-14.0, 28.0, -5.0, 10.0, 0.0, 2.0));
+  std::vector<soil::ToolLoad> loads(3);
+  for (int n = 0; n < 360; ++n) {
+    const double into = d.dozer.telemetry().forwardSpeed;
+    loads[0].force = Eigen::Vector3d(-250e3 * std::clamp(into / 0.05, 0.0, 1.0), 0.0, 0.0);
+    d.dozer.setHullLoads(loads);
+    d.step(keys("W"), h);
+  }
+  const vehicle::DozerTelemetry dug = d.dozer.telemetry();
+  d.dozer.setHullLoads(std::vector<soil::ToolLoad>(3));
+  double slipSum = 0.0;
+  for (int n = 0; n < 240; ++n) {
+    d.step(keys("S"), h);
+    if (n >= 180) slipSum += 0.5 * (d.dozer.telemetry().tracks[0].slip + d.dozer.telemetry().tracks[1].slip) / 60.0;
+  }
+  const vehicle::DozerTelemetry out = d.dozer.telemetry();
+  std::printf("[slip pit] after 6 s at slip %.3f: sinkage %.3f m, at x %.3f; 4 s of reverse: x %.3f, "
+              "speed %.2f m/s, slip %.3f in the last second\n",
+              dug.tracks[0].slip, dug.tracks[0].meanSinkage, dug.position.x(), out.position.x(),
+              out.forwardSpeed, slipSum);
+  EXPECT_GT(dug.tracks[0].slip, 0.9);
+  EXPECT_LT(out.position.x(), dug.position.x() - 6.0);
+  EXPECT_LT(slipSum, 0.2);
+}
+
+// The traction budget adds up: along the heading, the tracks' thrust, compaction and bulldozing
+// resistance, grade, the blade's and the hull's loads and the inertia term sum to zero (Newton's
+// second law for the four bodies; the joints' forces are internal). Over a push (grid-mode cut at
+// a 0.1 m depth hold), a stall (full throttle into a 250 kN wall) and a climb (15 degrees), every
+// step's sum stays within 2% of the step's largest term.
+TEST(Dozer, TractionBudgetSumsToZero) {
+  const DozerSettings s;
+  const double h = 1.0 / 60.0;
+  struct Case { const char* name; double slopeDeg; bool cut, wall; };
+  for (const Case& c : {Case{"push", 0.0, true, false}, Case{"stall", 0.0, false, true},
+                        Case{"climb", 15.0, false, false}}) {
+    Drive d(s, soil::SoilSettings{}, makeGrid(-6.0, 30.0, -5.0, 10.0, c.slopeDeg, 2.0));
+    soil::GridExcavator excavator(soil::SoilSettings{});
+    vehicle::OperatorInput in;
+    in.keys.forward = true;
+    if (c.cut) in.holdDepth = 0.1;
+    std::vector<soil::ToolLoad> loads(3);
+    double worst = 0.0, largestSeen = 0.0;
+    vehicle::TractionBudget mean;
+    const int steps = 300;
+    for (int n = 0; n < steps; ++n) {
+      if (c.wall) {
+        const double into = d.dozer.telemetry().forwardSpeed;
+        loads[0].force = Eigen::Vector3d(-250e3 * std::clamp(into / 0.05, 0.0, 1.0), 0.0, 0.0);
+        d.dozer.setHullLoads(loads);
+      }
+      vehicle::updateControls(d.controls, in, s, h);
+      d.dozer.advance(h, kMaxSubstep, d.controls, d.grid, d.ledger);
+      if (c.cut) d.dozer.setBladeLoad(excavator.step(d.dozer.bladeTool(), d.grid, d.ledger, h).load);
+      const vehicle::TractionBudget b = d.dozer.telemetry().budget;
+      const double largest = std::max({std::fabs(b.thrust), std::fabs(b.compaction), std::fabs(b.bulldozing),
+                                       std::fabs(b.grade), std::fabs(b.blade), std::fabs(b.hull),
+                                       std::fabs(b.inertia)});
+      worst = std::max(worst, std::fabs(b.residual()) / largest);
+      largestSeen = std::max(largestSeen, largest);
+      if (n >= steps - 60) {
+        mean.thrust += b.thrust / 60;
+        mean.compaction += b.compaction / 60;
+        mean.bulldozing += b.bulldozing / 60;
+        mean.grade += b.grade / 60;
+        mean.blade += b.blade / 60;
+        mean.hull += b.hull / 60;
+        mean.inertia += b.inertia / 60;
+      }
+    }
+    std::printf("[budget %s] last second (kN): thrust %.1f compaction %.1f bulldozing %.1f grade %.1f "
+                "blade %.1f hull %.1f inertia %.1f; worst |sum| / largest term %.2e\n",
+                c.name, mean.thrust / 1e3, mean.compaction / 1e3, mean.bulldozing / 1e3, mean.grade / 1e3,
+                mean.blade / 1e3, mean.hull / 1e3, mean.inertia / 1e3, worst);
+    EXPECT_LT(worst, 0.02) << c.name;
+    EXPECT_GT(largestSeen, 1e4) << c.name;
+  }
 }

@@ -43,9 +43,23 @@ struct BodyBox {
 
 struct TrackTelemetry {
   double beltSpeed = 0.0;    ///< m/s, + forward
-  double slip = 0.0;         ///< -, 1 - v_ground / v_belt (0 for a still belt)
+  double slip = 0.0;         ///< -, in [-1, 1], soil::trackSlip (Wong's slip and skid)
   double meanSinkage = 0.0;  ///< m, below the Bekker reference, over patches in contact
   double shearForce = 0.0;   ///< N, longitudinal soil shear on the track (+ = thrust)
+};
+
+/// The machine's force balance along its heading (the chassis x axis), N, averaged over the last
+/// advance's substeps: every external force on the four bodies, and the rate of change of their
+/// momentum. Newton's second law makes them sum to zero, inertia included (see the test).
+struct TractionBudget {
+  double thrust = 0.0;       ///< the tracks' soil shear (Janosi-Hanamoto), + forward
+  double compaction = 0.0;   ///< the tracks' compaction resistance (Bekker R_c), <= 0 when driving
+  double bulldozing = 0.0;   ///< the tracks' normal pressure's part: rut walls, banks, slopes
+  double grade = 0.0;        ///< gravity, - m g sin(pitch): < 0 climbing
+  double blade = 0.0;        ///< the soil's load on the blade
+  double hull = 0.0;         ///< particle loads on the chassis and track frames (hybrid)
+  double inertia = 0.0;      ///< - d(momentum)/dt: the sum of the six above minus this is zero
+  double residual() const { return thrust + compaction + bulldozing + grade + blade + hull + inertia; }
 };
 
 struct DozerTelemetry {
@@ -58,7 +72,9 @@ struct DozerTelemetry {
   double bladeEdgeHeight = 0.0;    ///< m, world z of the cutting edge's midpoint
   double bladeEdgeRelative = 0.0;  ///< m, cutting edge above the track bottom (dozer frame)
   double bladeLiftCommand = 0.0;   ///< -, [-1, 1], the lift command of the last advance
+  bool bladeHold = false;          ///< the depth hold set the lift in the last advance
   int substeps = 0;                ///< substeps used in the last advance
+  TractionBudget budget;           ///< N, along the heading, averaged over the last advance
 };
 
 class VehicleWorld;
@@ -114,7 +130,10 @@ class Dozer {
 
  private:
   void substep(double hv, const Controls& c, soil::HeightGrid& grid, soil::MassLedger& ledger);
-  void driveBlade(double hv, const Controls& c);
+  void driveBlade(double hv, const Controls& c, const soil::HeightGrid& grid);
+  // Valve command ([-1, 1]) of the depth hold: the cutting edge to `depth` (m) below the ground
+  // ahead (see DozerSettings::holdLookahead).
+  double holdLiftCommand(double depth, const soil::HeightGrid& grid) const;
   double edgeHeightAt(double angle) const;  // m, cutting edge above track bottom at hinge angle
 
   DozerSettings settings_;
@@ -124,6 +143,8 @@ class Dozer {
   std::array<soil::TrackContactResult, 2> lastContact_{};
   double liftSpeed_ = 0.0;   // m/s, cutting-edge speed the hydraulics currently deliver
   double lastLiftCommand_ = 0.0;
+  bool lastHold_ = false;
+  TractionBudget budget_;  // accumulated over the current advance's substeps
   int lastSubsteps_ = 0;
   soil::ToolLoad bladeLoad_;
   std::array<soil::ToolLoad, 3> hullLoads_{};  // chassis, left track, right track
