@@ -37,6 +37,12 @@ int SoilWorld::addParticleBlock(const BlockRegion& region, Packing packing, doub
   return static_cast<int>(centres.size());
 }
 
+void SoilWorld::addParticles(const std::vector<Eigen::Vector3d>& centres, const std::vector<double>& radii) {
+  if (!dem_) throw std::logic_error("SoilWorld: particles added to a world built without them");
+  if (radii.size() != centres.size()) throw std::invalid_argument("SoilWorld::addParticles: one radius per centre");
+  for (std::size_t k = 0; k < centres.size(); ++k) dem_->addParticleOfDensity(centres[k], radii[k]);
+}
+
 void SoilWorld::addWall(const Wall& wall) {
   if (!dem_) throw std::logic_error("SoilWorld: a wall added to a world built without particles");
   dem_->addWall(wall);

@@ -76,6 +76,8 @@ class SoilWorld {
   /// packing; returns how many it placed (0: the region holds none).
   enum class Packing { Hcp, Cubic, Random };
   int addParticleBlock(const BlockRegion& region, Packing packing, double jitter, std::uint64_t seed);
+  /// Adds spheres at the given centres with the given radii (mass from the DEM's density).
+  void addParticles(const std::vector<Eigen::Vector3d>& centres, const std::vector<double>& radii);
   void addWall(const Wall& wall);
   /// Books the grid and the particles as the initial mass; call once, after the set-up.
   void startLedger();

@@ -90,15 +90,28 @@ struct ParticleBlock {
   int line = 0;                       ///< line of the block's table in the scene, for messages
 };
 
+/// A bed of particles read from a file ([[particles.file]]: CSV x,y,z,r or a legacy VTK Soilbox
+/// wrote), moved by an offset.
+struct ParticleFile {
+  std::string path;                                   ///< resolved against the scene file
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();   ///< m, added to every centre
+  std::vector<Eigen::Vector3d> centres;               ///< m, as read (offset applied)
+  std::vector<double> radii;                          ///< m
+  int line = 0;
+};
+
 /// The DEM particles: their contact law and solver (DEM core), hybrid mode's spawning and merging,
 /// and the initial blocks and walls of particle scenes.
 struct ParticleSettings {
   soil::DemSettings dem;
   soil::HybridSettings hybrid;        ///< its particleRadius is the radius of every particle
   std::vector<ParticleBlock> blocks;
+  std::vector<ParticleFile> files;
   std::vector<soil::Wall> walls;
-  /// True when the scene uses the DEM at all (blocks, walls or hybrid fidelity).
-  bool any(Fidelity f) const { return f == Fidelity::Hybrid || !blocks.empty() || !walls.empty(); }
+  /// True when the scene uses the DEM at all (blocks, files, walls or hybrid fidelity).
+  bool any(Fidelity f) const {
+    return f == Fidelity::Hybrid || !blocks.empty() || !files.empty() || !walls.empty();
+  }
 };
 
 /// One box of a scene tool, in the tool's frame (x the push direction, y along the cutting edge, z

@@ -17,6 +17,7 @@
 #include "soil/Constants.h"
 #include "src/Heightmap.h"
 #include "src/InputError.h"
+#include "src/ParticleFile.h"
 #include "src/Replay.h"
 #include "src/TerrainBuilder.h"
 
@@ -482,7 +483,8 @@ void readWall(TableReader& r, soil::Wall& w) {
 }
 
 // soil: the scene's soil material, which the spheres are made of unless the table says otherwise.
-void readParticles(TableReader& r, const soil::SoilMaterial& soil, ParticleSettings& p) {
+void readParticles(TableReader& r, const soil::SoilMaterial& soil, const std::string& sourceName,
+                   ParticleSettings& p) {
   soil::DemSettings& d = p.dem;
   soil::HybridSettings& h = p.hybrid;
   d.particle.youngModulus = soil.youngModulus;
@@ -509,6 +511,21 @@ void readParticles(TableReader& r, const soil::SoilMaterial& soil, ParticleSetti
   for (TableReader& b : blocks) {
     p.blocks.emplace_back();
     readBlock(b, p.blocks.back());
+  }
+  for (TableReader& f : r.tables("file")) {
+    ParticleFile file;
+    file.line = f.line();
+    std::string path;
+    if (!f.text("path", path) || path.empty())
+      f.fail(f.line(), "[[particles.file]]: expected a 'path' to a .csv (x,y,z,r) or legacy .vtk file");
+    f.vector3("offset", file.offset, finite("m"));
+    f.finish();
+    file.path = resolvePath(sourceName, path);
+    const SphereBed bed = readSphereBed(file.path);
+    if (bed.centres.empty()) f.failKey("path", "the file '" + file.path + "' holds no sphere");
+    for (const Eigen::Vector3d& c : bed.centres) file.centres.push_back(c + file.offset);
+    file.radii = bed.radii;
+    p.files.push_back(std::move(file));
   }
   std::vector<TableReader> walls = r.tables("wall");
   for (TableReader& w : walls) {
@@ -691,7 +708,7 @@ SceneConfig readScene(const toml::table& root, const std::string& sourceName,
   TableReader vehicleReader = top.table("vehicle");
   readVehicle(vehicleReader, sc.dozer);
   TableReader particles = top.table("particles");
-  readParticles(particles, sc.soil.material, sc.particles);
+  readParticles(particles, sc.soil.material, sourceName, sc.particles);
   std::vector<TableReader> toolReaders = top.tables("tools");
   readTools(toolReaders, sc.tools);
   TableReader camera = top.table("camera");

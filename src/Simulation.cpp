@@ -54,6 +54,7 @@ Simulation::Simulation(const SceneConfig& scene, Replay replay)
                          "[[particles.block]]: the region holds no sphere of radius " +
                              std::to_string(soil_.particleRadius()) +
                              " m; expected a region larger than a particle");
+    for (const ParticleFile& f : scene_.particles.files) soil_.addParticles(f.centres, f.radii);
     for (const soil::Wall& w : scene_.particles.walls) soil_.addWall(w);
   }
   soil_.startLedger();
