@@ -19,24 +19,30 @@
 // shape cuts take soil from the grid. Every step's state lives in the objects owned here and in
 // the stage report; save() and restore() carry all of it, and hash() digests what save() writes.
 //
+// This is the module's one public header: what src/ and vehicle/ use of the soil comes through it
+// (the settings, the grid, the particles' state, the tools, the track contact the vehicle drives
+// on). Everything in soil/detail/ is the module's own.
+//
 // Frame and units: world frame, z up; SI units.
 #include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
 
-#include "soil/Avalanche.h"
-#include "soil/Excavation.h"
-#include "soil/HeightGrid.h"
-#include "soil/HybridSoil.h"
-#include "soil/MassLedger.h"
-#include "soil/SoilSettings.h"
-#include "soil/StateArchive.h"
-#include "soil/Tool.h"
-#include "soil/dem/DemSettings.h"
-#include "soil/dem/DemState.h"
-#include "soil/dem/DemWorld.h"
-#include "soil/dem/ParticleBlocks.h"
+#include "soil/detail/Avalanche.h"
+#include "soil/detail/Constants.h"
+#include "soil/detail/Excavation.h"
+#include "soil/detail/HeightGrid.h"
+#include "soil/detail/HybridSoil.h"
+#include "soil/detail/MassLedger.h"
+#include "soil/detail/SoilSettings.h"
+#include "soil/detail/StateArchive.h"
+#include "soil/detail/Terramechanics.h"
+#include "soil/detail/Tool.h"
+#include "soil/detail/dem/DemSettings.h"
+#include "soil/detail/dem/DemState.h"
+#include "soil/detail/dem/DemWorld.h"
+#include "soil/detail/dem/ParticleBlocks.h"
 
 namespace soil {
 

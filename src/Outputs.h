@@ -6,8 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "soil/HeightGrid.h"
-#include "soil/dem/DemState.h"
+#include "soil/SoilWorld.h"
 #include "src/Scene.h"
 
 namespace soilbox {

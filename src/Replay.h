@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "vehicle/Controls.h"
+#include "vehicle/Dozer.h"
 
 namespace soilbox {
 

@@ -8,12 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "soil/HybridSoil.h"
-#include "soil/SoilSettings.h"
-#include "soil/dem/DemSettings.h"
-#include "soil/dem/DemState.h"
-#include "soil/dem/ParticleBlocks.h"
-#include "vehicle/DozerSettings.h"
+#include "soil/SoilWorld.h"
+#include "vehicle/Dozer.h"
 
 namespace soilbox {
 
@@ -115,7 +111,7 @@ struct ParticleSettings {
 };
 
 /// One box of a scene tool, in the tool's frame (x the push direction, y along the cutting edge, z
-/// up the face; the box's cutting edge is its lower front edge, as soil/Tool.h describes).
+/// up the face; the box's cutting edge is its lower front edge, as soil/detail/Tool.h describes).
 struct SceneToolBox {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();           ///< m, in the tool's frame
   Eigen::Vector3d size = Eigen::Vector3d(0.05, 2.0, 1.2);     ///< m, full extents along the box's axes

@@ -14,7 +14,7 @@
 #include <utility>
 
 #include "EmbeddedAssets.h"
-#include "soil/Constants.h"
+#include "soil/SoilWorld.h"
 #include "src/Heightmap.h"
 #include "src/InputError.h"
 #include "src/ParticleFile.h"

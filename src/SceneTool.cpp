@@ -2,7 +2,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "soil/Constants.h"
+#include "soil/SoilWorld.h"
 #include "src/Scene.h"
 
 namespace soilbox {

@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <sstream>
 
-#include "soil/Constants.h"
+#include "soil/SoilWorld.h"
 #include "src/InputError.h"
 #include "src/TerrainBuilder.h"
 

@@ -13,7 +13,6 @@
 #include "src/Profile.h"
 #include "src/Replay.h"
 #include "src/Scene.h"
-#include "vehicle/Controls.h"
 #include "vehicle/Dozer.h"
 
 namespace soilbox {

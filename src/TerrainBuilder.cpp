@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "soil/Constants.h"
+#include "soil/SoilWorld.h"
 
 namespace soilbox {
 

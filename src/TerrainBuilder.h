@@ -10,7 +10,7 @@
 // of the extent, and is clamped (not extrapolated) in the half pixel next to the border.
 #include <vector>
 
-#include "soil/HeightGrid.h"
+#include "soil/SoilWorld.h"
 #include "src/Heightmap.h"
 #include "src/Scene.h"
 

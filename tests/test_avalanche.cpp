@@ -11,7 +11,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "soil/Avalanche.h"
+#include "soil/detail/Avalanche.h"
 
 using soil::Avalanche;
 using soil::CellRect;

@@ -1,4 +1,4 @@
-// Initial particle blocks (soil/dem/ParticleBlocks.h): no two spheres overlap, every sphere lies
+// Initial particle blocks (soil/detail/dem/ParticleBlocks.h): no two spheres overlap, every sphere lies
 // inside its region, lattice counts match the closed-form site count, the HCP lattice has the
 // HCP neighbour structure, a random loose packing's solid fraction lies below the random
 // sequential addition limit, and a seed gives the same centres every time (the generator's
@@ -8,7 +8,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "soil/dem/ParticleBlocks.h"
+#include "soil/detail/dem/ParticleBlocks.h"
 
 namespace {
 

@@ -6,9 +6,9 @@
 #include <cmath>
 #include <cstdio>
 
-#include "soil/HeightGrid.h"
-#include "soil/dem/DemWorld.h"
-#include "soil/dem/ParticleBlocks.h"
+#include "soil/detail/HeightGrid.h"
+#include "soil/detail/dem/DemWorld.h"
+#include "soil/detail/dem/ParticleBlocks.h"
 
 namespace {
 

@@ -8,9 +8,9 @@
 #include <cmath>
 #include <cstdio>
 
-#include "soil/Geometry.h"
-#include "soil/HeightGrid.h"
-#include "soil/dem/DemWorld.h"
+#include "soil/detail/Geometry.h"
+#include "soil/detail/HeightGrid.h"
+#include "soil/detail/dem/DemWorld.h"
 
 namespace {
 

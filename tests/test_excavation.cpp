@@ -8,8 +8,8 @@
 #include <cmath>
 #include <cstdio>
 
-#include "soil/Avalanche.h"
-#include "soil/Excavation.h"
+#include "soil/detail/Avalanche.h"
+#include "soil/detail/Excavation.h"
 
 using soil::GridExcavator;
 using soil::GridSpec;
@@ -408,7 +408,7 @@ struct BermShape {
   double drift = 0.0;        // -, relative mass drift
 };
 
-// Pushes the default blade (3.3 m x 1.3 m, soil/Tool.h) along +x at 1 m/s with its edge `depth`
+// Pushes the default blade (3.3 m x 1.3 m, soil/detail/Tool.h) along +x at 1 m/s with its edge `depth`
 // below a flat surface at 1.0 m, with the avalanche, until `load` kg of bank soil were cut, and
 // measures the berm ahead and the channel behind.
 BermShape pushDefaultBlade(double depth, double load, double halfHeight) {

@@ -6,7 +6,7 @@
 #include <limits>
 #include <random>
 
-#include "soil/HeightGrid.h"
+#include "soil/detail/HeightGrid.h"
 
 using soil::GridSpec;
 using soil::HeightGrid;

@@ -1,4 +1,4 @@
-// Hybrid soil (soil/HybridSoil.h): the blade's cut becomes DEM particles and resting particles
+// Hybrid soil (soil/detail/HybridSoil.h): the blade's cut becomes DEM particles and resting particles
 // merge back into the grid. Oracles: the mass ledger (grid + particles + left the domain) against
 // the initial total every step; spawned spheres clear of the tool, the grid and each other
 // (checked pairwise here, independently of the spawner's own index); the cap bounding the live
@@ -14,10 +14,10 @@
 #include <utility>
 #include <vector>
 
-#include "soil/Avalanche.h"
-#include "soil/Excavation.h"
-#include "soil/HybridSoil.h"
-#include "soil/dem/DemWorld.h"
+#include "soil/detail/Avalanche.h"
+#include "soil/detail/Excavation.h"
+#include "soil/detail/HybridSoil.h"
+#include "soil/detail/dem/DemWorld.h"
 
 using soil::DemSettings;
 using soil::DemWorld;

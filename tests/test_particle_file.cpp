@@ -8,8 +8,8 @@
 #include <fstream>
 #include <string>
 
-#include "soil/Constants.h"
-#include "soil/dem/DemWorld.h"
+#include "soil/detail/Constants.h"
+#include "soil/detail/dem/DemWorld.h"
 #include "src/InputError.h"
 #include "src/Outputs.h"
 #include "src/ParticleFile.h"

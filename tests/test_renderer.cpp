@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "soil/HeightGrid.h"
+#include "soil/detail/HeightGrid.h"
 #include "src/render/Camera.h"
 #include "src/render/Renderer.h"
 

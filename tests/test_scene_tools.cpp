@@ -6,7 +6,7 @@
 #include <cmath>
 #include <string>
 
-#include "soil/Constants.h"
+#include "soil/detail/Constants.h"
 #include "src/InputError.h"
 #include "src/Replay.h"
 #include "src/SceneLoader.h"

@@ -7,7 +7,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "soil/Terramechanics.h"
+#include "soil/detail/Terramechanics.h"
 
 using soil::BekkerParams;
 using soil::GridSpec;

@@ -17,7 +17,7 @@
 #include <string>
 #include <vector>
 
-#include "soil/HeightGrid.h"
+#include "soil/detail/HeightGrid.h"
 #include "src/render/FrameWriter.h"
 
 namespace fs = std::filesystem;

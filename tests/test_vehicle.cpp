@@ -8,7 +8,7 @@
 #include <cstdlib>
 #include <string>
 
-#include "soil/Excavation.h"
+#include "soil/detail/Excavation.h"
 #include "vehicle/Dozer.h"
 
 using soil::GridSpec;

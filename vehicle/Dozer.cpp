@@ -6,8 +6,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "soil/Constants.h"
-#include "soil/Hash.h"
+#include "soil/SoilWorld.h"
 
 namespace vehicle {
 

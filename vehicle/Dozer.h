@@ -16,20 +16,17 @@
 //
 // Frames: world z up. Dozer frame x forward, y left, z up; the "track bottom" is the plane of the
 // tracks' ground contact.
+// This is the vehicle module's one public header (with the settings and controls it includes);
+// vehicle/detail/ is the module's own.
 #include <Eigen/Geometry>
 #include <array>
 #include <cstdint>
 #include <memory>
 #include <vector>
 
-#include "soil/HeightGrid.h"
-#include "soil/MassLedger.h"
-#include "soil/SoilSettings.h"
-#include "soil/StateArchive.h"
-#include "soil/Terramechanics.h"
-#include "soil/Tool.h"
-#include "vehicle/Controls.h"
-#include "vehicle/DozerSettings.h"
+#include "soil/SoilWorld.h"
+#include "vehicle/detail/Controls.h"
+#include "vehicle/detail/DozerSettings.h"
 
 namespace vehicle {
 
@@ -98,7 +95,7 @@ class Dozer {
   /// Soil force and torque on the blade (world, about the blade box centre), applied during the
   /// next advance().
   void setBladeLoad(const soil::ToolLoad& load);
-  /// The blade box with its velocity (see soil/Tool.h for the axes).
+  /// The blade box with its velocity (see soil/detail/Tool.h for the axes).
   soil::ToolShape bladeTool() const;
   /// The chassis, left and right track boxes with their velocities, as tools that do not cut
   /// (particles that reach them push on them).

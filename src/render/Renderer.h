@@ -34,7 +34,7 @@
 #include <string>
 #include <vector>
 
-#include "soil/HeightGrid.h"
+#include "soil/SoilWorld.h"
 #include "src/render/Camera.h"
 
 namespace soilbox {

@@ -4,7 +4,7 @@
 // iteration count), and the cost per step against N. Results go to docs/dem.md with the machine.
 //
 // Every pile is the same scene for both engines: a hexagonal close packed block (5% jitter,
-// fixed seed, soil/dem/ParticleBlocks.h) about ten layers deep standing in a square bin (four
+// fixed seed, soil/detail/dem/ParticleBlocks.h) about ten layers deep standing in a square bin (four
 // vertical walls on a flat floor) that just holds it. Each is settled for kSettleSteps steps
 // untimed, and each timed batch starts from the settled state (restored before the batch).
 #include <benchmark/benchmark.h>
@@ -15,9 +15,9 @@
 #include <memory>
 #include <vector>
 
-#include "soil/HeightGrid.h"
-#include "soil/dem/DemWorld.h"
-#include "soil/dem/ParticleBlocks.h"
+#include "soil/detail/HeightGrid.h"
+#include "soil/detail/dem/DemWorld.h"
+#include "soil/detail/dem/ParticleBlocks.h"
 
 namespace {
 

@@ -10,9 +10,9 @@
 #include <string>
 #include <vector>
 
-#include "soil/HeightGrid.h"
-#include "soil/dem/DemWorld.h"
-#include "soil/dem/ParticleBlocks.h"
+#include "soil/detail/HeightGrid.h"
+#include "soil/detail/dem/DemWorld.h"
+#include "soil/detail/dem/ParticleBlocks.h"
 
 namespace soilbox::demstability {
 

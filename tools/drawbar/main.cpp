@@ -10,7 +10,7 @@
 #include <cstdio>
 #include <vector>
 
-#include "soil/Terramechanics.h"
+#include "soil/detail/Terramechanics.h"
 
 int main() {
   const soil::BekkerParams bekker;

@@ -23,8 +23,8 @@
 #include <string>
 #include <vector>
 
-#include "soil/dem/ContactSolver.h"
-#include "soil/dem/Narrowphase.h"
+#include "soil/detail/dem/ContactSolver.h"
+#include "soil/detail/dem/Narrowphase.h"
 #include "src/InputError.h"
 #include "src/Replay.h"
 #include "src/SceneLoader.h"

@@ -1,4 +1,4 @@
-#include "soil/dem/Broadphase.h"
+#include "soil/detail/dem/Broadphase.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,10 +1,10 @@
-#include "soil/Terramechanics.h"
+#include "soil/detail/Terramechanics.h"
 
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
-#include "soil/Constants.h"
+#include "soil/detail/Constants.h"
 
 namespace soil {
 

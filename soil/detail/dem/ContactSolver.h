@@ -55,10 +55,10 @@
 // from four arrays. Both keep a sweep's memory traffic small enough for a 10,000-sphere pile.
 #include <vector>
 
-#include "soil/Tool.h"
-#include "soil/dem/DemSettings.h"
-#include "soil/dem/DemState.h"
-#include "soil/dem/Narrowphase.h"
+#include "soil/detail/Tool.h"
+#include "soil/detail/dem/DemSettings.h"
+#include "soil/detail/dem/DemState.h"
+#include "soil/detail/dem/Narrowphase.h"
 
 namespace soil {
 

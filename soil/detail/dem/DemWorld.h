@@ -15,14 +15,14 @@
 #include <cstdint>
 #include <vector>
 
-#include "soil/HeightGrid.h"
-#include "soil/StateArchive.h"
-#include "soil/Tool.h"
-#include "soil/dem/Broadphase.h"
-#include "soil/dem/ContactSolver.h"
-#include "soil/dem/DemSettings.h"
-#include "soil/dem/DemState.h"
-#include "soil/dem/Narrowphase.h"
+#include "soil/detail/HeightGrid.h"
+#include "soil/detail/StateArchive.h"
+#include "soil/detail/Tool.h"
+#include "soil/detail/dem/Broadphase.h"
+#include "soil/detail/dem/ContactSolver.h"
+#include "soil/detail/dem/DemSettings.h"
+#include "soil/detail/dem/DemState.h"
+#include "soil/detail/dem/Narrowphase.h"
 
 namespace soil {
 

@@ -1,10 +1,10 @@
-#include "soil/dem/ParticleBlocks.h"
+#include "soil/detail/dem/ParticleBlocks.h"
 
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
-#include "soil/Constants.h"
+#include "soil/detail/Constants.h"
 
 namespace soil {
 

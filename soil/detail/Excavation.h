@@ -2,7 +2,7 @@
 // Excavation by a tool (the blade): which cells it cuts, where the cut soil goes, and the load the
 // soil puts on the tool.
 //
-// Design note. The tool is a rigid oriented box (soil/Tool.h). Its deformation zone is the set of
+// Design note. The tool is a rigid oriented box (soil/detail/Tool.h). Its deformation zone is the set of
 // cells whose centre lies under the box (its footprint, widened along the push direction by a
 // small margin) and whose soil rises above the box's lower boundary there; the soil above that
 // boundary is cut. findDeformationZone() answers only that query (which cells, to what height,
@@ -69,12 +69,12 @@
 // dragged backwards through soil carries it behind.
 #include <vector>
 
-#include "soil/HeightGrid.h"
-#include "soil/MassLedger.h"
-#include "soil/Constants.h"
-#include "soil/SoilSettings.h"
-#include "soil/StateArchive.h"
-#include "soil/Tool.h"
+#include "soil/detail/HeightGrid.h"
+#include "soil/detail/MassLedger.h"
+#include "soil/detail/Constants.h"
+#include "soil/detail/SoilSettings.h"
+#include "soil/detail/StateArchive.h"
+#include "soil/detail/Tool.h"
 
 namespace soil {
 

@@ -10,7 +10,7 @@
 // 0.1 gives 26.3 deg, a step in the slope wherever particles merge); SPOOK damping d = 2 (docs/design.md, "critical" for the SPOOK stepper).
 #include <string>
 
-#include "soil/Constants.h"
+#include "soil/detail/Constants.h"
 
 namespace soil {
 

@@ -1,10 +1,10 @@
-#include "soil/dem/Narrowphase.h"
+#include "soil/detail/dem/Narrowphase.h"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
-#include "soil/Geometry.h"
+#include "soil/detail/Geometry.h"
 
 namespace soil {
 

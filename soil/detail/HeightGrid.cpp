@@ -1,4 +1,4 @@
-#include "soil/HeightGrid.h"
+#include "soil/detail/HeightGrid.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "soil/Hash.h"
+#include "soil/detail/Hash.h"
 
 namespace soil {
 

@@ -30,7 +30,7 @@ struct BekkerParams {
   double damping = 3e4;             ///< Pa s/m, normal damping per unit area
 };
 
-/// Grid-mode excavation by a tool (soil/Excavation.h).
+/// Grid-mode excavation by a tool (soil/detail/Excavation.h).
 struct ExcavationSettings {
   /// cells (multiples of the cell size), footprint margin along the push direction: half a cell
   /// catches the cell centres that a box about as thin as a cell would straddle (numerical choice).

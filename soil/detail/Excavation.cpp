@@ -1,4 +1,4 @@
-#include "soil/Excavation.h"
+#include "soil/detail/Excavation.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 #include <stdexcept>
 #include <utility>
 
-#include "soil/Constants.h"
+#include "soil/detail/Constants.h"
 
 namespace soil {
 

@@ -12,8 +12,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "soil/MassLedger.h"
-#include "soil/StateArchive.h"
+#include "soil/detail/MassLedger.h"
+#include "soil/detail/StateArchive.h"
 
 namespace soil {
 

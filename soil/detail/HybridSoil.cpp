@@ -1,4 +1,4 @@
-#include "soil/HybridSoil.h"
+#include "soil/detail/HybridSoil.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,8 +7,8 @@
 #include <stdexcept>
 #include <utility>
 
-#include "soil/Geometry.h"
-#include "soil/Hash.h"
+#include "soil/detail/Geometry.h"
+#include "soil/detail/Hash.h"
 
 namespace soil {
 
@@ -33,7 +33,7 @@ double signedUnit(std::uint64_t h) {
 }
 
 // Clearance (m) from p to the grid's surface, negative below it, for the surface the DEM collides
-// with (nearestSurfacePoint, soil/Geometry.h; `height` may add planned rises). Looks within
+// with (nearestSurfacePoint, soil/detail/Geometry.h; `height` may add planned rises). Looks within
 // `reach` only: returns reach when the surface is at least that far, or p is off the grid.
 // normal, when given, receives the contact normal the DEM would use (towards p), or +z when the
 // surface is beyond reach.

@@ -1,4 +1,4 @@
-#include "vehicle/DozerSettings.h"
+#include "vehicle/detail/DozerSettings.h"
 
 #include <cmath>
 

@@ -12,7 +12,7 @@
 // samples extend it flat to the grid's extent). A sphere gets one grid contact at the closest
 // point of the triangles under it: the signed distance field of the surface is smooth away from
 // creases, and a single deepest point is what a sphere resting on a smooth surface has. A centre
-// below the surface (lower than the triangulated height at its x, y: soil/Geometry.h) is pushed
+// below the surface (lower than the triangulated height at its x, y: soil/detail/Geometry.h) is pushed
 // out along the nearest face's normal. Bedrock needs no rows of its own: the
 // surface never lies below it (HeightGrid keeps mass >= 0), so the surface is also the floor.
 #include <Eigen/Core>
@@ -20,10 +20,10 @@
 #include <utility>
 #include <vector>
 
-#include "soil/HeightGrid.h"
-#include "soil/Tool.h"
-#include "soil/dem/DemSettings.h"
-#include "soil/dem/DemState.h"
+#include "soil/detail/HeightGrid.h"
+#include "soil/detail/Tool.h"
+#include "soil/detail/dem/DemSettings.h"
+#include "soil/detail/dem/DemState.h"
 
 namespace soil {
 

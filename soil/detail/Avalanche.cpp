@@ -1,10 +1,10 @@
-#include "soil/Avalanche.h"
+#include "soil/detail/Avalanche.h"
 
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
-#include "soil/Constants.h"
+#include "soil/detail/Constants.h"
 
 namespace soil {
 

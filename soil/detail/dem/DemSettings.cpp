@@ -1,4 +1,4 @@
-#include "soil/dem/DemSettings.h"
+#include "soil/detail/dem/DemSettings.h"
 
 #include <cmath>
 

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <limits>
 
-#include "soil/HeightGrid.h"
+#include "soil/detail/HeightGrid.h"
 
 namespace soil {
 

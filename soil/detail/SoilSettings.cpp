@@ -1,4 +1,4 @@
-#include "soil/SoilSettings.h"
+#include "soil/detail/SoilSettings.h"
 
 #include <cmath>
 

@@ -3,7 +3,7 @@
 // follow them at hydraulic/driveline rates instead of jumping.
 #include <optional>
 
-#include "vehicle/DozerSettings.h"
+#include "vehicle/detail/DozerSettings.h"
 
 namespace vehicle {
 

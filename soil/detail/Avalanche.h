@@ -30,10 +30,10 @@
 #include <memory>
 #include <vector>
 
-#include "soil/HeightGrid.h"
-#include "soil/MassLedger.h"
-#include "soil/SoilSettings.h"
-#include "soil/StateArchive.h"
+#include "soil/detail/HeightGrid.h"
+#include "soil/detail/MassLedger.h"
+#include "soil/detail/SoilSettings.h"
+#include "soil/detail/StateArchive.h"
 
 namespace soil {
 

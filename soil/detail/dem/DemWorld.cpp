@@ -1,13 +1,13 @@
-#include "soil/dem/DemWorld.h"
+#include "soil/detail/dem/DemWorld.h"
 
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
-#include "soil/dem/ContactSolver.h"
-#include "soil/dem/Narrowphase.h"
-#include "soil/Constants.h"
-#include "soil/Hash.h"
+#include "soil/detail/dem/ContactSolver.h"
+#include "soil/detail/dem/Narrowphase.h"
+#include "soil/detail/Constants.h"
+#include "soil/detail/Hash.h"
 
 namespace soil {
 

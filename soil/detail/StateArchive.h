@@ -15,7 +15,7 @@
 #include <type_traits>
 #include <vector>
 
-#include "soil/Hash.h"
+#include "soil/detail/Hash.h"
 
 namespace soil {
 

@@ -1,4 +1,4 @@
-#include "vehicle/Controls.h"
+#include "vehicle/detail/Controls.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "soil/dem/ContactSolver.h"
+#include "soil/detail/dem/ContactSolver.h"
 
 #include <algorithm>
 #include <cmath>

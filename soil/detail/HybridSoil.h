@@ -95,12 +95,12 @@
 #include <string>
 #include <vector>
 
-#include "soil/Excavation.h"
-#include "soil/HeightGrid.h"
-#include "soil/MassLedger.h"
-#include "soil/SoilSettings.h"
-#include "soil/Tool.h"
-#include "soil/dem/DemWorld.h"
+#include "soil/detail/Excavation.h"
+#include "soil/detail/HeightGrid.h"
+#include "soil/detail/MassLedger.h"
+#include "soil/detail/SoilSettings.h"
+#include "soil/detail/Tool.h"
+#include "soil/detail/dem/DemWorld.h"
 
 namespace soil {
 
