@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <ostream>
 
 #include "src/InputError.h"
@@ -12,6 +13,8 @@
 #include "src/Simulation.h"
 #include "src/render/Camera.h"
 #include "src/render/FrameWriter.h"
+#include "src/render/Machine.h"
+#include "src/render/Video.h"
 
 namespace soilbox {
 
@@ -27,18 +30,16 @@ void prepareParent(const std::string& path) {
   if (ec) throw InputError(path, 0, "cannot create the folder " + parent.string() + ": " + ec.message());
 }
 
-Eigen::Vector3f partColor(vehicle::BodyBox::Part part) {
-  switch (part) {
-    case vehicle::BodyBox::Part::Chassis: return {0.93f, 0.70f, 0.10f};  // dozer yellow
-    case vehicle::BodyBox::Part::Track: return {0.18f, 0.18f, 0.20f};
-    case vehicle::BodyBox::Part::Blade: return {0.85f, 0.62f, 0.08f};
-    case vehicle::BodyBox::Part::Arm: return {0.40f, 0.40f, 0.42f};
-  }
-  return {1.0f, 1.0f, 1.0f};
+// Loose soil tone of the particles (the renderer shades them); each particle's tone is
+// varied by up to +-8 % by its id, so neighbours are told apart and the pile has grain.
+const Eigen::Vector3f kParticleColor{0.74f, 0.58f, 0.38f};
+float particleShade(std::uint32_t id) {
+  std::uint32_t h = id * 2654435761u;
+  h ^= h >> 15;
+  return 0.92f + 0.16f * static_cast<float>(h & 0xffff) / 65535.0f;
 }
-
-// Loose soil tone of the particles (the renderer shades them).
-const Eigen::Vector3f kParticleColor{0.72f, 0.58f, 0.40f};
+const Eigen::Vector3f kWallColor{0.70f, 0.82f, 0.95f};
+constexpr float kWallAlpha = 0.22f;
 
 // The times of periodic outputs: k / rate for k = 0, 1, ...
 class Cadence {
@@ -52,31 +53,49 @@ class Cadence {
   long next_ = 0;
 };
 
-// Frames: a frame writer, a camera and the next frame's time. write() copies what the frame
-// shows; with more than one thread it is drawn and encoded beside the next steps.
+// Frames (and the video): a frame writer, a camera and the next frame's time. write() copies what
+// the frame shows, reading the simulation through sim.grid(), sim.dozer(), sim.dem() and
+// sim.lastStep() here only; with more than one thread it is drawn and encoded beside the next
+// steps.
 class FrameSink {
  public:
-  FrameSink(const SceneConfig& scene, const std::string& dir, int threads)
+  FrameSink(const SceneConfig& scene, const std::string& dir, VideoPipe* video, int threads,
+            bool readout, const soil::HeightGrid& initialGrid)
       : dir_(dir),
-        writer_(scene.output.width, scene.output.height, threads),
-        follow_(scene.camera.followDistance, scene.camera.followHeight, scene.camera.fovDeg),
+        writer_(scene.output.width, scene.output.height, threads, video),
         camera_(scene.camera),
-        cadence_(scene.output.fps) {}
+        readout_(readout),
+        cadence_(scene.output.fps) {
+    if (camera_.mode != CameraMode::Fixed && scene.dozer)
+      rig_.emplace(preset(camera_.mode), camera_.followDistance, camera_.followHeight, camera_.fovDeg);
+    TerrainSnapshot first;
+    first.capture(initialGrid);
+    initial_ = std::make_shared<const std::vector<double>>(std::move(first.height));
+  }
 
   bool due(double t) const { return cadence_.due(t); }
 
   void write(const Simulation& sim, double dt) {
     FrameScene& scene = writer_.next();
     scene.boxes.clear();
+    std::optional<RigTarget> target;
     if (const vehicle::Dozer* dozer = sim.dozer()) {
-      for (const vehicle::BodyBox& b : dozer->bodyBoxes())
-        scene.boxes.push_back({b.pose, b.halfExtents, partColor(b.part)});
+      const std::vector<vehicle::BodyBox> parts = dozer->bodyBoxes();
+      appendMachine(parts, scene.boxes);
+      for (const vehicle::BodyBox& b : parts)
+        if (b.part == vehicle::BodyBox::Part::Blade) {
+          RigTarget t;
+          t.bladeCenter = b.pose.translation();
+          t.bladeEdge = b.pose * Eigen::Vector3d(0.0, 0.0, -b.halfExtents.z());
+          t.heading = dozer->telemetry().heading;
+          target = t;
+        }
     }
-    if (camera_.mode == CameraMode::Follow && sim.dozer()) {
-      const vehicle::DozerTelemetry d = sim.dozer()->telemetry();
-      scene.view = follow_.update(d.position, d.heading, dt);
+    if (rig_ && target) {
+      scene.view = rig_->update(*target, dt);
     } else {
       scene.view.up = Eigen::Vector3d::UnitZ();
+      scene.view.orthographic = false;
       scene.view.eye = camera_.position;
       scene.view.target = camera_.target;
       scene.view.fovDeg = camera_.fovDeg;
@@ -85,23 +104,85 @@ class FrameSink {
     if (const soil::DemWorld* dem = sim.dem()) {
       const soil::DemState& s = dem->state();
       for (std::size_t i = 0; i < s.position.size(); ++i)
-        scene.spheres.push_back({s.position[i], s.radius[i], kParticleColor});
+        scene.spheres.push_back({s.position[i], s.radius[i], kParticleColor * particleShade(s.id[i])});
+      appendWalls(*dem, scene.boxes);
     }
     scene.terrain.capture(sim.grid());
-    char name[32];
-    std::snprintf(name, sizeof name, "frame_%06ld.png", cadence_.take());
-    scene.path = (fs::path(dir_) / name).string();
+    scene.options.initialSurface = initial_;
+    scene.options.gridLines = true;
+    scene.options.readout = readout_ ? readoutText(sim) : std::string();
+    const long k = cadence_.take();
+    scene.path.clear();
+    if (!dir_.empty()) {
+      char name[32];
+      std::snprintf(name, sizeof name, "frame_%06ld.png", k);
+      scene.path = (fs::path(dir_) / name).string();
+    }
     writer_.submit();
   }
   /// Waits for the frames still being drawn or written; rethrows a writer's error.
   void finish() { writer_.finish(); }
 
  private:
+  static CameraPreset preset(CameraMode m) {
+    switch (m) {
+      case CameraMode::Side: return CameraPreset::Side;
+      case CameraMode::Blade: return CameraPreset::Blade;
+      case CameraMode::Top: return CameraPreset::Top;
+      default: return CameraPreset::Follow;
+    }
+  }
+
+  // Standing box and cylinder walls, see-through; planes are left out (they have no extent).
+  static void appendWalls(const soil::DemWorld& dem, std::vector<RenderBox>& out) {
+    const std::vector<soil::Wall>& walls = dem.walls();
+    const std::vector<std::uint8_t>& active = dem.state().wallActive;
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      if (w < active.size() && !active[w]) continue;
+      const soil::Wall& wall = walls[w];
+      RenderBox b;
+      b.pose = Eigen::Isometry3d::Identity();
+      b.pose.translation() = wall.center;
+      b.color = kWallColor;
+      b.alpha = kWallAlpha;
+      if (wall.kind == soil::WallKind::Box) {
+        b.pose.linear() = wall.rotation;
+        b.halfExtents = wall.halfExtents;
+      } else if (wall.kind == soil::WallKind::Cylinder) {
+        b.shape = RenderBox::Shape::Cylinder;
+        b.pose.linear() =
+            Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitY(), wall.axis).toRotationMatrix();
+        b.halfExtents = Eigen::Vector3d(wall.radius, wall.halfHeight, wall.radius);
+      } else {
+        continue;
+      }
+      out.push_back(b);
+    }
+  }
+
+  // The corner readout: simulated figures only, so frames stay deterministic.
+  static std::string readoutText(const Simulation& sim) {
+    char text[256];
+    int n = std::snprintf(text, sizeof text, "t %6.2f s", sim.time());
+    if (const vehicle::Dozer* dozer = sim.dozer()) {
+      const vehicle::DozerTelemetry d = dozer->telemetry();
+      const Eigen::Vector3d& f = sim.lastStep().bladeLoad.force;
+      n += std::snprintf(text + n, sizeof text - n,
+                         "\nspeed %5.2f m/s\nslip L %4.2f  R %4.2f\nblade %6.1f kN", d.forwardSpeed,
+                         d.tracks[0].slip, d.tracks[1].slip, 1e-3 * std::hypot(f.x(), f.y()));
+    }
+    if (const soil::DemWorld* dem = sim.dem())
+      std::snprintf(text + n, sizeof text - n, "\nparticles %d", static_cast<int>(dem->particleCount()));
+    return text;
+  }
+
   std::string dir_;
   FrameWriter writer_;
-  FollowCamera follow_;
+  std::optional<CameraRig> rig_;
   CameraSettings camera_;
+  bool readout_;
   Cadence cadence_;
+  std::shared_ptr<const std::vector<double>> initial_;
 };
 
 // Particle snapshots: particles_NNNNNN.vtk at the frame rate and particles_final.vtk at the end.
@@ -138,6 +219,7 @@ SceneConfig applyOverrides(SceneConfig scene, const RunOptions& o) {
       throw InputError("--fps", 0, "expected a positive number of frames per simulated second");
     scene.output.fps = *o.fps;
   }
+  if (o.camera) scene.camera.mode = *o.camera;
   if (o.width) scene.output.width = *o.width;
   if (o.height) scene.output.height = *o.height;
   if (scene.output.width < 16 || scene.output.height < 16 || scene.output.width > 8192 ||
@@ -156,12 +238,26 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
 
   for (const std::string* p : {&options.metricsPath, &options.summaryPath, &options.terrainOutPath})
     if (!p->empty()) prepareParent(*p);
+  std::unique_ptr<VideoPipe> video;
+  if (!options.videoPath.empty()) {
+    if (!VideoPipe::supportedPath(options.videoPath))
+      throw InputError(options.videoPath, 0, "expected a video file ending in .mp4 or .gif");
+    const std::string ffmpeg = VideoPipe::findFfmpeg();
+    if (ffmpeg.empty())
+      throw InputError("--video", 0,
+                       "ffmpeg was not found on PATH; install it (Debian: apt-get install ffmpeg) or "
+                       "leave out --video");
+    prepareParent(options.videoPath);
+    video = std::make_unique<VideoPipe>(ffmpeg, options.videoPath, scene.output.width,
+                                        scene.output.height, scene.output.fps);
+  }
   std::unique_ptr<FrameSink> frames;
-  if (!options.framesDir.empty()) {
+  if (!options.framesDir.empty() || video) {
     std::error_code ec;
-    fs::create_directories(options.framesDir, ec);
+    if (!options.framesDir.empty()) fs::create_directories(options.framesDir, ec);
     if (ec) throw InputError(options.framesDir, 0, "cannot create the frames folder: " + ec.message());
-    frames = std::make_unique<FrameSink>(scene, options.framesDir, options.threads);
+    frames = std::make_unique<FrameSink>(scene, options.framesDir, video.get(), options.threads,
+                                         options.readout, sim.grid());
   }
   std::unique_ptr<ParticleSink> particles;
   if (!options.particlesOutDir.empty()) {
@@ -220,6 +316,8 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     throw;
   }
   metrics.reset();
+  frames.reset();
+  if (video) video->close();
   if (particles) particles->writeFinal(sim);
   nlohmann::json summary = makeSummary(sim, wall(), replayName);
   if (!options.terrainOutPath.empty())

@@ -22,7 +22,7 @@ enum class Fidelity { Grid, Hybrid };
 /// docs/scene-format.md, docs/accuracy.md; presetKnobs() in SceneLoader.h holds them.
 enum class Preset { Grid, Fast, Balanced, Accurate };
 enum class SurfaceKind { Flat, Sloped, Heightmap, Bank };
-enum class CameraMode { Follow, Fixed };
+enum class CameraMode { Follow, Side, Blade, Top, Fixed };  ///< docs/cli.md, --camera
 
 struct SimulationSettings {
   double step = 1.0 / 60.0;           ///< s, fixed step h
@@ -62,11 +62,11 @@ struct TerrainSettings {
 };
 
 struct CameraSettings {
-  CameraMode mode = CameraMode::Follow;
+  CameraMode mode = CameraMode::Follow;  ///< follow, side, blade and top move with the dozer
   Eigen::Vector3d position{-8.0, -12.0, 8.0};  ///< m, fixed camera position
   Eigen::Vector3d target{4.0, 0.0, 0.0};       ///< m, fixed camera target
-  double followDistance = 14.0;       ///< m, follow camera: distance behind-beside the dozer
-  double followHeight = 7.0;          ///< m, follow camera: height above the dozer
+  double followDistance = 10.0;       ///< m, follow camera: horizontal distance from its look-at point
+  double followHeight = 4.5;          ///< m, follow camera: height above its look-at point
   double fovDeg = 50.0;               ///< deg, vertical field of view
 };
 

@@ -595,7 +595,9 @@ std::string footprintProblem(const vehicle::DozerSettings& d, const TerrainSetti
 }
 
 void readCamera(TableReader& r, CameraSettings& c) {
-  r.choice("mode", c.mode, {{"follow", CameraMode::Follow}, {"fixed", CameraMode::Fixed}});
+  r.choice("mode", c.mode,
+           {{"follow", CameraMode::Follow}, {"side", CameraMode::Side}, {"blade", CameraMode::Blade},
+            {"top", CameraMode::Top}, {"fixed", CameraMode::Fixed}});
   r.vector3("position", c.position, finite("m"));
   r.vector3("target", c.target, finite("m"));
   r.number("follow_distance", c.followDistance, positive("m"));

@@ -73,7 +73,14 @@ int main(int argc, char** argv) {
   run->add_option("--terrain-out", options.terrainOutPath, "Write the final grid as ESRI ASCII here");
   run->add_option("--particles-out", options.particlesOutDir,
                   "Write particle snapshots (legacy VTK) into this folder at the frame rate and at the end");
-  run->add_flag("--quiet", quiet, "No progress lines");
+  run->add_option("--video", options.videoPath,
+                  "Write the frames as a video (.mp4: H.264, .gif) through ffmpeg; PNGs only with --frames too");
+  std::string camera;
+  run->add_option("--camera", camera, "Camera: follow (default), side, blade, top or fixed (the scene's)")
+      ->check(CLI::IsMember({"follow", "side", "blade", "top", "fixed"}));
+  run->add_flag("--readout", options.readout,
+                "Write time, speed, slip, blade force and live particles in the frames' corner");
+  run->add_flag("-q,--quiet", quiet, "No progress lines");
   options.threads = static_cast<int>(
       std::clamp(std::thread::hardware_concurrency(), 1u, static_cast<unsigned>(RunOptions::kMaxThreads)));
   run->add_option("--threads", options.threads,
@@ -101,6 +108,13 @@ int main(int argc, char** argv) {
       if (run->count("--fps")) options.fps = fps;
       if (!size.empty()) parseSize(size, options);
       options.progress = !quiet;
+      if (!camera.empty()) {
+        static const std::pair<const char*, CameraMode> kModes[] = {
+            {"follow", CameraMode::Follow}, {"side", CameraMode::Side}, {"blade", CameraMode::Blade},
+            {"top", CameraMode::Top}, {"fixed", CameraMode::Fixed}};
+        for (const auto& [name, mode] : kModes)
+          if (camera == name) options.camera = mode;
+      }
       LoadedInput in = loadInput(scenePath, replayPath);
       if (!fidelity.empty()) applyPreset(in.scene, *presetNamed(fidelity));
       const SceneConfig scene = applyOverrides(in.scene, options);

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -82,12 +83,11 @@ Eigen::Vector3f centre(const Renderer& r) { return pixel(r, r.width() / 2, r.hei
 Eigen::Vector3f chroma(const Eigen::Vector3f& c) { return c / c.sum(); }
 float luminance(const Eigen::Vector3f& c) { return 0.2126f * c.x() + 0.7152f * c.y() + 0.0722f * c.z(); }
 
-// Ramp position of height z for a grid whose heights span [zMin, zMax] (Renderer.h's rule).
-double rampT(double z, double zMin, double zMax) {
-  const double lo = std::floor(zMin / Renderer::kRampStep) * Renderer::kRampStep;
-  const double hi = std::max(std::ceil(zMax / Renderer::kRampStep) * Renderer::kRampStep,
-                             lo + Renderer::kRampStep);
-  return (z - lo) / (hi - lo);
+// The heights of a grid, as the initial surface that colours are relative to.
+std::shared_ptr<const std::vector<double>> surfaceOf(const soil::HeightGrid& g) {
+  soilbox::TerrainSnapshot t;
+  t.capture(g);
+  return std::make_shared<const std::vector<double>>(t.height);
 }
 
 // 8-bit quantisation moves a chromaticity by at most about 0.5/255 over the channel sum.
@@ -126,20 +126,203 @@ TEST(Renderer, SphereSeenFromAboveHasItsColour) {
       << centre(r).transpose();
 }
 
-TEST(Renderer, HigherGroundGetsTheHigherRampColour) {
+TEST(Renderer, ColourFollowsTheHeightAboveTheInitialSurface) {
+  // The plateau was raised 1 m above a flat initial surface: it takes the fill end of the
+  // scale; the ground around it is untouched and keeps the untouched colour.
   const soil::HeightGrid grid = plateauGrid();
+  const soil::HeightGrid flat = makeGrid(60, 40, 0.0, -1.0);
+  soilbox::RenderOptions o;
+  o.initialSurface = surfaceOf(flat);
   Renderer r(kW, kH);
-  r.render(grid, {testBox()}, {}, lookDown({4.25, 2.0, 1.0}, 4.0));  // plateau top, z = 1
+  r.render(grid, {testBox()}, {}, lookDown({4.25, 2.0, 1.0}, 4.0), o);  // plateau top, z = 1
   const Eigen::Vector3f high = centre(r);
-  r.render(grid, {testBox()}, {}, lookDown({0.6, 1.0, 0.0}, 4.0));   // low ground, z = 0
+  r.render(grid, {testBox()}, {}, lookDown({0.6, 1.0, 0.0}, 4.0), o);   // low ground, z = 0
   const Eigen::Vector3f low = centre(r);
-  const Eigen::Vector3f rampHigh = soilbox::terrainRampColor(rampT(1.0, 0.0, 1.0));
-  const Eigen::Vector3f rampLow = soilbox::terrainRampColor(rampT(0.0, 0.0, 1.0));
-  EXPECT_LT((chroma(high) - chroma(rampHigh)).norm(), kChromaTol) << high.transpose();
-  EXPECT_LT((chroma(low) - chroma(rampLow)).norm(), kChromaTol) << low.transpose();
-  EXPECT_GT((chroma(rampHigh) - chroma(rampLow)).norm(), 5 * kChromaTol);  // the test can tell
-  // Both are flat and face the same sun, so their brightness ratio is the ramp's.
-  EXPECT_NEAR(luminance(high) / luminance(low), luminance(rampHigh) / luminance(rampLow), 0.03);
+  const Eigen::Vector3f fill = soilbox::terrainColor(1.0, 0.0, false, false);
+  const Eigen::Vector3f untouched = soilbox::terrainColor(0.0, 0.0, false, false);
+  EXPECT_LT((chroma(high) - chroma(fill)).norm(), kChromaTol) << high.transpose();
+  EXPECT_LT((chroma(low) - chroma(untouched)).norm(), kChromaTol) << low.transpose();
+  EXPECT_GT((chroma(fill) - chroma(untouched)).norm(), 5 * kChromaTol);  // the test can tell
+  // Both are flat and face the same sun, so their brightness ratio is the albedos'.
+  EXPECT_NEAR(luminance(high) / luminance(low), luminance(fill) / luminance(untouched), 0.03);
+  // Cut below the initial surface goes the other way: darker than untouched, and not the fill hue.
+  const Eigen::Vector3f cut = soilbox::terrainColor(-1.0, 0.0, false, false);
+  EXPECT_LT(luminance(cut), luminance(untouched));
+  EXPECT_GT((chroma(cut) - chroma(fill)).norm(), 5 * kChromaTol);
+  // Without an initial surface the plateau counts as untouched.
+  r.render(grid, {testBox()}, {}, lookDown({4.25, 2.0, 1.0}, 4.0));
+  EXPECT_LT((chroma(centre(r)) - chroma(untouched)).norm(), kChromaTol);
+}
+
+TEST(Renderer, UntouchedGroundKeepsItsColourWhileOtherGroundChanges) {
+  // The old renderer rescaled its ramp to each frame's height range, so untouched ground
+  // changed colour when a pit or a berm appeared elsewhere. The scale is now fixed per run.
+  soil::HeightGrid grid = makeGrid(100, 40, 0.6, -0.9);
+  soilbox::RenderOptions o;
+  o.initialSurface = surfaceOf(grid);
+  Renderer r(kW, kH);
+  CameraView v;
+  v.eye = Eigen::Vector3d(5.0, -6.0, 5.0);  // from the side: image x runs along world x
+  v.target = Eigen::Vector3d(5.0, 2.0, 0.6);
+  r.render(grid, {}, {}, v, o);
+  const std::vector<std::uint8_t> before = r.rgb();
+  for (int j = 5; j < 35; ++j)
+    for (int i = 60; i < 95; ++i) {
+      if (i < 75) grid.removeAbove(i, j, -0.4);  // a 1 m pit
+      else grid.addMass(i, j, 1800.0 * 0.01 * 1.2, 1500.0);  // a berm of loose soil
+    }
+  r.render(grid, {}, {}, v, o);
+  const std::vector<std::uint8_t> after = r.rgb();
+  // Pixels that see the untouched part (x < 6 m, and the left third of the image lies within
+  // it at every depth it shows) keep their bytes; the changed part does change.
+  for (const Eigen::Vector3d& nearest : {Eigen::Vector3d(5.9, -0.0, 0.6), Eigen::Vector3d(5.9, 4.0, 0.6)})
+    ASSERT_GT(soilbox::projectToImage(v, kW, kH, nearest).x(), kW / 3.0 + 2);
+  int changedLeft = 0, changedRight = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const std::size_t p = (static_cast<std::size_t>(y) * kW + x) * 3;
+      const bool changed = before[p] != after[p] || before[p + 1] != after[p + 1] || before[p + 2] != after[p + 2];
+      (x < kW / 3 ? changedLeft : changedRight) += changed;
+    }
+  EXPECT_EQ(changedLeft, 0);
+  EXPECT_GT(changedRight, 100);
+}
+
+TEST(Renderer, ShadowUnderTheBoxIsDarkerThanWithTheLightOff) {
+  // A box held 1 m over flat ground: the sun's ray through its centre meets the ground at p,
+  // inside the box's shadow. With the shadow map that pixel keeps only the ambient share.
+  const soil::HeightGrid grid = makeGrid(80, 80, 0.0, -1.0);
+  RenderBox b = testBox();
+  b.pose.translation() = Eigen::Vector3d(4.0, 4.0, 1.2);
+  b.halfExtents = Eigen::Vector3d(0.5, 0.5, 0.2);
+  const Eigen::Vector3d sun = soilbox::sunDirection().cast<double>();
+  const Eigen::Vector3d p = b.pose.translation() - sun * (b.pose.translation().z() / sun.z());
+  CameraView v;
+  v.eye = p + Eigen::Vector3d(-0.3, -2.5, 3.0);  // beside the box, seeing p
+  v.target = p;
+  Renderer r(kW, kH);
+  soilbox::RenderOptions lit, shadowed;
+  lit.shadows = false;
+  r.render(grid, {b}, {}, v, lit);
+  const Eigen::Vector3f off = centre(r);
+  const std::vector<std::uint8_t> offFrame = r.rgb();
+  r.render(grid, {b}, {}, v, shadowed);
+  const Eigen::Vector3f on = centre(r);
+  // Flat ground facing the sun: ambient 0.38, full light 1.0; a shadow keeps 0.38 of the light.
+  EXPECT_LT(luminance(on), 0.5f * luminance(off)) << on.transpose() << " vs " << off.transpose();
+  EXPECT_NEAR(luminance(on) / luminance(off), 0.38f / (0.38f + 0.62f * static_cast<float>(sun.z())), 0.03f);
+  // Ground far from the shadow is lit the same in both frames (bottom-left corner: towards -x).
+  EXPECT_EQ(offFrame[(static_cast<std::size_t>(kH - 2) * kW + 2) * 3],
+            r.rgb()[(static_cast<std::size_t>(kH - 2) * kW + 2) * 3]);
+}
+
+TEST(Renderer, SpheresCoverTheirProjectedArea) {
+  // Seen straight down through an orthographic camera a sphere of radius r covers a disk of
+  // pi (r * px/m)^2 pixels. Four spheres of a colour the ground does not have.
+  const soil::HeightGrid grid = makeGrid(60, 60, 0.0, -1.0);
+  CameraView v;
+  v.target = Eigen::Vector3d(3.0, 3.0, 0.0);
+  v.eye = v.target + Eigen::Vector3d(0, 0, 20.0);
+  v.up = Eigen::Vector3d::UnitY();
+  v.orthographic = true;
+  v.orthoHalfHeight = 2.0;  // 120 rows over 4 m: 30 px/m
+  const double r0 = 0.6;
+  std::vector<RenderSphere> spheres;
+  for (double dx : {-0.75, 0.75})
+    for (double dy : {-0.7, 0.7}) spheres.push_back({v.target + Eigen::Vector3d(1.6 * dx, dy, 0.7), r0, {0.1f, 0.3f, 0.95f}});
+  Renderer r(kW, kH);
+  soilbox::RenderOptions o;
+  o.shadows = false;
+  r.render(grid, {}, spheres, v, o);
+  int blue = 0;
+  for (std::size_t p = 0; p < r.rgb().size(); p += 3) blue += r.rgb()[p + 2] > r.rgb()[p] + 40;
+  const double pxPerM = 0.5 * kH / v.orthoHalfHeight;
+  const double expected = 4 * M_PI * (r0 * pxPerM) * (r0 * pxPerM);
+  EXPECT_NEAR(blue, expected, 0.05 * expected);
+}
+
+TEST(Renderer, ReadoutDrawsOnlyInTheTopLeftCorner) {
+  const soil::HeightGrid grid = plateauGrid();
+  CameraView v;
+  v.eye = Eigen::Vector3d(-2.0, -3.0, 3.0);
+  v.target = Eigen::Vector3d(3.0, 2.0, 0.3);
+  Renderer r(320, 240);
+  r.render(grid, {testBox()}, {}, v);
+  const std::vector<std::uint8_t> plain = r.rgb();
+  soilbox::RenderOptions o;
+  o.readout = "t 1.00 s\nspeed 1.20 m/s";
+  r.render(grid, {testBox()}, {}, v, o);
+  int inside = 0, outside = 0;
+  for (int y = 0; y < 240; ++y)
+    for (int x = 0; x < 320; ++x) {
+      const std::size_t p = (static_cast<std::size_t>(y) * 320 + x) * 3;
+      const bool changed = plain[p] != r.rgb()[p] || plain[p + 1] != r.rgb()[p + 1] || plain[p + 2] != r.rgb()[p + 2];
+      (x < 200 && y < 80 ? inside : outside) += changed;  // two lines of 14 px, 8 px pads
+    }
+  EXPECT_GT(inside, 500);
+  EXPECT_EQ(outside, 0);
+}
+
+TEST(Renderer, EdgesAreAntiAliased) {
+  // 4x multisampling: a box's silhouette against the sky leaves pixels between the two colours.
+  const soil::HeightGrid grid = plateauGrid();
+  CameraView v;
+  v.eye = Eigen::Vector3d(1.5, -2.0, 0.8);
+  v.target = Eigen::Vector3d(1.5, 2.0, 1.2);  // looking slightly up: the box's top edge on the sky
+  RenderBox b = testBox();
+  b.pose.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY()).toRotationMatrix();  // slanted edges
+  Renderer r(kW, kH);
+  soilbox::RenderOptions o;
+  o.shadows = false;
+  r.render(grid, {b}, {}, v, o);
+  const Eigen::Vector3f sky(Renderer::kSkyColor[0], Renderer::kSkyColor[1], Renderer::kSkyColor[2]);
+  int mixed = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 1; x < kW; ++x) {
+      const Eigen::Vector3f c = pixel(r, x, y), left = pixel(r, x - 1, y);
+      // A pixel whose blue lies strictly between the sky's and the box's neighbour beside it.
+      if ((left - sky).norm() < 0.01f && (c - sky).norm() > 0.05f) {
+        const Eigen::Vector3f next = pixel(r, std::min(kW - 1, x + 1), y);
+        if (c.z() < sky.z() - 0.02f && c.z() > next.z() + 0.02f) ++mixed;
+      }
+    }
+  EXPECT_GT(mixed, 5);
+}
+
+TEST(CameraRig, EveryPresetFramesTheBlade) {
+  soilbox::RigTarget t;
+  t.bladeCenter = Eigen::Vector3d(5.0, 1.0, 0.9);
+  t.bladeEdge = Eigen::Vector3d(5.0, 1.0, 0.25);
+  t.heading = 0.4;
+  const soil::HeightGrid grid = makeGrid(150, 100, 0.0, -1.0);  // 15 x 10 m
+  for (soilbox::CameraPreset preset : {soilbox::CameraPreset::Follow, soilbox::CameraPreset::Side,
+                                       soilbox::CameraPreset::Blade, soilbox::CameraPreset::Top}) {
+    soilbox::CameraRig rig(preset, 10.0, 4.5, 50.0);
+    CameraView v = rig.update(t, 0.0);
+    for (int k = 0; k < 60; ++k) v = rig.update(t, 1.0 / 30.0);  // settled: the filters have converged
+    const Eigen::Vector3d c = soilbox::projectToImage(v, 1280, 720, t.bladeCenter);
+    EXPECT_GT(c.x(), 1280.0 / 3) << static_cast<int>(preset);
+    EXPECT_LT(c.x(), 2 * 1280.0 / 3) << static_cast<int>(preset);
+    EXPECT_GT(c.y(), 720.0 / 3) << static_cast<int>(preset);
+    EXPECT_LT(c.y(), 2 * 720.0 / 3) << static_cast<int>(preset);
+    EXPECT_GT(c.z(), 0.0);
+    // projectToImage is where the renderer draws: a small box at the blade centre covers the
+    // pixel it names.
+    RenderBox marker;
+    marker.pose = Eigen::Isometry3d::Identity();
+    marker.pose.translation() = t.bladeCenter;
+    marker.halfExtents = Eigen::Vector3d::Constant(0.15);
+    marker.color = Eigen::Vector3f(0.1f, 0.2f, 0.95f);
+    Renderer r(320, 180);
+    r.render(grid, {marker}, {}, v);
+    const Eigen::Vector3d q = soilbox::projectToImage(v, 320, 180, t.bladeCenter);
+    const Eigen::Vector3f seen = pixel(r, static_cast<int>(q.x()), static_cast<int>(q.y()));
+    EXPECT_LT((chroma(seen) - chroma(marker.color)).norm(), kChromaTol) << static_cast<int>(preset);
+  }
+  soilbox::CameraPreset p{};
+  EXPECT_TRUE(soilbox::cameraPresetNamed("top", p));
+  EXPECT_EQ(p, soilbox::CameraPreset::Top);
+  EXPECT_FALSE(soilbox::cameraPresetNamed("orbit", p));
 }
 
 TEST(Renderer, RutsDarkerDisturbedSoilLighterBedrockGrey) {
@@ -167,9 +350,9 @@ TEST(Renderer, RutsDarkerDisturbedSoilLighterBedrockGrey) {
   };
   const Eigen::Vector3f untouched = seen(1.05), pressed = seen(3.05), disturbed = seen(5.05);
   // Flat patches under one sun share one shade factor; divide it out with the untouched patch.
-  const float shade = luminance(untouched) / luminance(soilbox::terrainRampColor(rampT(0.6, zPressed, 0.6)));
+  const float shade = luminance(untouched) / luminance(soilbox::terrainColor(0.0, 0.0, false, false));
   const float rutFactor =
-      luminance(pressed) / (shade * luminance(soilbox::terrainRampColor(rampT(zPressed, zPressed, 0.6))));
+      luminance(pressed) / (shade * luminance(soilbox::terrainColor(0.0, 0.0, false, false)));
   EXPECT_LE(rutFactor, 0.80f + 0.02f);  // a rut is at least 20 % darker than its ramp colour ...
   EXPECT_GE(rutFactor, 0.55f - 0.02f);  // ... and never darker than the deepest-rut factor
   EXPECT_GT(luminance(disturbed), 1.2f * luminance(untouched));

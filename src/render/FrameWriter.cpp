@@ -7,7 +7,8 @@
 
 namespace soilbox {
 
-FrameWriter::FrameWriter(int width, int height, int threads) : width_(width), height_(height) {
+FrameWriter::FrameWriter(int width, int height, int threads, VideoPipe* video)
+    : width_(width), height_(height), video_(video) {
   if (threads < 1) throw std::invalid_argument("FrameWriter: threads must be >= 1");
   // Before the first GL context: llvmpipe reads it once per process (FrameWriter.h).
   setenv("LP_NUM_THREADS", std::to_string(threads == 1 ? 0 : threads).c_str(), 0);
@@ -73,13 +74,14 @@ FrameScene& FrameWriter::next() {
 void FrameWriter::submit() {
   if (inline_) {
     const FrameScene& s = *scenes_[0];
-    inline_->render(s.terrain, s.boxes, s.spheres, s.view);
-    writeRgbPng(s.path, inline_->rgb(), width_, height_);
+    inline_->render(s.terrain, s.boxes, s.spheres, s.view, s.options);
+    output(inline_->rgb(), s.path);
     return;
   }
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (!filling_) throw std::logic_error("FrameWriter::submit without next");
+    filling_->sequence = submitted_++;
     const FrameScene& s = *filling_;
     const std::size_t bytes = s.terrain.height.size() * (3 * sizeof(double) + 1) +
                               s.spheres.size() * sizeof(RenderSphere) +
@@ -89,6 +91,11 @@ void FrameWriter::submit() {
     filling_ = nullptr;
   }
   changed_.notify_all();
+}
+
+void FrameWriter::output(const std::vector<std::uint8_t>& rgb, const std::string& path) {
+  if (!path.empty()) writeRgbPng(path, rgb, width_, height_);
+  if (video_) video_->write(rgb);
 }
 
 void FrameWriter::finish() {
@@ -128,15 +135,20 @@ void FrameWriter::renderLoop(std::promise<void>& started) {
     lock.unlock();
     try {
       const FrameScene& scene = *s;
-      renderer->render(scene.terrain, scene.boxes, scene.spheres, scene.view);
+      renderer->render(scene.terrain, scene.boxes, scene.spheres, scene.view, scene.options);
       lock.lock();
-      changed_.wait(lock, [this] { return error_ || !freeImages_.empty(); });
+      // A frame more than kImages - 2 ahead of the one the encoder waits for must not take an
+      // image: the waited-for frame would find none free.
+      changed_.wait(lock, [this, s] {
+        return error_ || (!freeImages_.empty() && s->sequence < nextOut_ + kImages - 1);
+      });
       if (error_) break;
       const int im = freeImages_.front();
       freeImages_.pop_front();
       lock.unlock();
       images_[im].rgb = renderer->rgb();
       images_[im].path = scene.path;
+      images_[im].sequence = scene.sequence;
       lock.lock();
       toEncode_.push_back(im);
       freeScenes_.push_back(s);
@@ -155,16 +167,24 @@ void FrameWriter::renderLoop(std::promise<void>& started) {
 void FrameWriter::encodeLoop() {
   std::unique_lock<std::mutex> lock(mutex_);
   for (;;) {
-    changed_.wait(lock, [this] {
-      return error_ || !toEncode_.empty() || (closing_ && toRender_.empty() && rendering_ == 0);
+    // The next frame in submission order, once it is drawn.
+    auto next = [this] {
+      return std::find_if(toEncode_.begin(), toEncode_.end(),
+                          [this](int im) { return images_[im].sequence == nextOut_; });
+    };
+    changed_.wait(lock, [&] {
+      return error_ || next() != toEncode_.end() ||
+             (closing_ && toRender_.empty() && rendering_ == 0);
     });
-    if (error_ || toEncode_.empty()) break;
-    const int im = toEncode_.front();
-    toEncode_.pop_front();
+    if (error_ || next() == toEncode_.end()) break;
+    const auto at = next();
+    const int im = *at;
+    toEncode_.erase(at);
+    ++nextOut_;
     ++encoding_;
     lock.unlock();
     try {
-      writeRgbPng(images_[im].path, images_[im].rgb, width_, height_);
+      output(images_[im].rgb, images_[im].path);
     } catch (...) {
       lock.lock();
       fail(std::current_exception());

@@ -1,6 +1,6 @@
 #pragma once
 // Renders a run's frames and writes them as PNG files, on the calling thread or pipelined on
-// worker threads beside the simulation.
+// worker threads beside the simulation, and hands them to a video pipe in order.
 //
 // Design note. With one thread every frame is drawn and encoded inside submit(), and llvmpipe
 // rasterises on that thread too. With two or more, the caller (the simulation loop) only copies
@@ -12,7 +12,9 @@
 // thread deflates and writes the drawn frames meanwhile. A frame's pixels depend only on its
 // scene, not on what a renderer drew before (the terrain cache gives a fresh renderer's bytes:
 // tests/test_renderer.cpp), so every frame's pixels and bytes are those of the one-thread path
-// whichever thread drew it and whatever the thread count.
+// whichever thread drew it and whatever the thread count. Two render threads may finish frames
+// out of order; the encoder writes them out in submission order (it waits for the next one),
+// which the video needs.
 //
 // The simulation may run ahead of the renderers by up to kMaxScenes frames, fewer when their
 // copies would pass kQueueBytes: the push alternates phases where rendering is the slower side
@@ -36,6 +38,7 @@
 
 #include "src/render/Camera.h"
 #include "src/render/Renderer.h"
+#include "src/render/Video.h"
 
 namespace soilbox {
 
@@ -45,13 +48,16 @@ struct FrameScene {
   std::vector<RenderBox> boxes;
   std::vector<RenderSphere> spheres;
   CameraView view;
-  std::string path;  ///< PNG file to write
+  RenderOptions options;
+  std::string path;  ///< PNG file to write (empty: none, e.g. a video-only run)
+  long sequence = 0;  ///< set by submit(): frames reach the video in this order
 };
 
 class FrameWriter {
  public:
   /// threads >= 1. Throws std::runtime_error if the renderer cannot be made (Renderer's rules).
-  FrameWriter(int width, int height, int threads);
+  /// video: where every frame also goes, in submission order (may be null; not owned).
+  FrameWriter(int width, int height, int threads, VideoPipe* video = nullptr);
   ~FrameWriter();
   FrameWriter(const FrameWriter&) = delete;
   FrameWriter& operator=(const FrameWriter&) = delete;
@@ -73,13 +79,18 @@ class FrameWriter {
   struct Image {
     std::vector<std::uint8_t> rgb;
     std::string path;
+    long sequence = 0;
   };
+  void output(const std::vector<std::uint8_t>& rgb, const std::string& path);
   void renderLoop(std::promise<void>& started);
   void encodeLoop();
   void fail(std::exception_ptr e);  // with mutex_ held
   void rethrowIfFailed();           // with mutex_ held
 
   int width_, height_;                // px
+  VideoPipe* video_ = nullptr;
+  long submitted_ = 0;                // frames submitted
+  long nextOut_ = 0;                  // the frame the encoder writes next
   std::unique_ptr<Renderer> inline_;  // one thread: the renderer lives here
   // Scenes are made as the queue deepens and never move: workers hold them by pointer.
   std::vector<std::unique_ptr<FrameScene>> scenes_;

@@ -29,31 +29,41 @@ unsigned char* zlibCompress(unsigned char* data, int length, int* outLength, int
 #define STBIW_ZLIB_COMPRESS soilbox::zlibCompress
 #define STB_IMAGE_WRITE_IMPLEMENTATION
 #include <stb_image_write.h>
+#include <stb_easy_font.h>
 #pragma GCC diagnostic pop
 
 namespace soilbox {
 namespace {
 
-// Lighting, shared by the baked terrain shading and GL's fixed-function lighting of boxes and
-// spheres: colour = albedo * (kAmbient + kDiffuse * max(0, n . sun)). The sun stands high
-// behind and to the right of a dozer driving along +x, where the follow camera is, so the
-// faces the camera sees are lit and the box faces are told apart by their shade.
-const Eigen::Vector3f kSun = Eigen::Vector3f(-0.45f, -0.25f, 0.86f).normalized();
+// Lighting of everything (terrain, machine, particles), in one shader: colour = albedo *
+// (kAmbient + kDiffuse * shadow * max(0, n . sun)), shadow in [0, 1] from the shadow map. The
+// sun stands high ahead and to the left of a dozer driving along +x, on the side the follow
+// camera looks from, so the faces the camera sees are lit and the shadows fall behind and to
+// the right, beside the machine.
+const Eigen::Vector3f kSun = Eigen::Vector3f(0.30f, 0.55f, 0.78f).normalized();
 constexpr float kAmbient = 0.38f;
 constexpr float kDiffuse = 0.62f;
 
-// Soil tones (RGB in [0, 1]) and the thresholds that pick them.
-const Eigen::Vector3f kRampLow(0.33f, 0.38f, 0.22f);   // low ground: dark olive loam
-const Eigen::Vector3f kRampMid(0.60f, 0.48f, 0.30f);   // brown
-const Eigen::Vector3f kRampHigh(0.85f, 0.74f, 0.58f);  // high ground: pale, dry sand
-const Eigen::Vector3f kLooseSoil(0.95f, 0.84f, 0.66f); // cut or dumped soil: loose, lighter than any ramp tone
+// Soil tones (RGB in [0, 1]) and the thresholds that pick them (terrainColor()).
+const Eigen::Vector3f kSoilUntouched(0.58f, 0.47f, 0.33f);  // the initial surface: brown
+const Eigen::Vector3f kSoilCut(0.30f, 0.30f, 0.34f);        // kReliefRange below it: grey subsoil
+const Eigen::Vector3f kSoilFill(0.90f, 0.62f, 0.28f);       // kReliefRange above it: orange berm
+const Eigen::Vector3f kLooseSoil(0.96f, 0.86f, 0.66f);      // loose (cut or dumped) soil tint
 const Eigen::Vector3f kBedrock(0.52f, 0.52f, 0.52f);
-constexpr float kLooseMix = 0.6f;            // share of the loose tone in a disturbed cell
-constexpr double kPressedMin = 0.003;        // m, plastic sinkage from which a cell is a rut
+constexpr float kLooseMix = 0.35f;           // share of the loose tint in a disturbed cell
+constexpr double kPressedMin = 0.003;        // m, plastic sinkage from which a cell is compacted
 constexpr double kRutFullDepth = 0.10;       // m, sinkage of the darkest rut
 constexpr float kRutShadeMin = 0.80f;        // colour factor of a just-pressed cell
 constexpr float kRutShadeDeep = 0.55f;       // colour factor at kRutFullDepth and below
 constexpr double kBedrockExposed = 0.001;    // m, soil thinner than this shows bedrock
+
+// Shadow map: a square depth texture seen from the sun, fitted around the shadow casters (the
+// machine and the particles) and no larger than kShadowMaxHalf m a side; the terrain receives
+// shadows but casts none (the sun is high and the berms are low). kSamples-sample
+// anti-aliasing through a multisample framebuffer resolved into OSMesa's buffer.
+constexpr int kShadowSize = 2048;            // texels a side
+constexpr double kShadowMaxHalf = 40.0;      // m
+constexpr int kSamples = 4;
 
 // Level of detail: llvmpipe's cost is per triangle far more than per pixel, so a tile whose
 // quads would come out smaller than kLodQuadPixels on screen (measured at the tile's point
@@ -63,9 +73,10 @@ constexpr double kLodQuadPixels = 6.0;
 
 struct Vertex {
   float x, y, z;              // m, world
-  std::uint8_t r, g, b, a;    // shaded colour; a = 255 pads the vertex to 16 bytes
+  std::int8_t nx, ny, nz, pad;  // unit normal * 127
+  std::uint8_t r, g, b, a;    // albedo; a = 255
 };
-static_assert(sizeof(Vertex) == 16, "terrain vertices are packed in 16 bytes");
+static_assert(sizeof(Vertex) == 20, "terrain vertices are packed in 20 bytes");
 static_assert((Renderer::kTileQuads + 1) * (Renderer::kTileQuads + 1) <= 65536,
               "a tile's vertices are indexed with 16-bit indices");
 
@@ -375,35 +386,6 @@ bool sameSpec(const soil::GridSpec& a, const soil::GridSpec& b) {
   return a.nx == b.nx && a.ny == b.ny && a.dx == b.dx && a.x0 == b.x0 && a.y0 == b.y0;
 }
 
-// Column-major 4x4 matrices for glLoadMatrixd.
-Eigen::Matrix4d lookAt(const CameraView& v) {
-  const Eigen::Vector3d f = (v.target - v.eye).normalized();
-  Eigen::Vector3d up = v.up.normalized();
-  if (std::abs(f.dot(up)) > 0.999999) up = std::abs(f.z()) < 0.9 ? Eigen::Vector3d::UnitZ()
-                                                                   : Eigen::Vector3d::UnitY();
-  const Eigen::Vector3d s = f.cross(up).normalized();
-  const Eigen::Vector3d u = s.cross(f);
-  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
-  m.block<1, 3>(0, 0) = s.transpose();
-  m.block<1, 3>(1, 0) = u.transpose();
-  m.block<1, 3>(2, 0) = -f.transpose();
-  m(0, 3) = -s.dot(v.eye);
-  m(1, 3) = -u.dot(v.eye);
-  m(2, 3) = f.dot(v.eye);
-  return m;
-}
-
-Eigen::Matrix4d perspective(double fovDeg, double aspect, double zNear, double zFar) {
-  const double f = 1.0 / std::tan(fovDeg * M_PI / 360.0);
-  Eigen::Matrix4d p = Eigen::Matrix4d::Zero();
-  p(0, 0) = f / aspect;
-  p(1, 1) = f;
-  p(2, 2) = (zFar + zNear) / (zNear - zFar);
-  p(2, 3) = 2.0 * zFar * zNear / (zNear - zFar);
-  p(3, 2) = -1.0;
-  return p;
-}
-
 // Triangulates the band between a full-resolution polyline `outer` and a coarser one `inner`
 // that run side by side, advancing along whichever is behind (by the coordinate u along the
 // side), so that every vertex of both is used and the band has no gaps.
@@ -502,9 +484,41 @@ void emitCube() {
 // kSphereFinePixels on screen: a 5 cm particle 15 m away at 720 rows is under 3 px.
 constexpr std::size_t kSphereFacesCoarse = 20;
 constexpr std::size_t kSphereFacesFine = 80;
+constexpr std::size_t kSphereFacesFiner = 320;
 constexpr double kSphereFinePixels = 6.0;
+constexpr double kSphereFinerPixels = 16.0;
+constexpr std::size_t kCylinderSides = 16;
 
-void emitSphere(bool subdivide) {
+// A closed unit cylinder: axis along y from -1 to 1, radius 1, kCylinderSides sides.
+void emitCylinder() {
+  glBegin(GL_QUADS);
+  for (std::size_t k = 0; k < kCylinderSides; ++k) {
+    const double a0 = 2.0 * M_PI * k / kCylinderSides, a1 = 2.0 * M_PI * (k + 1) / kCylinderSides;
+    const float x0 = static_cast<float>(std::cos(a0)), z0 = static_cast<float>(std::sin(a0));
+    const float x1 = static_cast<float>(std::cos(a1)), z1 = static_cast<float>(std::sin(a1));
+    // Counter-clockwise seen from outside: (x0,-1), (x0,+1), (x1,+1), (x1,-1) runs that way
+    // for an angle that grows from +x towards +z, seen from outside.
+    glNormal3f(x0, 0, z0);
+    glVertex3f(x0, -1, z0);
+    glVertex3f(x0, 1, z0);
+    glNormal3f(x1, 0, z1);
+    glVertex3f(x1, 1, z1);
+    glVertex3f(x1, -1, z1);
+  }
+  glEnd();
+  for (float side : {-1.0f, 1.0f}) {
+    glBegin(GL_POLYGON);
+    glNormal3f(0, side, 0);
+    for (std::size_t k = 0; k < kCylinderSides; ++k) {
+      const std::size_t kk = side > 0 ? kCylinderSides - 1 - k : k;  // counter-clockwise from outside
+      const double a = 2.0 * M_PI * kk / kCylinderSides;
+      glVertex3f(static_cast<float>(std::cos(a)), side, static_cast<float>(std::sin(a)));
+    }
+    glEnd();
+  }
+}
+
+void emitSphere(int subdivisions) {
   const float t = (1.0f + std::sqrt(5.0f)) / 2.0f;
   std::vector<Eigen::Vector3f> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0},
                                     {0, -1, t}, {0, 1, t}, {0, -1, -t}, {0, 1, -t},
@@ -521,58 +535,153 @@ void emitSphere(bool subdivide) {
   };
   for (const auto& f : faces) {
     const Eigen::Vector3f a = v[f[0]], b = v[f[1]], c = v[f[2]];
-    if (!subdivide) {
-      put(a);
-      put(b);
-      put(c);
-      continue;
+    std::vector<std::array<Eigen::Vector3f, 3>> tris = {{a, b, c}}, next;
+    for (int level = 0; level < subdivisions; ++level) {
+      next.clear();
+      for (const auto& t : tris) {
+        const Eigen::Vector3f ab = (t[0] + t[1]).normalized(), bc = (t[1] + t[2]).normalized(),
+                              ca = (t[2] + t[0]).normalized();
+        next.push_back({t[0], ab, ca});
+        next.push_back({ab, t[1], bc});
+        next.push_back({ca, bc, t[2]});
+        next.push_back({ab, bc, ca});
+      }
+      tris.swap(next);
     }
-    const Eigen::Vector3f ab = (a + b).normalized(), bc = (b + c).normalized(),
-                          ca = (c + a).normalized();
-    for (const auto& tri : {std::array<Eigen::Vector3f, 3>{a, ab, ca},
-                            std::array<Eigen::Vector3f, 3>{ab, b, bc},
-                            std::array<Eigen::Vector3f, 3>{ca, bc, c},
-                            std::array<Eigen::Vector3f, 3>{ab, bc, ca}})
-      for (const auto& p : tri) put(p);
+    for (const auto& t : tris)
+      for (const auto& p : t) put(p);
   }
   glEnd();
 }
 
+// The one shader of lit geometry. World position and normal come from the modelview through
+// the inverse of the view matrix, so objects keep using glMultMatrix and display lists.
+const char* const kVertexShader = R"glsl(
+#version 120
+uniform mat4 uViewInverse;
+uniform mat4 uShadowMatrix;
+varying vec3 vNormal;
+varying vec4 vShadow;
+varying vec3 vWorld;
+void main() {
+  vec4 eye = gl_ModelViewMatrix * gl_Vertex;
+  vec4 world = uViewInverse * eye;
+  vNormal = mat3(uViewInverse) * (gl_NormalMatrix * gl_Normal);
+  vShadow = uShadowMatrix * world;
+  vWorld = world.xyz;
+  gl_FrontColor = gl_Color;
+  gl_BackColor = gl_Color;
+  gl_Position = gl_ProjectionMatrix * eye;
+}
+)glsl";
+
+const char* const kFragmentShader = R"glsl(
+#version 120
+uniform vec3 uSun;
+uniform float uAmbient;
+uniform float uDiffuse;
+uniform float uShadowOn;
+uniform float uShadowTexel;
+uniform sampler2DShadow uShadowMap;
+uniform float uGrid;
+varying vec3 vNormal;
+varying vec4 vShadow;
+varying vec3 vWorld;
+void main() {
+  vec3 n = normalize(vNormal);
+  float lit = max(dot(n, uSun), 0.0);
+  float shadow = 1.0;
+  vec3 s = vShadow.xyz / vShadow.w;
+  if (uShadowOn > 0.5 && lit > 0.0 && all(greaterThan(s, vec3(0.0))) && all(lessThan(s, vec3(1.0)))) {
+    // 2 x 2 taps, each filtered bilinearly by the hardware comparison: a soft edge ~3 texels wide.
+    shadow = 0.0;
+    for (int i = -1; i <= 1; i += 2)
+      for (int j = -1; j <= 1; j += 2)
+        shadow += shadow2D(uShadowMap, vec3(s.xy + vec2(i, j) * uShadowTexel, s.z)).r;
+    shadow *= 0.25;
+  }
+  vec3 albedo = gl_Color.rgb;
+  if (uGrid > 0.0) {
+    // Faint lines every uGrid m on the terrain, about a pixel wide at any distance: the scale.
+    vec2 f = abs(fract(vWorld.xy / uGrid + 0.5) - 0.5) * uGrid / max(fwidth(vWorld.xy), vec2(1e-6));
+    albedo *= 1.0 - 0.12 * (1.0 - clamp(min(f.x, f.y), 0.0, 1.0));
+  }
+  gl_FragColor = vec4(albedo * (uAmbient + uDiffuse * lit * shadow), gl_Color.a);
+}
+)glsl";
+
+GLuint compileShader(GLenum kind, const char* source) {
+  const GLuint sh = glCreateShader(kind);
+  glShaderSource(sh, 1, &source, nullptr);
+  glCompileShader(sh);
+  GLint ok = 0;
+  glGetShaderiv(sh, GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[2048] = {};
+    glGetShaderInfoLog(sh, sizeof log, nullptr, log);
+    throw std::runtime_error(std::string("Renderer: shader does not compile: ") + log);
+  }
+  return sh;
+}
+
+Eigen::Matrix4f toFloat(const Eigen::Matrix4d& m) { return m.cast<float>(); }
+
 }  // namespace
 
-Eigen::Vector3f terrainRampColor(double t) {
-  const float s = static_cast<float>(std::clamp(t, 0.0, 1.0));
-  return s < 0.5f ? kRampLow + (kRampMid - kRampLow) * (2.0f * s)
-                  : kRampMid + (kRampHigh - kRampMid) * (2.0f * s - 1.0f);
+Eigen::Vector3f terrainColor(double relativeHeight, double sinkage, bool disturbed, bool bedrock) {
+  if (bedrock) return kBedrock;
+  const float t = static_cast<float>(std::clamp(relativeHeight / kReliefRange, -1.0, 1.0));
+  Eigen::Vector3f c = t >= 0.0f ? kSoilUntouched + (kSoilFill - kSoilUntouched) * t
+                                : kSoilUntouched + (kSoilCut - kSoilUntouched) * (-t);
+  if (sinkage > kPressedMin) {
+    const float depth = static_cast<float>(std::min(1.0, sinkage / kRutFullDepth));
+    c *= kRutShadeMin + (kRutShadeDeep - kRutShadeMin) * depth;
+  } else if (disturbed) {
+    c = c + (kLooseSoil - c) * kLooseMix;
+  }
+  return c;
 }
+
+Eigen::Vector3f sunDirection() { return kSun; }
 
 struct Renderer::Impl {
   OSMesaContext context = nullptr;
   std::vector<std::uint8_t> rgba;  // [height][width][4], bottom row first (OSMesa's order)
-  GLuint cubeList = 0, sphereCoarseList = 0, sphereFineList = 0;
+  GLuint cubeList = 0, cylinderList = 0, sphereLists[3] = {0, 0, 0};  // spheres: 20, 80, 320 faces
+  GLuint program = 0;
+  GLint uViewInverse = -1, uShadowMatrix = -1, uSun = -1, uAmbient = -1, uDiffuse = -1,
+        uShadowOn = -1, uShadowTexel = -1, uShadowMap = -1, uGrid = -1;
+  GLuint shadowFbo = 0, shadowTexture = 0;
+  GLuint msFbo = 0, msColor = 0, msDepth = 0;
 
   // Terrain cache: the grid as last uploaded, and the tiles built from it.
   bool hasGrid = false;
   soil::GridSpec spec;
   std::vector<double> height, reference;  // [nx*ny] m
   std::vector<std::uint8_t> disturbed;    // [nx*ny]
-  double rampLo = 0, rampHi = 0;           // m
+  std::shared_ptr<const std::vector<double>> initial;  // the surface colours are relative to
+  double zLo = 0, zHi = 0;                 // m, the grid's height range
   int tilesX = 0, tilesY = 0;
   std::vector<Tile> tiles;                 // [tilesY][tilesX]
   std::vector<Vertex> staging;
   int rebuilt = 0;                         // tiles rebuilt by the last sync
   TerrainSnapshot own;                     // render(HeightGrid) draws from this copy
+  std::vector<char> textBuffer;            // stb_easy_font's quads of the readout
 
   void makeCurrent(int w, int h) {
     if (!OSMesaMakeCurrent(context, rgba.data(), GL_UNSIGNED_BYTE, w, h))
       throw std::runtime_error("Renderer: OSMesaMakeCurrent failed");
   }
   void resetTerrain(const soil::GridSpec& gridSpec);
-  void syncTerrain(const TerrainSnapshot& grid);
+  void syncTerrain(const TerrainSnapshot& grid, const std::shared_ptr<const std::vector<double>>& initialSurface);
+  void drawObjects(const std::vector<RenderBox>& boxes, const std::vector<RenderSphere>& spheres,
+                   const Eigen::Vector3d& eye, double pixelsPerRad, bool orthographic,
+                   double orthoPixelsPerM, bool translucent, std::size_t* triangles);
+  void drawReadout(const std::string& text, int width, int height);
   void rebuildTile(const TerrainSnapshot& grid, Tile& t);
   /// Draws the tiles in view; returns the tiles drawn and adds their triangles to `triangles`.
   int drawTerrain(const Eigen::Matrix4d& viewProj, const CameraView& view, double pixelsPerRad,
-                  std::size_t& triangles);
+                  double orthoPixelsPerM, std::size_t& triangles);
 };
 
 void Renderer::Impl::resetTerrain(const soil::GridSpec& gridSpec) {
@@ -624,8 +733,16 @@ void Renderer::Impl::resetTerrain(const soil::GridSpec& gridSpec) {
   hasGrid = true;
 }
 
-void Renderer::Impl::syncTerrain(const TerrainSnapshot& grid) {
+void Renderer::Impl::syncTerrain(const TerrainSnapshot& grid,
+                                 const std::shared_ptr<const std::vector<double>>& initialSurface) {
   if (!hasGrid || !sameSpec(spec, grid.spec)) resetTerrain(grid.spec);
+  const std::size_t cells = static_cast<std::size_t>(spec.nx) * spec.ny;
+  std::shared_ptr<const std::vector<double>> surface =
+      initialSurface && initialSurface->size() == cells ? initialSurface : nullptr;
+  if (surface != initial) {  // another reference surface: every colour changes
+    initial = surface;
+    for (Tile& t : tiles) t.dirty = true;
+  }
   const int nx = spec.nx, ny = spec.ny;
   double zMin = grid.height[0], zMax = zMin;
   for (int j = 0; j < ny; ++j) {
@@ -650,13 +767,8 @@ void Renderer::Impl::syncTerrain(const TerrainSnapshot& grid) {
         for (int tx = txLo; tx <= txHi; ++tx) tiles[ty * tilesX + tx].dirty = true;
     }
   }
-  const double lo = std::floor(zMin / kRampStep) * kRampStep;
-  const double hi = std::max(std::ceil(zMax / kRampStep) * kRampStep, lo + kRampStep);
-  if (lo != rampLo || hi != rampHi) {
-    rampLo = lo;
-    rampHi = hi;
-    for (Tile& t : tiles) t.dirty = true;
-  }
+  zLo = zMin;
+  zHi = zMax;
   rebuilt = 0;
   for (Tile& t : tiles)
     if (t.dirty) {
@@ -668,7 +780,6 @@ void Renderer::Impl::syncTerrain(const TerrainSnapshot& grid) {
 void Renderer::Impl::rebuildTile(const TerrainSnapshot& grid, Tile& t) {
   const int nx = spec.nx, ny = spec.ny;
   const double dx = spec.dx;
-  const double rampScale = 1.0 / (rampHi - rampLo);
   staging.resize(static_cast<std::size_t>(t.ni) * t.nj);
   float zMin = INFINITY, zMax = -INFINITY;
   for (int b = 0; b < t.nj; ++b) {
@@ -683,21 +794,14 @@ void Renderer::Impl::rebuildTile(const TerrainSnapshot& grid, Tile& t) {
       const double gx = ip > im ? (height[j * nx + ip] - height[j * nx + im]) / ((ip - im) * dx) : 0.0;
       const double gy = jp > jm ? (height[jp * nx + i] - height[jm * nx + i]) / ((jp - jm) * dx) : 0.0;
       const Eigen::Vector3f n = Eigen::Vector3f(static_cast<float>(-gx), static_cast<float>(-gy), 1.0f).normalized();
-      Eigen::Vector3f c;
-      const double sinkage = reference[k] - h;
-      if (h - grid.bedrock[k] < kBedrockExposed) {
-        c = kBedrock;
-      } else {
-        c = terrainRampColor((h - rampLo) * rampScale);
-        if (sinkage > kPressedMin) {
-          const float depth = static_cast<float>(std::min(1.0, sinkage / kRutFullDepth));
-          c *= kRutShadeMin + (kRutShadeDeep - kRutShadeMin) * depth;
-        } else if (disturbed[k]) {
-          c = c + (kLooseSoil - c) * kLooseMix;
-        }
-      }
-      c *= kAmbient + kDiffuse * std::max(0.0f, n.dot(kSun));
+      const Eigen::Vector3f c =
+          terrainColor(initial ? h - (*initial)[k] : 0.0, reference[k] - h, disturbed[k] != 0,
+                       h - grid.bedrock[k] < kBedrockExposed);
       Vertex& v = staging[static_cast<std::size_t>(b) * t.ni + a];
+      v.nx = static_cast<std::int8_t>(std::lround(n.x() * 127.0f));
+      v.ny = static_cast<std::int8_t>(std::lround(n.y() * 127.0f));
+      v.nz = static_cast<std::int8_t>(std::lround(n.z() * 127.0f));
+      v.pad = 0;
       v.x = static_cast<float>(spec.x0 + (i + 0.5) * dx);
       v.y = static_cast<float>(spec.y0 + (j + 0.5) * dx);
       v.z = static_cast<float>(h);
@@ -718,7 +822,7 @@ void Renderer::Impl::rebuildTile(const TerrainSnapshot& grid, Tile& t) {
 }
 
 int Renderer::Impl::drawTerrain(const Eigen::Matrix4d& viewProj, const CameraView& view,
-                                double pixelsPerRad, std::size_t& triangles) {
+                                double pixelsPerRad, double orthoPixelsPerM, std::size_t& triangles) {
   struct Visible {
     double dist;  // m, eye to the tile's nearest point
     int tile;
@@ -745,7 +849,9 @@ int Renderer::Impl::drawTerrain(const Eigen::Matrix4d& viewProj, const CameraVie
                                   std::clamp(view.eye.z(), static_cast<double>(t.zMin),
                                              static_cast<double>(t.zMax)));
     const double dist = (nearest - view.eye).norm();
-    const double cellPixels = dist > 0.0 ? spec.dx * pixelsPerRad / dist : INFINITY;
+    const double cellPixels = orthoPixelsPerM > 0.0 ? spec.dx * orthoPixelsPerM
+                              : dist > 0.0             ? spec.dx * pixelsPerRad / dist
+                                                       : INFINITY;
     int lod = 0;
     while (lod + 1 < t.lodLevels && cellPixels * kLodStride[lod] < kLodQuadPixels) ++lod;
     visible.push_back({dist, k, lod});
@@ -754,14 +860,15 @@ int Renderer::Impl::drawTerrain(const Eigen::Matrix4d& viewProj, const CameraVie
   std::sort(visible.begin(), visible.end(), [](const Visible& a, const Visible& b) {
     return a.dist < b.dist || (a.dist == b.dist && a.tile < b.tile);
   });
-  glDisable(GL_LIGHTING);
   glDisable(GL_CULL_FACE);
   glEnableClientState(GL_VERTEX_ARRAY);
+  glEnableClientState(GL_NORMAL_ARRAY);
   glEnableClientState(GL_COLOR_ARRAY);
   for (const Visible& v : visible) {
     const Tile& t = tiles[v.tile];
     glBindBuffer(GL_ARRAY_BUFFER, t.vbo);
     glVertexPointer(3, GL_FLOAT, sizeof(Vertex), reinterpret_cast<const void*>(0));
+    glNormalPointer(GL_BYTE, sizeof(Vertex), reinterpret_cast<const void*>(offsetof(Vertex, nx)));
     glColorPointer(4, GL_UNSIGNED_BYTE, sizeof(Vertex),
                    reinterpret_cast<const void*>(offsetof(Vertex, r)));
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, t.ibo);
@@ -772,6 +879,7 @@ int Renderer::Impl::drawTerrain(const Eigen::Matrix4d& viewProj, const CameraVie
   glBindBuffer(GL_ARRAY_BUFFER, 0);
   glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, 0);
   glDisableClientState(GL_COLOR_ARRAY);
+  glDisableClientState(GL_NORMAL_ARRAY);
   glDisableClientState(GL_VERTEX_ARRAY);
   return static_cast<int>(visible.size());
 }
@@ -781,48 +889,99 @@ Renderer::Renderer(int width, int height)
   if (width <= 0 || height <= 0 || width > 16384 || height > 16384)
     throw std::runtime_error("Renderer: frame size must be 1..16384 pixels a side, got " +
                              std::to_string(width) + "x" + std::to_string(height));
-  impl_->context = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
+  const int attribs[] = {OSMESA_FORMAT,       OSMESA_RGBA, OSMESA_DEPTH_BITS, 24,
+                         OSMESA_PROFILE,      OSMESA_COMPAT_PROFILE,
+                         OSMESA_CONTEXT_MAJOR_VERSION, 2, OSMESA_CONTEXT_MINOR_VERSION, 1, 0};
+  impl_->context = OSMesaCreateContextAttribs(attribs, nullptr);
   if (!impl_->context) throw std::runtime_error("Renderer: OSMesa could not create a GL context");
   impl_->rgba.assign(static_cast<std::size_t>(width) * height * 4, 0);
   impl_->makeCurrent(width, height);
 
-  impl_->cubeList = glGenLists(3);
-  impl_->sphereCoarseList = impl_->cubeList + 1;
-  impl_->sphereFineList = impl_->cubeList + 2;
+  impl_->cubeList = glGenLists(5);
+  impl_->cylinderList = impl_->cubeList + 1;
   glNewList(impl_->cubeList, GL_COMPILE);
   emitCube();
   glEndList();
-  glNewList(impl_->sphereCoarseList, GL_COMPILE);
-  emitSphere(false);
+  glNewList(impl_->cylinderList, GL_COMPILE);
+  emitCylinder();
   glEndList();
-  glNewList(impl_->sphereFineList, GL_COMPILE);
-  emitSphere(true);
-  glEndList();
+  for (int k = 0; k < 3; ++k) {
+    impl_->sphereLists[k] = impl_->cubeList + 2 + k;
+    glNewList(impl_->sphereLists[k], GL_COMPILE);
+    emitSphere(k);
+    glEndList();
+  }
+
+  // The lit shader.
+  const GLuint vs = compileShader(GL_VERTEX_SHADER, kVertexShader);
+  const GLuint fs = compileShader(GL_FRAGMENT_SHADER, kFragmentShader);
+  impl_->program = glCreateProgram();
+  glAttachShader(impl_->program, vs);
+  glAttachShader(impl_->program, fs);
+  glLinkProgram(impl_->program);
+  GLint linked = 0;
+  glGetProgramiv(impl_->program, GL_LINK_STATUS, &linked);
+  if (!linked) throw std::runtime_error("Renderer: the shader program does not link");
+  glDeleteShader(vs);
+  glDeleteShader(fs);
+  const GLuint p = impl_->program;
+  impl_->uViewInverse = glGetUniformLocation(p, "uViewInverse");
+  impl_->uShadowMatrix = glGetUniformLocation(p, "uShadowMatrix");
+  impl_->uSun = glGetUniformLocation(p, "uSun");
+  impl_->uAmbient = glGetUniformLocation(p, "uAmbient");
+  impl_->uDiffuse = glGetUniformLocation(p, "uDiffuse");
+  impl_->uShadowOn = glGetUniformLocation(p, "uShadowOn");
+  impl_->uShadowTexel = glGetUniformLocation(p, "uShadowTexel");
+  impl_->uShadowMap = glGetUniformLocation(p, "uShadowMap");
+  impl_->uGrid = glGetUniformLocation(p, "uGrid");
+
+  // The shadow map: a depth texture compared in the shader (sampler2DShadow, linear: 2 x 2 PCF).
+  glGenTextures(1, &impl_->shadowTexture);
+  glBindTexture(GL_TEXTURE_2D, impl_->shadowTexture);
+  glTexImage2D(GL_TEXTURE_2D, 0, GL_DEPTH_COMPONENT24, kShadowSize, kShadowSize, 0,
+               GL_DEPTH_COMPONENT, GL_UNSIGNED_INT, nullptr);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_COMPARE_MODE, GL_COMPARE_REF_TO_TEXTURE);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_COMPARE_FUNC, GL_LEQUAL);
+  glBindTexture(GL_TEXTURE_2D, 0);
+  glGenFramebuffers(1, &impl_->shadowFbo);
+  glBindFramebuffer(GL_FRAMEBUFFER, impl_->shadowFbo);
+  glFramebufferTexture2D(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_TEXTURE_2D, impl_->shadowTexture, 0);
+  glDrawBuffer(GL_NONE);
+  glReadBuffer(GL_NONE);
+  if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+    throw std::runtime_error("Renderer: the shadow-map framebuffer is incomplete");
+
+  // The multisample frame, resolved into OSMesa's buffer after each frame.
+  glGenRenderbuffers(1, &impl_->msColor);
+  glBindRenderbuffer(GL_RENDERBUFFER, impl_->msColor);
+  glRenderbufferStorageMultisample(GL_RENDERBUFFER, kSamples, GL_RGBA8, width, height);
+  glGenRenderbuffers(1, &impl_->msDepth);
+  glBindRenderbuffer(GL_RENDERBUFFER, impl_->msDepth);
+  glRenderbufferStorageMultisample(GL_RENDERBUFFER, kSamples, GL_DEPTH_COMPONENT24, width, height);
+  glGenFramebuffers(1, &impl_->msFbo);
+  glBindFramebuffer(GL_FRAMEBUFFER, impl_->msFbo);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, impl_->msColor);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, impl_->msDepth);
+  if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+    throw std::runtime_error("Renderer: the multisample framebuffer is incomplete");
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
 
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LEQUAL);
   glShadeModel(GL_SMOOTH);
   glCullFace(GL_BACK);
   glFrontFace(GL_CCW);
-  const GLfloat black[4] = {0, 0, 0, 1};
-  const GLfloat ambient[4] = {kAmbient, kAmbient, kAmbient, 1};
-  const GLfloat diffuse[4] = {kDiffuse, kDiffuse, kDiffuse, 1};
-  glLightModelfv(GL_LIGHT_MODEL_AMBIENT, ambient);
-  glLightfv(GL_LIGHT0, GL_AMBIENT, black);
-  glLightfv(GL_LIGHT0, GL_DIFFUSE, diffuse);
-  glLightfv(GL_LIGHT0, GL_SPECULAR, black);
-  glEnable(GL_LIGHT0);
-  glMaterialfv(GL_FRONT_AND_BACK, GL_SPECULAR, black);
-  glMaterialfv(GL_FRONT_AND_BACK, GL_EMISSION, black);
-  glColorMaterial(GL_FRONT_AND_BACK, GL_AMBIENT_AND_DIFFUSE);
-  glEnable(GL_COLOR_MATERIAL);
   // Box poses scale the unit cube: normals must be renormalised after the modelview.
   glEnable(GL_NORMALIZE);
   glClearColor(kSkyColor[0], kSkyColor[1], kSkyColor[2], 1.0f);
 
   rgb_.resize(static_cast<std::size_t>(width) * height * 3);
-  for (std::size_t p = 0; p < rgb_.size(); p += 3)
-    for (int c = 0; c < 3; ++c) rgb_[p + c] = toByte(kSkyColor[c]);
+  for (std::size_t q = 0; q < rgb_.size(); q += 3)
+    for (int c = 0; c < 3; ++c) rgb_[q + c] = toByte(kSkyColor[c]);
 }
 
 Renderer::~Renderer() {
@@ -846,92 +1005,216 @@ void TerrainSnapshot::capture(const soil::HeightGrid& grid) {
 }
 
 void Renderer::render(const soil::HeightGrid& grid, const std::vector<RenderBox>& boxes,
-                      const std::vector<RenderSphere>& spheres, const CameraView& view) {
+                      const std::vector<RenderSphere>& spheres, const CameraView& view,
+                      const RenderOptions& options) {
   impl_->own.capture(grid);
-  render(impl_->own, boxes, spheres, view);
+  render(impl_->own, boxes, spheres, view, options);
+}
+
+void Renderer::Impl::drawObjects(const std::vector<RenderBox>& boxes,
+                                 const std::vector<RenderSphere>& spheres, const Eigen::Vector3d& eye,
+                                 double pixelsPerRad, bool orthographic, double orthoPixelsPerM,
+                                 bool translucent, std::size_t* triangles) {
+  for (const RenderBox& b : boxes) {
+    if ((b.alpha < 1.0f) != translucent) continue;
+    glPushMatrix();
+    glMultMatrixd(b.pose.matrix().data());
+    glScaled(std::abs(b.halfExtents.x()), std::abs(b.halfExtents.y()), std::abs(b.halfExtents.z()));
+    glColor4f(b.color.x(), b.color.y(), b.color.z(), b.alpha);
+    const bool cylinder = b.shape == RenderBox::Shape::Cylinder;
+    glCallList(cylinder ? cylinderList : cubeList);
+    glPopMatrix();
+    if (triangles) *triangles += cylinder ? 4 * kCylinderSides - 4 : 12;
+  }
+  if (translucent) return;
+  for (const RenderSphere& p : spheres) {
+    const double r = std::abs(p.radius);
+    const double pixels =
+        orthographic ? r * orthoPixelsPerM : r * pixelsPerRad / std::max(1e-9, (p.center - eye).norm());
+    const int level = pixels >= kSphereFinerPixels ? 2 : pixels >= kSphereFinePixels ? 1 : 0;
+    glPushMatrix();
+    glTranslated(p.center.x(), p.center.y(), p.center.z());
+    glScaled(r, r, r);
+    glColor3f(p.color.x(), p.color.y(), p.color.z());
+    glCallList(sphereLists[level]);
+    glPopMatrix();
+    if (triangles)
+      *triangles += level == 2 ? kSphereFacesFiner : level == 1 ? kSphereFacesFine : kSphereFacesCoarse;
+  }
+}
+
+void Renderer::Impl::drawReadout(const std::string& text, int width, int height) {
+  if (text.empty()) return;
+  constexpr float kScale = 2.0f;  // stb_easy_font's glyphs are about 7 px tall: 14 px
+  constexpr float kPad = 8.0f;    // px
+  textBuffer.resize(1 << 18);
+  std::vector<char>& buffer = textBuffer;
+  const int quads = stb_easy_font_print(0, 0, const_cast<char*>(text.c_str()), nullptr, buffer.data(),
+                                        static_cast<int>(buffer.size()));
+  const float w = stb_easy_font_width(const_cast<char*>(text.c_str())) * kScale;
+  const float h = stb_easy_font_height(const_cast<char*>(text.c_str())) * kScale;
+  glUseProgram(0);
+  glDisable(GL_DEPTH_TEST);
+  glMatrixMode(GL_PROJECTION);
+  glLoadIdentity();
+  glOrtho(0, width, height, 0, -1, 1);  // y down, as stb_easy_font lays out its text
+  glMatrixMode(GL_MODELVIEW);
+  glLoadIdentity();
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  glColor4f(0.0f, 0.0f, 0.0f, 0.55f);
+  glRectf(kPad, kPad, kPad + w + 2 * kPad, kPad + h + kPad);
+  glDisable(GL_BLEND);
+  glTranslatef(2 * kPad, 1.5f * kPad, 0);
+  glScalef(kScale, kScale, 1);
+  glColor3f(1.0f, 1.0f, 1.0f);
+  glEnableClientState(GL_VERTEX_ARRAY);
+  glVertexPointer(2, GL_FLOAT, 16, buffer.data());
+  glDrawArrays(GL_QUADS, 0, quads * 4);
+  glDisableClientState(GL_VERTEX_ARRAY);
+  glEnable(GL_DEPTH_TEST);
 }
 
 void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>& boxes,
-                      const std::vector<RenderSphere>& spheres, const CameraView& view) {
+                      const std::vector<RenderSphere>& spheres, const CameraView& view,
+                      const RenderOptions& options) {
   if (!view.eye.allFinite() || !view.target.allFinite() || !view.up.allFinite() ||
       !((view.target - view.eye).norm() > 0.0) || !(view.up.norm() > 0.0) ||
-      !(view.fovDeg > 0.0 && view.fovDeg < 180.0))
+      !(view.fovDeg > 0.0 && view.fovDeg < 180.0) ||
+      (view.orthographic && !(view.orthoHalfHeight > 0.0 && std::isfinite(view.orthoHalfHeight))))
     throw std::invalid_argument("Renderer::render: the camera view must be finite, with eye != "
-                                "target, a non-zero up and 0 < fovDeg < 180");
+                                "target, a non-zero up, 0 < fovDeg < 180 and orthoHalfHeight > 0");
   const std::size_t cells = static_cast<std::size_t>(grid.spec.nx) * grid.spec.ny;
   if (cells == 0 || grid.height.size() != cells || grid.reference.size() != cells ||
       grid.bedrock.size() != cells || grid.disturbed.size() != cells)
     throw std::invalid_argument("Renderer::render: the terrain snapshot is empty or not nx x ny");
   impl_->makeCurrent(width_, height_);
-  impl_->syncTerrain(grid);
+  impl_->syncTerrain(grid, options.initialSurface);
 
-  // The depth range covers the whole scene: the grid's box and every object.
+  // The depth range covers the whole scene: the grid's box and every object. The shadow
+  // casters' box (opaque objects) sizes the shadow map.
   const soil::GridSpec& s = grid.spec;
-  Eigen::AlignedBox3d scene(
-      Eigen::Vector3d(s.x0, s.y0, impl_->rampLo),
-      Eigen::Vector3d(s.x0 + s.nx * s.dx, s.y0 + s.ny * s.dx, impl_->rampHi));
+  Eigen::AlignedBox3d scene(Eigen::Vector3d(s.x0, s.y0, impl_->zLo - 0.01),
+                            Eigen::Vector3d(s.x0 + s.nx * s.dx, s.y0 + s.ny * s.dx, impl_->zHi + 0.01));
+  Eigen::AlignedBox3d casters;
   for (const RenderBox& b : boxes) {
-    if (!b.pose.matrix().allFinite() || !b.halfExtents.allFinite() || !b.color.allFinite())
+    if (!b.pose.matrix().allFinite() || !b.halfExtents.allFinite() || !b.color.allFinite() ||
+        !std::isfinite(b.alpha))
       throw std::invalid_argument("Renderer::render: a box has a non-finite pose, size or colour");
     const double reach = b.halfExtents.norm();
-    scene.extend(b.pose.translation() + Eigen::Vector3d::Constant(reach));
-    scene.extend(b.pose.translation() - Eigen::Vector3d::Constant(reach));
+    for (double sign : {-1.0, 1.0}) {
+      scene.extend(b.pose.translation() + sign * Eigen::Vector3d::Constant(reach));
+      if (b.alpha >= 1.0f) casters.extend(b.pose.translation() + sign * Eigen::Vector3d::Constant(reach));
+    }
   }
   for (const RenderSphere& p : spheres) {
     if (!p.center.allFinite() || !std::isfinite(p.radius) || !p.color.allFinite())
       throw std::invalid_argument("Renderer::render: a sphere has a non-finite centre, radius or colour");
-    scene.extend(p.center + Eigen::Vector3d::Constant(std::abs(p.radius)));
-    scene.extend(p.center - Eigen::Vector3d::Constant(std::abs(p.radius)));
+    for (double sign : {-1.0, 1.0}) {
+      scene.extend(p.center + sign * Eigen::Vector3d::Constant(std::abs(p.radius)));
+      casters.extend(p.center + sign * Eigen::Vector3d::Constant(std::abs(p.radius)));
+    }
   }
   double zFar = 1.0;
   for (int c = 0; c < 8; ++c)
     zFar = std::max(zFar, (scene.corner(static_cast<Eigen::AlignedBox3d::CornerType>(c)) - view.eye).norm());
   zFar *= 1.01;
   // 24-bit depth: near = far / 4000 keeps the depth step under ~1 cm at 60 m.
-  const double zNear = std::max(0.01, zFar / 4000.0);
+  const double zNear = view.orthographic ? 0.01 : std::max(0.01, zFar / 4000.0);
   const Eigen::Matrix4d proj =
-      perspective(view.fovDeg, static_cast<double>(width_) / height_, zNear, zFar);
-  const Eigen::Matrix4d viewM = lookAt(view);
+      projectionMatrix(view, static_cast<double>(width_) / height_, zNear, zFar);
+  const Eigen::Matrix4d viewM = viewMatrix(view);
+  const double pixelsPerRad = 0.5 * height_ / std::tan(view.fovDeg * M_PI / 360.0);
+  const double orthoPixelsPerM = view.orthographic ? 0.5 * height_ / view.orthoHalfHeight : 0.0;
+  stats_ = RenderStats{};
 
+  // Shadow pass: the casters' depth seen from the sun (orthographic), back faces only, so a
+  // lit front face never shadows itself.
+  const bool shadows = options.shadows && !casters.isEmpty();
+  Eigen::Matrix4d shadowMatrix = Eigen::Matrix4d::Identity();
+  double shadowTexel = 0.0;
+  if (shadows) {
+    const Eigen::Vector3d sun = kSun.cast<double>();
+    const Eigen::Vector3d focus = casters.center();
+    const double half = std::min(kShadowMaxHalf, 0.5 * casters.diagonal().norm() + 0.5);
+    CameraView light;
+    light.target = focus;
+    light.eye = focus + sun * (half + 10.0);
+    light.up = std::abs(sun.z()) > 0.99 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitZ();
+    light.orthographic = true;
+    light.orthoHalfHeight = half;
+    const Eigen::Matrix4d lightVP = projectionMatrix(light, 1.0, 0.1, 2.0 * half + 20.0) * viewMatrix(light);
+    Eigen::Matrix4d bias = Eigen::Matrix4d::Identity() * 0.5;
+    bias(3, 3) = 1.0;
+    bias.block<3, 1>(0, 3) = Eigen::Vector3d::Constant(0.5);
+    shadowMatrix = bias * lightVP;
+    shadowTexel = 1.0 / kShadowSize;
+    glBindFramebuffer(GL_FRAMEBUFFER, impl_->shadowFbo);
+    glViewport(0, 0, kShadowSize, kShadowSize);
+    glClear(GL_DEPTH_BUFFER_BIT);
+    glUseProgram(0);
+    glMatrixMode(GL_PROJECTION);
+    glLoadIdentity();
+    glMatrixMode(GL_MODELVIEW);
+    glLoadMatrixd(lightVP.data());
+    glEnable(GL_CULL_FACE);
+    glCullFace(GL_FRONT);
+    glEnable(GL_POLYGON_OFFSET_FILL);
+    glPolygonOffset(1.0f, 2.0f);
+    impl_->drawObjects(boxes, spheres, light.eye, 0.5 * kShadowSize / half, true, 0.5 * kShadowSize / half,
+                       false, nullptr);
+    glDisable(GL_POLYGON_OFFSET_FILL);
+    glCullFace(GL_BACK);
+    glDisable(GL_CULL_FACE);
+  }
+
+  glBindFramebuffer(GL_FRAMEBUFFER, impl_->msFbo);
   glViewport(0, 0, width_, height_);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   glMatrixMode(GL_PROJECTION);
   glLoadMatrixd(proj.data());
   glMatrixMode(GL_MODELVIEW);
   glLoadMatrixd(viewM.data());
-  const GLfloat sun[4] = {kSun.x(), kSun.y(), kSun.z(), 0.0f};
-  glLightfv(GL_LIGHT0, GL_POSITION, sun);  // a direction, fixed in world (after the view)
+  glUseProgram(impl_->program);
+  const Eigen::Matrix4f viewInverse = toFloat(viewM.inverse());
+  const Eigen::Matrix4f shadowF = toFloat(shadowMatrix);
+  glUniformMatrix4fv(impl_->uViewInverse, 1, GL_FALSE, viewInverse.data());
+  glUniformMatrix4fv(impl_->uShadowMatrix, 1, GL_FALSE, shadowF.data());
+  glUniform3f(impl_->uSun, kSun.x(), kSun.y(), kSun.z());
+  glUniform1f(impl_->uAmbient, kAmbient);
+  glUniform1f(impl_->uDiffuse, kDiffuse);
+  glUniform1f(impl_->uShadowOn, shadows ? 1.0f : 0.0f);
+  glUniform1f(impl_->uShadowTexel, static_cast<float>(shadowTexel));
+  glActiveTexture(GL_TEXTURE0);
+  glBindTexture(GL_TEXTURE_2D, impl_->shadowTexture);
+  glUniform1i(impl_->uShadowMap, 0);
 
-  const double pixelsPerRad = 0.5 * height_ / std::tan(view.fovDeg * M_PI / 360.0);
-  stats_ = RenderStats{};
   stats_.tilesRebuilt = impl_->rebuilt;
-  stats_.tilesDrawn = impl_->drawTerrain(proj * viewM, view, pixelsPerRad, stats_.triangles);
-  stats_.triangles += 12 * boxes.size();
-
+  glUniform1f(impl_->uGrid, options.gridLines ? static_cast<float>(kGridLineSpacing) : 0.0f);
+  stats_.tilesDrawn = impl_->drawTerrain(proj * viewM, view, pixelsPerRad, orthoPixelsPerM, stats_.triangles);
+  glUniform1f(impl_->uGrid, 0.0f);
   // Terrain first: drawing the lit objects before it measured 3x slower on llvmpipe.
-  glEnable(GL_LIGHTING);
   glEnable(GL_CULL_FACE);
-  for (const RenderBox& b : boxes) {
-    glPushMatrix();
-    glMultMatrixd(b.pose.matrix().data());
-    glScaled(std::abs(b.halfExtents.x()), std::abs(b.halfExtents.y()), std::abs(b.halfExtents.z()));
-    glColor3f(b.color.x(), b.color.y(), b.color.z());
-    glCallList(impl_->cubeList);
-    glPopMatrix();
-  }
-  for (const RenderSphere& p : spheres) {
-    const double r = std::abs(p.radius);
-    const bool fine = r * pixelsPerRad >= kSphereFinePixels * (p.center - view.eye).norm();
-    glPushMatrix();
-    glTranslated(p.center.x(), p.center.y(), p.center.z());
-    glScaled(r, r, r);
-    glColor3f(p.color.x(), p.color.y(), p.color.z());
-    glCallList(fine ? impl_->sphereFineList : impl_->sphereCoarseList);
-    glPopMatrix();
-    stats_.triangles += fine ? kSphereFacesFine : kSphereFacesCoarse;
-  }
+  impl_->drawObjects(boxes, spheres, view.eye, pixelsPerRad, view.orthographic, orthoPixelsPerM, false,
+                     &stats_.triangles);
+  // See-through walls last, without writing depth, so the particles behind them stay visible.
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  glDepthMask(GL_FALSE);
   glDisable(GL_CULL_FACE);
-  glDisable(GL_LIGHTING);
+  impl_->drawObjects(boxes, spheres, view.eye, pixelsPerRad, view.orthographic, orthoPixelsPerM, true,
+                     &stats_.triangles);
+  glDepthMask(GL_TRUE);
+  glDisable(GL_BLEND);
+  glBindTexture(GL_TEXTURE_2D, 0);
+  glUseProgram(0);
+  impl_->drawReadout(options.readout, width_, height_);
+
+  // Resolve the samples into OSMesa's buffer.
+  glBindFramebuffer(GL_READ_FRAMEBUFFER, impl_->msFbo);
+  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
+  glBlitFramebuffer(0, 0, width_, height_, 0, 0, width_, height_, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
   glFinish();
 
   // OSMesa's rows run bottom-up; the frame runs top-down, without alpha.
