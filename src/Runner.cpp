@@ -60,11 +60,12 @@ class Cadence {
 class FrameSink {
  public:
   FrameSink(const SceneConfig& scene, const std::string& dir, VideoPipe* video, int threads,
-            bool readout, const soil::HeightGrid& initialGrid)
+            bool readout, bool antialias, const soil::HeightGrid& initialGrid)
       : dir_(dir),
         writer_(scene.output.width, scene.output.height, threads, video),
         camera_(scene.camera),
         readout_(readout),
+        antialias_(antialias),
         cadence_(scene.output.fps) {
     if (camera_.mode != CameraMode::Fixed && scene.dozer)
       rig_.emplace(preset(camera_.mode), camera_.followDistance, camera_.followHeight, camera_.fovDeg);
@@ -110,6 +111,7 @@ class FrameSink {
     scene.terrain.capture(sim.grid());
     scene.options.initialSurface = initial_;
     scene.options.gridLines = true;
+    scene.options.antialias = antialias_;
     scene.options.readout = readout_ ? readoutText(sim) : std::string();
     const long k = cadence_.take();
     scene.path.clear();
@@ -181,6 +183,7 @@ class FrameSink {
   std::optional<CameraRig> rig_;
   CameraSettings camera_;
   bool readout_;
+  bool antialias_;
   Cadence cadence_;
   std::shared_ptr<const std::vector<double>> initial_;
 };
@@ -257,7 +260,7 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     if (!options.framesDir.empty()) fs::create_directories(options.framesDir, ec);
     if (ec) throw InputError(options.framesDir, 0, "cannot create the frames folder: " + ec.message());
     frames = std::make_unique<FrameSink>(scene, options.framesDir, video.get(), options.threads,
-                                         options.readout, sim.grid());
+                                         options.readout, options.antialias, sim.grid());
   }
   std::unique_ptr<ParticleSink> particles;
   if (!options.particlesOutDir.empty()) {

@@ -24,6 +24,7 @@ struct RunOptions {
   std::string videoPath;              ///< empty: no video (.mp4 or .gif through ffmpeg)
   std::optional<CameraMode> camera;   ///< overrides the scene's camera mode (--camera)
   bool readout = false;               ///< time, speed, slip, blade force, particles on each frame
+  bool antialias = true;              ///< 4x multisampling (--no-aa: about half the render cost)
   bool progress = true;               ///< progress lines on the log stream
   /// Threads the run may use, >= 1: 1 runs everything on the calling thread; more draw and write
   /// frames beside the simulation (src/render/FrameWriter.h). Outputs do not depend on it.

@@ -80,6 +80,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"follow", "side", "blade", "top", "fixed"}));
   run->add_flag("--readout", options.readout,
                 "Write time, speed, slip, blade force and live particles in the frames' corner");
+  bool noAa = false;
+  run->add_flag("--no-aa", noAa, "Frames without 4x multisample anti-aliasing (about half the render cost)");
   run->add_flag("-q,--quiet", quiet, "No progress lines");
   options.threads = static_cast<int>(
       std::clamp(std::thread::hardware_concurrency(), 1u, static_cast<unsigned>(RunOptions::kMaxThreads)));
@@ -108,6 +110,7 @@ int main(int argc, char** argv) {
       if (run->count("--fps")) options.fps = fps;
       if (!size.empty()) parseSize(size, options);
       options.progress = !quiet;
+      options.antialias = !noAa;
       if (!camera.empty()) {
         static const std::pair<const char*, CameraMode> kModes[] = {
             {"follow", CameraMode::Follow}, {"side", CameraMode::Side}, {"blade", CameraMode::Blade},

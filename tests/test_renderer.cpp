@@ -267,26 +267,41 @@ TEST(Renderer, EdgesAreAntiAliased) {
   // 4x multisampling: a box's silhouette against the sky leaves pixels between the two colours.
   const soil::HeightGrid grid = plateauGrid();
   CameraView v;
-  v.eye = Eigen::Vector3d(1.5, -2.0, 0.8);
-  v.target = Eigen::Vector3d(1.5, 2.0, 1.2);  // looking slightly up: the box's top edge on the sky
   RenderBox b = testBox();
-  b.pose.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY()).toRotationMatrix();  // slanted edges
+  b.pose.translation() = Eigen::Vector3d(1.5, 2.0, 3.0);
+  v.eye = Eigen::Vector3d(1.5, -1.0, 0.6);
+  v.target = b.pose.translation();  // looking 39 deg up: only the box and the sky in view
+  b.pose.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY()).toRotationMatrix() *
+                    b.pose.linear();  // slanted edges
   Renderer r(kW, kH);
   soilbox::RenderOptions o;
   o.shadows = false;
-  r.render(grid, {b}, {}, v, o);
   const Eigen::Vector3f sky(Renderer::kSkyColor[0], Renderer::kSkyColor[1], Renderer::kSkyColor[2]);
-  int mixed = 0;
-  for (int y = 0; y < kH; ++y)
-    for (int x = 1; x < kW; ++x) {
-      const Eigen::Vector3f c = pixel(r, x, y), left = pixel(r, x - 1, y);
-      // A pixel whose blue lies strictly between the sky's and the box's neighbour beside it.
-      if ((left - sky).norm() < 0.01f && (c - sky).norm() > 0.05f) {
-        const Eigen::Vector3f next = pixel(r, std::min(kW - 1, x + 1), y);
-        if (c.z() < sky.z() - 0.02f && c.z() > next.z() + 0.02f) ++mixed;
+  auto mixedPixels = [&] {
+    int mixed = 0;
+    for (int y = 0; y < kH; ++y)
+      for (int x = 1; x < kW; ++x) {
+        const Eigen::Vector3f c = pixel(r, x, y), left = pixel(r, x - 1, y);
+        // A pixel right of the sky whose colour lies between the sky's and its right neighbour's.
+        if ((left - sky).norm() < 0.01f && (c - sky).norm() > 0.05f) {
+          const Eigen::Vector3f next = pixel(r, std::min(kW - 1, x + 1), y);
+          // A blend: every channel that differs between sky and box lies strictly between them.
+          int between = 0, differing = 0;
+          for (int k = 0; k < 3; ++k) {
+            if (std::abs(sky[k] - next[k]) < 0.1f) continue;
+            ++differing;
+            between += c[k] > std::min(sky[k], next[k]) + 0.02f && c[k] < std::max(sky[k], next[k]) - 0.02f;
+          }
+          if (differing >= 2 && between == differing) ++mixed;
+        }
       }
-    }
-  EXPECT_GT(mixed, 5);
+    return mixed;
+  };
+  r.render(grid, {b}, {}, v, o);
+  EXPECT_GT(mixedPixels(), 5);
+  o.antialias = false;  // one sample a pixel: every pixel is sky or box
+  r.render(grid, {b}, {}, v, o);
+  EXPECT_EQ(mixedPixels(), 0);
 }
 
 TEST(CameraRig, EveryPresetFramesTheBlade) {

@@ -560,13 +560,15 @@ const char* const kVertexShader = R"glsl(
 #version 120
 uniform mat4 uViewInverse;
 uniform mat4 uShadowMatrix;
-varying vec3 vNormal;
+uniform vec3 uSun;
+varying float vLit;
 varying vec4 vShadow;
 varying vec3 vWorld;
 void main() {
   vec4 eye = gl_ModelViewMatrix * gl_Vertex;
   vec4 world = uViewInverse * eye;
-  vNormal = mat3(uViewInverse) * (gl_NormalMatrix * gl_Normal);
+  // Lambert per vertex (the terrain's vertices are its cells; boxes are flat-faced).
+  vLit = max(dot(normalize(mat3(uViewInverse) * (gl_NormalMatrix * gl_Normal)), uSun), 0.0);
   vShadow = uShadowMatrix * world;
   vWorld = world.xyz;
   gl_FrontColor = gl_Color;
@@ -577,29 +579,20 @@ void main() {
 
 const char* const kFragmentShader = R"glsl(
 #version 120
-uniform vec3 uSun;
 uniform float uAmbient;
 uniform float uDiffuse;
 uniform float uShadowOn;
-uniform float uShadowTexel;
 uniform sampler2DShadow uShadowMap;
 uniform float uGrid;
-varying vec3 vNormal;
+varying float vLit;
 varying vec4 vShadow;
 varying vec3 vWorld;
 void main() {
-  vec3 n = normalize(vNormal);
-  float lit = max(dot(n, uSun), 0.0);
+  float lit = vLit;
   float shadow = 1.0;
-  vec3 s = vShadow.xyz / vShadow.w;
-  if (uShadowOn > 0.5 && lit > 0.0 && all(greaterThan(s, vec3(0.0))) && all(lessThan(s, vec3(1.0)))) {
-    // 2 x 2 taps, each filtered bilinearly by the hardware comparison: a soft edge ~3 texels wide.
-    shadow = 0.0;
-    for (int i = -1; i <= 1; i += 2)
-      for (int j = -1; j <= 1; j += 2)
-        shadow += shadow2D(uShadowMap, vec3(s.xy + vec2(i, j) * uShadowTexel, s.z)).r;
-    shadow *= 0.25;
-  }
+  vec3 s = vShadow.xyz;  // orthographic light: w = 1
+  if (uShadowOn > 0.5 && lit > 0.0 && all(greaterThan(s, vec3(0.0))) && all(lessThan(s, vec3(1.0))))
+    shadow = shadow2D(uShadowMap, s).r;  // the comparison filtered over 2 x 2 texels
   vec3 albedo = gl_Color.rgb;
   if (uGrid > 0.0) {
     // Faint lines every uGrid m on the terrain, about a pixel wide at any distance: the scale.
@@ -650,7 +643,7 @@ struct Renderer::Impl {
   GLuint cubeList = 0, cylinderList = 0, sphereLists[3] = {0, 0, 0};  // spheres: 20, 80, 320 faces
   GLuint program = 0;
   GLint uViewInverse = -1, uShadowMatrix = -1, uSun = -1, uAmbient = -1, uDiffuse = -1,
-        uShadowOn = -1, uShadowTexel = -1, uShadowMap = -1, uGrid = -1;
+        uShadowOn = -1, uShadowMap = -1, uGrid = -1;
   GLuint shadowFbo = 0, shadowTexture = 0;
   GLuint msFbo = 0, msColor = 0, msDepth = 0;
 
@@ -931,7 +924,6 @@ Renderer::Renderer(int width, int height)
   impl_->uAmbient = glGetUniformLocation(p, "uAmbient");
   impl_->uDiffuse = glGetUniformLocation(p, "uDiffuse");
   impl_->uShadowOn = glGetUniformLocation(p, "uShadowOn");
-  impl_->uShadowTexel = glGetUniformLocation(p, "uShadowTexel");
   impl_->uShadowMap = glGetUniformLocation(p, "uShadowMap");
   impl_->uGrid = glGetUniformLocation(p, "uGrid");
 
@@ -1132,7 +1124,6 @@ void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>&
   // lit front face never shadows itself.
   const bool shadows = options.shadows && !casters.isEmpty();
   Eigen::Matrix4d shadowMatrix = Eigen::Matrix4d::Identity();
-  double shadowTexel = 0.0;
   if (shadows) {
     const Eigen::Vector3d sun = kSun.cast<double>();
     const Eigen::Vector3d focus = casters.center();
@@ -1148,7 +1139,6 @@ void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>&
     bias(3, 3) = 1.0;
     bias.block<3, 1>(0, 3) = Eigen::Vector3d::Constant(0.5);
     shadowMatrix = bias * lightVP;
-    shadowTexel = 1.0 / kShadowSize;
     glBindFramebuffer(GL_FRAMEBUFFER, impl_->shadowFbo);
     glViewport(0, 0, kShadowSize, kShadowSize);
     glClear(GL_DEPTH_BUFFER_BIT);
@@ -1168,7 +1158,8 @@ void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>&
     glDisable(GL_CULL_FACE);
   }
 
-  glBindFramebuffer(GL_FRAMEBUFFER, impl_->msFbo);
+  // Multisampled into its own framebuffer and resolved below, or straight into OSMesa's buffer.
+  glBindFramebuffer(GL_FRAMEBUFFER, options.antialias ? impl_->msFbo : 0);
   glViewport(0, 0, width_, height_);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   glMatrixMode(GL_PROJECTION);
@@ -1184,7 +1175,6 @@ void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>&
   glUniform1f(impl_->uAmbient, kAmbient);
   glUniform1f(impl_->uDiffuse, kDiffuse);
   glUniform1f(impl_->uShadowOn, shadows ? 1.0f : 0.0f);
-  glUniform1f(impl_->uShadowTexel, static_cast<float>(shadowTexel));
   glActiveTexture(GL_TEXTURE0);
   glBindTexture(GL_TEXTURE_2D, impl_->shadowTexture);
   glUniform1i(impl_->uShadowMap, 0);
@@ -1213,7 +1203,7 @@ void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>&
   // Resolve the samples into OSMesa's buffer.
   glBindFramebuffer(GL_READ_FRAMEBUFFER, impl_->msFbo);
   glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
-  glBlitFramebuffer(0, 0, width_, height_, 0, 0, width_, height_, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+  if (options.antialias) glBlitFramebuffer(0, 0, width_, height_, 0, 0, width_, height_, GL_COLOR_BUFFER_BIT, GL_NEAREST);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   glFinish();
 

@@ -15,7 +15,8 @@
 // Lighting is one directional sun with a shadow map: a first pass draws the shadow casters
 // (machine and particles; their back faces, so lit faces do not shadow themselves) into a
 // 2048^2 depth texture seen from the sun, fitted around them; the lit pass (one GLSL shader
-// for terrain, boxes, cylinders and spheres) compares against it with 2 x 2 filtered taps.
+// for terrain, boxes, cylinders and spheres: Lambert per vertex, the shadow per pixel) compares
+// against it with one hardware-filtered (2 x 2 texel) comparison.
 // The frame is drawn 4x multisampled and resolved into OSMesa's buffer; see-through boxes
 // (particle walls) come last without depth writes, then the optional readout (stb_easy_font).
 // Tiles outside the view frustum are skipped, the rest are drawn front to back, and a tile
@@ -98,6 +99,8 @@ struct RenderOptions {
   /// size other than the grid's: every height counts as unchanged).
   std::shared_ptr<const std::vector<double>> initialSurface;
   bool shadows = true;  ///< the shadow map; false: the sun lights everything it faces
+  /// 4x multisample anti-aliasing. It about doubles llvmpipe's cost of a frame (docs/outputs.md).
+  bool antialias = true;
   /// Faint lines every kGridLineSpacing m on the terrain (the scale of the picture).
   bool gridLines = false;
   /// Lines written in the top-left corner over a dark box (empty: none).
