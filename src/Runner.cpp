@@ -11,6 +11,7 @@
 #include "src/InputError.h"
 #include "src/Outputs.h"
 #include "src/Simulation.h"
+#include "src/VtkSeries.h"
 #include "src/render/Camera.h"
 #include "src/render/FrameWriter.h"
 #include "src/render/Machine.h"
@@ -188,15 +189,25 @@ class FrameSink {
   std::shared_ptr<const std::vector<double>> initial_;
 };
 
-// Particle snapshots: particles_NNNNNN.vtk at the frame rate and particles_final.vtk at the end.
+// Particle snapshots: particles_NNNNNN.vtk at the frame rate and particles_final.vtk at the end;
+// beside each numbered one particles_NNNNNN.vtp, indexed with its time in particles.pvd.
 class ParticleSink {
  public:
-  ParticleSink(const std::string& dir, double fps) : dir_(dir), cadence_(fps) {}
+  ParticleSink(const std::string& dir, double fps, double settleSpeed)
+      : dir_(dir), cadence_(fps), settleSpeed_(settleSpeed), index_((fs::path(dir) / "particles.pvd").string()) {}
   bool due(double t) const { return cadence_.due(t); }
   void write(const Simulation& sim) {
+    const long k = cadence_.take();
     char name[40];
-    std::snprintf(name, sizeof name, "particles_%06ld.vtk", cadence_.take());
+    std::snprintf(name, sizeof name, "particles_%06ld.vtk", k);
     writeFinal(sim, name);
+    static const soil::DemState kNone;
+    const soil::DemState& s = sim.dem() ? sim.dem()->state() : kNone;
+    std::snprintf(name, sizeof name, "particles_%06ld.vtp", k);
+    writeTextFile((fs::path(dir_) / name).string(), particlesVtp(s, sim.time(), newAbove_, settleSpeed_));
+    index_.add(sim.time(), name);
+    // Ids grow along the arrays: the last is the newest, and the next snapshot's new ones lie above it.
+    if (!s.id.empty()) newAbove_ = std::max<std::int64_t>(newAbove_, s.id.back());
   }
   void writeFinal(const Simulation& sim, const char* name = "particles_final.vtk") const {
     static const soil::DemState kNone;
@@ -207,6 +218,33 @@ class ParticleSink {
  private:
   std::string dir_;
   Cadence cadence_;
+  double settleSpeed_;
+  PvdIndex index_;
+  std::int64_t newAbove_ = -1;  // the newest id of the last snapshot (-1: none yet, all are new)
+};
+
+// The height field at the frame rate: terrain_NNNNNN.vti, indexed in terrain.pvd.
+class TerrainSeriesSink {
+ public:
+  TerrainSeriesSink(const std::string& dir, double fps, const soil::HeightGrid& initial)
+      : dir_(dir), cadence_(fps), index_((fs::path(dir) / "terrain.pvd").string()) {
+    TerrainSnapshot t;
+    t.capture(initial);
+    initial_ = std::move(t.height);
+  }
+  bool due(double t) const { return cadence_.due(t); }
+  void write(const Simulation& sim) {
+    char name[40];
+    std::snprintf(name, sizeof name, "terrain_%06ld.vti", cadence_.take());
+    writeTextFile((fs::path(dir_) / name).string(), terrainVti(sim.grid(), initial_, sim.time()));
+    index_.add(sim.time(), name);
+  }
+
+ private:
+  std::string dir_;
+  Cadence cadence_;
+  PvdIndex index_;
+  std::vector<double> initial_;
 };
 
 }  // namespace
@@ -268,7 +306,16 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     fs::create_directories(options.particlesOutDir, ec);
     if (ec)
       throw InputError(options.particlesOutDir, 0, "cannot create the particles folder: " + ec.message());
-    particles = std::make_unique<ParticleSink>(options.particlesOutDir, scene.output.fps);
+    particles = std::make_unique<ParticleSink>(options.particlesOutDir, scene.output.fps,
+                                               scene.particles.hybrid.settleSpeed);
+  }
+  std::unique_ptr<TerrainSeriesSink> terrainSeries;
+  if (!options.terrainSeriesDir.empty()) {
+    std::error_code ec;
+    fs::create_directories(options.terrainSeriesDir, ec);
+    if (ec)
+      throw InputError(options.terrainSeriesDir, 0, "cannot create the terrain series folder: " + ec.message());
+    terrainSeries = std::make_unique<TerrainSeriesSink>(options.terrainSeriesDir, scene.output.fps, sim.grid());
   }
   std::unique_ptr<MetricsWriter> metrics;
   if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath);
@@ -283,6 +330,7 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
       frames->write(sim, 0.0);
     }
     if (particles) particles->write(sim);
+    if (terrainSeries) terrainSeries->write(sim);
     while (sim.steps() < totalSteps) {
       sim.step();
       if (metrics) {  // a run without --metrics pays nothing here, not even the clock
@@ -296,6 +344,10 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
       if (particles && particles->due(sim.time())) {
         StageTimer timer(sim.profile(), Stage::Metrics);
         particles->write(sim);
+      }
+      if (terrainSeries && terrainSeries->due(sim.time())) {
+        StageTimer timer(sim.profile(), Stage::Metrics);
+        terrainSeries->write(sim);
       }
       if (options.progress && Clock::now() - lastReport > std::chrono::seconds(2)) {
         lastReport = Clock::now();

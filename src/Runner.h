@@ -20,7 +20,8 @@ struct RunOptions {
   std::string metricsPath;            ///< empty: no metrics CSV
   std::string summaryPath;            ///< empty: no summary JSON
   std::string terrainOutPath;         ///< empty: no ESRI ASCII grid
-  std::string particlesOutDir;        ///< empty: no particle snapshots (legacy VTK at the frame rate)
+  std::string particlesOutDir;        ///< empty: no particle snapshots (legacy VTK and .vtp + .pvd at the frame rate)
+  std::string terrainSeriesDir;       ///< empty: no height-field series (.vti + .pvd at the frame rate)
   std::string videoPath;              ///< empty: no video (.mp4 or .gif through ffmpeg)
   std::optional<CameraMode> camera;   ///< overrides the scene's camera mode (--camera)
   bool readout = false;               ///< time, speed, slip, blade force, particles on each frame

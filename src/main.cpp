@@ -72,7 +72,9 @@ int main(int argc, char** argv) {
   run->add_option("--summary", options.summaryPath, "Write the summary JSON here");
   run->add_option("--terrain-out", options.terrainOutPath, "Write the final grid as ESRI ASCII here");
   run->add_option("--particles-out", options.particlesOutDir,
-                  "Write particle snapshots (legacy VTK) into this folder at the frame rate and at the end");
+                  "Write particle snapshots (legacy VTK, and XML .vtp indexed by particles.pvd) into this folder at the frame rate and at the end");
+  run->add_option("--terrain-series", options.terrainSeriesDir,
+                  "Write the height field (XML .vti, indexed by terrain.pvd) into this folder at the frame rate");
   run->add_option("--video", options.videoPath,
                   "Write the frames as a video (.mp4: H.264, .gif) through ffmpeg; PNGs only with --frames too");
   std::string camera;
