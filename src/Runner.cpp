@@ -11,6 +11,7 @@
 #include "src/InputError.h"
 #include "src/Outputs.h"
 #include "src/Simulation.h"
+#include "src/SurfaceFile.h"
 #include "src/VtkSeries.h"
 #include "src/render/Camera.h"
 #include "src/render/FrameWriter.h"
@@ -375,8 +376,15 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
   if (video) video->close();
   if (particles) particles->writeFinal(sim);
   nlohmann::json summary = makeSummary(sim, wall(), replayName);
-  if (!options.terrainOutPath.empty())
-    writeTextFile(options.terrainOutPath, esriAsciiGrid(sim.grid()));
+  if (!options.terrainOutPath.empty()) {
+    if (isPng16Path(options.terrainOutPath)) {  // PNG16 and its sidecar (src/SurfaceFile.h)
+      const Png16Surface png = png16Surface(sim.grid());
+      writeTextFile(options.terrainOutPath + ".json", png.sidecar);
+      writeTextFile(options.terrainOutPath, std::string(png.png.begin(), png.png.end()));
+    } else {
+      writeTextFile(options.terrainOutPath, esriAsciiGrid(sim.grid()));
+    }
+  }
   if (!options.summaryPath.empty()) writeTextFile(options.summaryPath, summary.dump(2) + "\n");
   return summary;
 }

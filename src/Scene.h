@@ -21,7 +21,7 @@ enum class Fidelity { Grid, Hybrid };
 /// size): grid mode, or hybrid mode at three prices. Values and their measurements:
 /// docs/scene-format.md, docs/accuracy.md; presetKnobs() in SceneLoader.h holds them.
 enum class Preset { Grid, Fast, Balanced, Accurate };
-enum class SurfaceKind { Flat, Sloped, Heightmap, Bank };
+enum class SurfaceKind { Flat, Sloped, Heightmap, Bank, File };
 enum class CameraMode { Follow, Side, Blade, Top, Fixed };  ///< docs/cli.md, --camera
 
 struct SimulationSettings {
@@ -54,6 +54,7 @@ struct TerrainSettings {
   std::string heightmapPath;          ///< heightmap surface: 8- or 16-bit grey PNG, resolved against the scene file
   double heightmapMin = 0.0;          ///< m, height of a black pixel
   double heightmapMax = 2.0;          ///< m, height of a white pixel
+  std::string surfaceFilePath;        ///< file surface: ESRI ASCII grid or PNG16 + sidecar (src/SurfaceFile.h), resolved against the scene file
   double bankX = 6.0;                 ///< m, bank surface: x of the bank's toe (flat at base_height before it)
   double bankHeight = 1.5;            ///< m, bank surface: rise from the toe to the plateau on top
   double bankAngleDeg = 30.0;         ///< deg, bank surface: face angle, below the repose angle so it stands

@@ -16,6 +16,7 @@
 #include "src/Heightmap.h"
 #include "src/InputError.h"
 #include "src/Replay.h"
+#include "src/SurfaceFile.h"
 #include "src/TerrainBuilder.h"
 
 namespace soilbox {
@@ -353,7 +354,8 @@ void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceNa
   r.number("origin_x", t.originX, finite("m"));
   r.number("origin_y", t.originY, finite("m"));
   r.choice("surface", t.surface, {{"flat", SurfaceKind::Flat}, {"sloped", SurfaceKind::Sloped},
-                                  {"heightmap", SurfaceKind::Heightmap}, {"bank", SurfaceKind::Bank}});
+                                  {"heightmap", SurfaceKind::Heightmap}, {"bank", SurfaceKind::Bank},
+                                  {"file", SurfaceKind::File}});
   r.number("base_height", t.baseHeight, finite("m"));
   r.number("slope_x_deg", t.slopeXDeg, interval(-85.0, true, 85.0, true, "deg"));
   r.number("slope_y_deg", t.slopeYDeg, interval(-85.0, true, 85.0, true, "deg"));
@@ -361,6 +363,8 @@ void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceNa
   const bool hasHeightmap = r.text("heightmap", heightmap);
   r.number("heightmap_min", t.heightmapMin, finite("m"));
   r.number("heightmap_max", t.heightmapMax, finite("m"));
+  std::string surfaceFile;
+  const bool hasSurfaceFile = r.text("surface_file", surfaceFile);
   r.number("bank_x", t.bankX, finite("m"));
   r.number("bank_height", t.bankHeight, positive("m"));
   r.number("bank_angle_deg", t.bankAngleDeg, interval(0.0, true, 90.0, true, "deg"));
@@ -374,6 +378,18 @@ void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceNa
               "expected heightmap_max > heightmap_min, got " + fmt(t.heightmapMax) + " <= " +
                   fmt(t.heightmapMin) + " m");
   if (hasHeightmap) t.heightmapPath = resolvePath(sourceName, heightmap);
+  if (hasSurfaceFile) t.surfaceFilePath = resolvePath(sourceName, surfaceFile);
+  if (t.surface == SurfaceKind::File) {
+    if (!hasSurfaceFile)
+      r.failKey("surface", "surface = \"file\" expects a 'surface_file' key in [terrain] naming an ESRI "
+                           "ASCII grid (.asc) or a PNG16 (.png with its .png.json sidecar)");
+    try {
+      loadSurfaceFile(t.surfaceFilePath, gridSpec(t));  // the file's grid must be the scene's
+    } catch (const InputError& e) {
+      r.failKey("surface_file", e.what());
+    }
+    return;
+  }
   if (t.surface != SurfaceKind::Heightmap) return;
   if (!hasHeightmap)
     r.failKey("surface", "surface = \"heightmap\" expects a 'heightmap' key in [terrain] naming an 8- "

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "src/SurfaceFile.h"
+
 namespace soilbox {
 
 namespace {
@@ -35,6 +37,7 @@ double analyticSurfaceHeight(const TerrainSettings& terrain, double x, double y)
     }
     case SurfaceKind::Flat:
     case SurfaceKind::Heightmap:
+    case SurfaceKind::File:
       break;
   }
   return terrain.baseHeight;
@@ -70,6 +73,7 @@ std::vector<double> resampleHeightmap(const Heightmap& map, const TerrainSetting
 std::vector<double> initialSurface(const TerrainSettings& terrain, const soil::GridSpec& spec) {
   if (terrain.surface == SurfaceKind::Heightmap)
     return resampleHeightmap(loadHeightmap(terrain.heightmapPath), terrain, spec);
+  if (terrain.surface == SurfaceKind::File) return loadSurfaceFile(terrain.surfaceFilePath, spec);
   std::vector<double> z(static_cast<std::size_t>(spec.nx) * spec.ny);
   for (int j = 0; j < spec.ny; ++j)
     for (int i = 0; i < spec.nx; ++i) {

@@ -70,7 +70,8 @@ int main(int argc, char** argv) {
   run->add_option("--size", size, "Frame size WxH (default 1280x720)");
   run->add_option("--metrics", options.metricsPath, "Write one CSV row per step here");
   run->add_option("--summary", options.summaryPath, "Write the summary JSON here");
-  run->add_option("--terrain-out", options.terrainOutPath, "Write the final grid as ESRI ASCII here");
+  run->add_option("--terrain-out", options.terrainOutPath,
+                  "Write the final grid here: ESRI ASCII, or PNG16 + FILE.png.json for a .png name");
   run->add_option("--particles-out", options.particlesOutDir,
                   "Write particle snapshots (legacy VTK, and XML .vtp indexed by particles.pvd) into this folder at the frame rate and at the end");
   run->add_option("--terrain-series", options.terrainSeriesDir,
