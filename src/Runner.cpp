@@ -248,7 +248,37 @@ class TerrainSeriesSink {
   std::vector<double> initial_;
 };
 
+// m:ss, or h:mm:ss from an hour on.
+std::string wallClock(double seconds) {
+  const long s = std::lround(std::max(0.0, seconds));
+  char buf[32];
+  if (s >= 3600)
+    std::snprintf(buf, sizeof buf, "%ld:%02ld:%02ld", s / 3600, s / 60 % 60, s % 60);
+  else
+    std::snprintf(buf, sizeof buf, "%ld:%02ld", s / 60, s % 60);
+  return buf;
+}
+
 }  // namespace
+
+std::string progressLine(const Simulation& sim, double duration, long totalSteps, double wallSeconds,
+                         bool verbose) {
+  const double done = totalSteps > 0 ? static_cast<double>(sim.steps()) / totalSteps : 1.0;
+  const double eta = done > 0.0 ? wallSeconds * (1.0 - done) / done : 0.0;
+  char buf[256];
+  int n = std::snprintf(buf, sizeof buf, "soilbox: t %.1f / %.1f s (%.0f%%), elapsed %s, ETA %s, %.2fx real time",
+                        sim.time(), duration, 100.0 * done, wallClock(wallSeconds).c_str(), wallClock(eta).c_str(),
+                        wallSeconds > 0.0 ? sim.time() / wallSeconds : 0.0);
+  if (verbose) {
+    const Eigen::Vector3d& f = sim.lastStep().bladeLoad.force;
+    n += std::snprintf(buf + n, sizeof buf - n, ", blade %.1f kN, particles %d, mass drift %.1e",
+                       1e-3 * std::hypot(f.x(), f.y()), sim.dem() ? sim.dem()->particleCount() : 0,
+                       sim.lastStep().massDrift);
+    if (const vehicle::Dozer* d = sim.dozer())
+      std::snprintf(buf + n, sizeof buf - n, ", speed %.2f m/s", d->telemetry().forwardSpeed);
+  }
+  return buf;
+}
 
 SceneConfig applyOverrides(SceneConfig scene, const RunOptions& o) {
   if (o.duration) {
@@ -352,10 +382,7 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
       }
       if (options.progress && Clock::now() - lastReport > std::chrono::seconds(2)) {
         lastReport = Clock::now();
-        const double w = wall();
-        log << "soilbox: t = " << sim.time() << " / " << scene.sim.duration << " s ("
-            << (100 * sim.steps() / std::max(1L, totalSteps)) << "%), real-time factor "
-            << (w > 0 ? sim.time() / w : 0.0) << std::endl;
+        log << progressLine(sim, scene.sim.duration, totalSteps, wall(), options.verbose) << std::endl;
       }
     }
     if (frames) {

@@ -27,11 +27,19 @@ struct RunOptions {
   bool readout = false;               ///< time, speed, slip, blade force, particles on each frame
   bool antialias = true;              ///< 4x multisampling (--no-aa: about half the render cost)
   bool progress = true;               ///< progress lines on the log stream
+  bool verbose = false;               ///< progress lines add blade force, particles, mass drift, speed
   /// Threads the run may use, >= 1: 1 runs everything on the calling thread; more draw and write
   /// frames beside the simulation (src/render/FrameWriter.h). Outputs do not depend on it.
   int threads = 1;
   static constexpr int kMaxThreads = 64;
 };
+
+class Simulation;
+/// The progress line: simulated time of the run's duration (s, one decimal), share done,
+/// elapsed wall time and the ETA at the rate so far (m:ss), the real-time factor; verbose adds
+/// the blade force, live particles, mass drift and forward speed.
+std::string progressLine(const Simulation& sim, double duration, long totalSteps, double wallSeconds,
+                         bool verbose);
 
 /// Applies the command-line overrides to the scene and checks them. Throws InputError.
 SceneConfig applyOverrides(SceneConfig scene, const RunOptions& options);

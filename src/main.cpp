@@ -86,6 +86,8 @@ int main(int argc, char** argv) {
   bool noAa = false;
   run->add_flag("--no-aa", noAa, "Frames without 4x multisample anti-aliasing (about half the render cost)");
   run->add_flag("-q,--quiet", quiet, "No progress lines");
+  run->add_flag("-v,--verbose", options.verbose,
+                "Progress lines add blade force, live particles, mass drift and speed");
   options.threads = static_cast<int>(
       std::clamp(std::thread::hardware_concurrency(), 1u, static_cast<unsigned>(RunOptions::kMaxThreads)));
   run->add_option("--threads", options.threads,
