@@ -298,6 +298,8 @@ TEST(SceneLoader, EveryKeyReachesItsField) {
       {"terrain.heightmap", "\"maps/h.png\"", [](const SceneConfig& s) {
          return fs::path(s.terrain.heightmapPath) == fs::path(kScenesDir) / "maps/h.png"; }},
       {"terrain.heightmap_min", "-1.0", [](const SceneConfig& s) { return s.terrain.heightmapMin == -1.0; }},
+      {"terrain.surface_file", "\"prev/final.asc\"", [](const SceneConfig& s) {
+         return fs::path(s.terrain.surfaceFilePath) == fs::path(kScenesDir) / "prev/final.asc"; }},
       {"terrain.heightmap_max", "3.0", [](const SceneConfig& s) { return s.terrain.heightmapMax == 3.0; }},
       {"terrain.bank_x", "4.0", [](const SceneConfig& s) { return s.terrain.bankX == 4.0; }},
       {"terrain.bank_height", "2.5", [](const SceneConfig& s) { return s.terrain.bankHeight == 2.5; }},

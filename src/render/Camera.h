@@ -1,6 +1,8 @@
 #pragma once
-// Cameras for the off-screen renderer: the view a frame is drawn from, a follow camera that
-// trails the dozer, and a fixed camera.
+// Cameras for the off-screen renderer: the view a frame is drawn from (perspective or
+// orthographic), the presets of --camera (CameraRig: follow, side, blade, top), the older
+// FollowCamera that trails the dozer (kept for its tested filters, which CameraRig shares), and
+// a fixed camera.
 //
 // Design note. The follow camera sits behind the target's heading and a little to one side
 // (so the blade and the berm it pushes stay in view), at a horizontal distance and a height
