@@ -10,6 +10,7 @@
 #include <iterator>
 #include <set>
 #include <string>
+#include <unistd.h>
 
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-function"
@@ -30,7 +31,7 @@ int runShell(const std::string& cmd) {
 }
 
 fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("soilbox_test_plot_" + name);
+  const fs::path d = fs::temp_directory_path() / (("soilbox_test_plot_" + name) + std::string("_") + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <unistd.h>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -54,7 +55,7 @@ void writeScene(const fs::path& path, const std::string& surfaceFile, const std:
 }  // namespace
 
 TEST(SurfaceFile, FinalTerrainIsTheNextRunsStart) {
-  const fs::path d = fs::temp_directory_path() / "soilbox_test_surface_file";
+  const fs::path d = fs::temp_directory_path() / ("soilbox_test_surface_file" + std::string("_") + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   // The blade cuts from about 1.5 s: at 3 s the terrain has a cut, ruts and a berm.
@@ -89,7 +90,7 @@ TEST(SurfaceFile, FinalTerrainIsTheNextRunsStart) {
 }
 
 TEST(SurfaceFile, AFileOfAnotherGridIsRefused) {
-  const fs::path d = fs::temp_directory_path() / "soilbox_test_surface_file_bad";
+  const fs::path d = fs::temp_directory_path() / ("soilbox_test_surface_file_bad" + std::string("_") + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   std::ofstream(d / "small.asc") << "ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 0.5\n"

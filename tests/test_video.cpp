@@ -11,6 +11,7 @@
 #include <iterator>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <unistd.h>
 #include <vector>
 
 #include "soil/HeightGrid.h"
@@ -27,7 +28,7 @@ int runShell(const std::string& cmd) {
 }
 
 fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("soilbox_test_video_" + name);
+  const fs::path d = fs::temp_directory_path() / (("soilbox_test_video_" + name) + std::string("_") + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

@@ -14,6 +14,7 @@
 #include <iterator>
 #include <sstream>
 #include <string>
+#include <unistd.h>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -58,7 +59,7 @@ std::vector<std::pair<double, std::string>> pvdEntries(const fs::path& p) {
 }  // namespace
 
 TEST(VtkSeries, ParticlesAndTerrainAreIndexedAndDecodeToTheRun) {
-  const fs::path d = fs::temp_directory_path() / "soilbox_test_vtk_series";
+  const fs::path d = fs::temp_directory_path() / ("soilbox_test_vtk_series" + std::string("_") + std::to_string(getpid()));
   fs::remove_all(d);
   ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) + "/assets/scenes/column.toml --duration 1 --fps 4 "
                    "--quiet --particles-out " + (d / "p").string() + " --terrain-series " + (d / "t").string() +
