@@ -5,14 +5,19 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <ostream>
 
 #include "src/Checkpoint.h"
 #include "src/InputError.h"
 #include "src/Outputs.h"
 #include "src/Simulation.h"
+#include "src/SurfaceFile.h"
+#include "src/VtkSeries.h"
 #include "src/render/Camera.h"
 #include "src/render/FrameWriter.h"
+#include "src/render/Machine.h"
+#include "src/render/Video.h"
 
 namespace soilbox {
 
@@ -28,18 +33,16 @@ void prepareParent(const std::string& path) {
   if (ec) throw InputError(path, 0, "cannot create the folder " + parent.string() + ": " + ec.message());
 }
 
-Eigen::Vector3f partColor(vehicle::BodyBox::Part part) {
-  switch (part) {
-    case vehicle::BodyBox::Part::Chassis: return {0.93f, 0.70f, 0.10f};  // dozer yellow
-    case vehicle::BodyBox::Part::Track: return {0.18f, 0.18f, 0.20f};
-    case vehicle::BodyBox::Part::Blade: return {0.85f, 0.62f, 0.08f};
-    case vehicle::BodyBox::Part::Arm: return {0.40f, 0.40f, 0.42f};
-  }
-  return {1.0f, 1.0f, 1.0f};
+// Loose soil tone of the particles (the renderer shades them); each particle's tone is
+// varied by up to +-8 % by its id, so neighbours are told apart and the pile has grain.
+const Eigen::Vector3f kParticleColor{0.74f, 0.58f, 0.38f};
+float particleShade(std::uint32_t id) {
+  std::uint32_t h = id * 2654435761u;
+  h ^= h >> 15;
+  return 0.92f + 0.16f * static_cast<float>(h & 0xffff) / 65535.0f;
 }
-
-// Loose soil tone of the particles (the renderer shades them).
-const Eigen::Vector3f kParticleColor{0.72f, 0.58f, 0.40f};
+const Eigen::Vector3f kWallColor{0.70f, 0.82f, 0.95f};
+constexpr float kWallAlpha = 0.22f;
 
 // The times of periodic outputs: k / rate for k = 0, 1, ...
 class Cadence {
@@ -57,31 +60,50 @@ class Cadence {
   long next_ = 0;
 };
 
-// Frames: a frame writer, a camera and the next frame's time. write() copies what the frame
-// shows; with more than one thread it is drawn and encoded beside the next steps.
+// Frames (and the video): a frame writer, a camera and the next frame's time. write() copies what
+// the frame shows, reading the simulation through sim.grid(), sim.dozer(), sim.dem() and
+// sim.lastStep() here only; with more than one thread it is drawn and encoded beside the next
+// steps.
 class FrameSink {
  public:
-  FrameSink(const SceneConfig& scene, const std::string& dir, int threads)
+  FrameSink(const SceneConfig& scene, const std::string& dir, VideoPipe* video, int threads,
+            bool readout, bool antialias, const soil::HeightGrid& initialGrid)
       : dir_(dir),
-        writer_(scene.output.width, scene.output.height, threads),
-        follow_(scene.camera.followDistance, scene.camera.followHeight, scene.camera.fovDeg),
+        writer_(scene.output.width, scene.output.height, threads, video),
         camera_(scene.camera),
-        cadence_(scene.output.fps) {}
+        readout_(readout),
+        antialias_(antialias),
+        cadence_(scene.output.fps) {
+    if (camera_.mode != CameraMode::Fixed && scene.dozer)
+      rig_.emplace(preset(camera_.mode), camera_.followDistance, camera_.followHeight, camera_.fovDeg);
+    TerrainSnapshot first;
+    first.capture(initialGrid);
+    initial_ = std::make_shared<const std::vector<double>>(std::move(first.height));
+  }
 
   bool due(double t) const { return cadence_.due(t); }
   void skipTo(double t) { cadence_.skipTo(t); }
   void write(const Simulation& sim, double dt) {
     FrameScene& scene = writer_.next();
     scene.boxes.clear();
+    std::optional<RigTarget> target;
     if (const vehicle::Dozer* dozer = sim.dozer()) {
-      for (const vehicle::BodyBox& b : dozer->bodyBoxes())
-        scene.boxes.push_back({b.pose, b.halfExtents, partColor(b.part)});
+      const std::vector<vehicle::BodyBox> parts = dozer->bodyBoxes();
+      appendMachine(parts, scene.boxes);
+      for (const vehicle::BodyBox& b : parts)
+        if (b.part == vehicle::BodyBox::Part::Blade) {
+          RigTarget t;
+          t.bladeCenter = b.pose.translation();
+          t.bladeEdge = b.pose * Eigen::Vector3d(0.0, 0.0, -b.halfExtents.z());
+          t.heading = dozer->telemetry().heading;
+          target = t;
+        }
     }
-    if (camera_.mode == CameraMode::Follow && sim.dozer()) {
-      const vehicle::DozerTelemetry d = sim.dozer()->telemetry();
-      scene.view = follow_.update(d.position, d.heading, dt);
+    if (rig_ && target) {
+      scene.view = rig_->update(*target, dt);
     } else {
       scene.view.up = Eigen::Vector3d::UnitZ();
+      scene.view.orthographic = false;
       scene.view.eye = camera_.position;
       scene.view.target = camera_.target;
       scene.view.fovDeg = camera_.fovDeg;
@@ -90,35 +112,109 @@ class FrameSink {
     if (const soil::DemWorld* dem = sim.dem()) {
       const soil::DemState& s = dem->state();
       for (std::size_t i = 0; i < s.position.size(); ++i)
-        scene.spheres.push_back({s.position[i], s.radius[i], kParticleColor});
+        scene.spheres.push_back({s.position[i], s.radius[i], kParticleColor * particleShade(s.id[i])});
+      appendWalls(*dem, scene.boxes);
     }
     scene.terrain.capture(sim.grid());
-    char name[32];
-    std::snprintf(name, sizeof name, "frame_%06ld.png", cadence_.take());
-    scene.path = (fs::path(dir_) / name).string();
+    scene.options.initialSurface = initial_;
+    scene.options.gridLines = true;
+    scene.options.antialias = antialias_;
+    scene.options.readout = readout_ ? readoutText(sim) : std::string();
+    const long k = cadence_.take();
+    scene.path.clear();
+    if (!dir_.empty()) {
+      char name[32];
+      std::snprintf(name, sizeof name, "frame_%06ld.png", k);
+      scene.path = (fs::path(dir_) / name).string();
+    }
     writer_.submit();
   }
   /// Waits for the frames still being drawn or written; rethrows a writer's error.
   void finish() { writer_.finish(); }
 
  private:
+  static CameraPreset preset(CameraMode m) {
+    switch (m) {
+      case CameraMode::Side: return CameraPreset::Side;
+      case CameraMode::Blade: return CameraPreset::Blade;
+      case CameraMode::Top: return CameraPreset::Top;
+      default: return CameraPreset::Follow;
+    }
+  }
+
+  // Standing box and cylinder walls, see-through; planes are left out (they have no extent).
+  static void appendWalls(const soil::DemWorld& dem, std::vector<RenderBox>& out) {
+    const std::vector<soil::Wall>& walls = dem.walls();
+    const std::vector<std::uint8_t>& active = dem.state().wallActive;
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      if (w < active.size() && !active[w]) continue;
+      const soil::Wall& wall = walls[w];
+      RenderBox b;
+      b.pose = Eigen::Isometry3d::Identity();
+      b.pose.translation() = wall.center;
+      b.color = kWallColor;
+      b.alpha = kWallAlpha;
+      if (wall.kind == soil::WallKind::Box) {
+        b.pose.linear() = wall.rotation;
+        b.halfExtents = wall.halfExtents;
+      } else if (wall.kind == soil::WallKind::Cylinder) {
+        b.shape = RenderBox::Shape::Cylinder;
+        b.pose.linear() =
+            Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitY(), wall.axis).toRotationMatrix();
+        b.halfExtents = Eigen::Vector3d(wall.radius, wall.halfHeight, wall.radius);
+      } else {
+        continue;
+      }
+      out.push_back(b);
+    }
+  }
+
+  // The corner readout: simulated figures only, so frames stay deterministic.
+  static std::string readoutText(const Simulation& sim) {
+    char text[256];
+    int n = std::snprintf(text, sizeof text, "t %6.2f s", sim.time());
+    if (const vehicle::Dozer* dozer = sim.dozer()) {
+      const vehicle::DozerTelemetry d = dozer->telemetry();
+      const Eigen::Vector3d& f = sim.lastStep().bladeLoad.force;
+      n += std::snprintf(text + n, sizeof text - n,
+                         "\nspeed %5.2f m/s\nslip L %4.2f  R %4.2f\nblade %6.1f kN", d.forwardSpeed,
+                         d.tracks[0].slip, d.tracks[1].slip, 1e-3 * std::hypot(f.x(), f.y()));
+    }
+    if (const soil::DemWorld* dem = sim.dem())
+      std::snprintf(text + n, sizeof text - n, "\nparticles %d", static_cast<int>(dem->particleCount()));
+    return text;
+  }
+
   std::string dir_;
   FrameWriter writer_;
-  FollowCamera follow_;
+  std::optional<CameraRig> rig_;
   CameraSettings camera_;
+  bool readout_;
+  bool antialias_;
   Cadence cadence_;
+  std::shared_ptr<const std::vector<double>> initial_;
 };
 
-// Particle snapshots: particles_NNNNNN.vtk at the frame rate and particles_final.vtk at the end.
+// Particle snapshots: particles_NNNNNN.vtk at the frame rate and particles_final.vtk at the end;
+// beside each numbered one particles_NNNNNN.vtp, indexed with its time in particles.pvd.
 class ParticleSink {
  public:
-  ParticleSink(const std::string& dir, double fps) : dir_(dir), cadence_(fps) {}
+  ParticleSink(const std::string& dir, double fps, double settleSpeed)
+      : dir_(dir), cadence_(fps), settleSpeed_(settleSpeed), index_((fs::path(dir) / "particles.pvd").string()) {}
   bool due(double t) const { return cadence_.due(t); }
   void skipTo(double t) { cadence_.skipTo(t); }
   void write(const Simulation& sim) {
+    const long k = cadence_.take();
     char name[40];
-    std::snprintf(name, sizeof name, "particles_%06ld.vtk", cadence_.take());
+    std::snprintf(name, sizeof name, "particles_%06ld.vtk", k);
     writeFinal(sim, name);
+    static const soil::DemState kNone;
+    const soil::DemState& s = sim.dem() ? sim.dem()->state() : kNone;
+    std::snprintf(name, sizeof name, "particles_%06ld.vtp", k);
+    writeTextFile((fs::path(dir_) / name).string(), particlesVtp(s, sim.time(), newAbove_, settleSpeed_));
+    index_.add(sim.time(), name);
+    // Ids grow along the arrays: the last is the newest, and the next snapshot's new ones lie above it.
+    if (!s.id.empty()) newAbove_ = std::max<std::int64_t>(newAbove_, s.id.back());
   }
   void writeFinal(const Simulation& sim, const char* name = "particles_final.vtk") const {
     static const soil::DemState kNone;
@@ -129,9 +225,67 @@ class ParticleSink {
  private:
   std::string dir_;
   Cadence cadence_;
+  double settleSpeed_;
+  PvdIndex index_;
+  std::int64_t newAbove_ = -1;  // the newest id of the last snapshot (-1: none yet, all are new)
 };
 
+// The height field at the frame rate: terrain_NNNNNN.vti, indexed in terrain.pvd.
+class TerrainSeriesSink {
+ public:
+  TerrainSeriesSink(const std::string& dir, double fps, const soil::HeightGrid& initial)
+      : dir_(dir), cadence_(fps), index_((fs::path(dir) / "terrain.pvd").string()) {
+    TerrainSnapshot t;
+    t.capture(initial);
+    initial_ = std::move(t.height);
+  }
+  bool due(double t) const { return cadence_.due(t); }
+  void skipTo(double t) { cadence_.skipTo(t); }
+  void write(const Simulation& sim) {
+    char name[40];
+    std::snprintf(name, sizeof name, "terrain_%06ld.vti", cadence_.take());
+    writeTextFile((fs::path(dir_) / name).string(), terrainVti(sim.grid(), initial_, sim.time()));
+    index_.add(sim.time(), name);
+  }
+
+ private:
+  std::string dir_;
+  Cadence cadence_;
+  PvdIndex index_;
+  std::vector<double> initial_;
+};
+
+// m:ss, or h:mm:ss from an hour on.
+std::string wallClock(double seconds) {
+  const long s = std::lround(std::max(0.0, seconds));
+  char buf[32];
+  if (s >= 3600)
+    std::snprintf(buf, sizeof buf, "%ld:%02ld:%02ld", s / 3600, s / 60 % 60, s % 60);
+  else
+    std::snprintf(buf, sizeof buf, "%ld:%02ld", s / 60, s % 60);
+  return buf;
+}
+
 }  // namespace
+
+std::string progressLine(const Simulation& sim, double duration, long totalSteps, double wallSeconds,
+                         bool verbose) {
+  const double done = totalSteps > 0 ? static_cast<double>(sim.steps()) / totalSteps : 1.0;
+  const double eta = done > 0.0 ? wallSeconds * (1.0 - done) / done : 0.0;
+  char buf[256];
+  int n = std::snprintf(buf, sizeof buf, "soilbox: t %.1f / %.1f s (%.0f%%), elapsed %s, ETA %s, %.2fx real time",
+                        sim.time(), duration, 100.0 * done, wallClock(wallSeconds).c_str(), wallClock(eta).c_str(),
+                        wallSeconds > 0.0 ? sim.time() / wallSeconds : 0.0);
+  if (verbose) {
+    const Eigen::Vector3d& f = sim.lastStep().bladeLoad.force;
+    n += std::snprintf(buf + n, sizeof buf - n, ", blade %.1f kN, particles %d, mass drift %.1e",
+                       1e-3 * std::hypot(f.x(), f.y()), sim.dem() ? sim.dem()->particleCount() : 0,
+                       sim.lastStep().massDrift);
+    if (const vehicle::Dozer* d = sim.dozer())
+      std::snprintf(buf + n, sizeof buf - n, ", speed %.2f m/s", d->telemetry().forwardSpeed);
+  }
+  return buf;
+}
 
 SceneConfig applyOverrides(SceneConfig scene, const RunOptions& o) {
   if (o.duration) {
@@ -145,6 +299,7 @@ SceneConfig applyOverrides(SceneConfig scene, const RunOptions& o) {
       throw InputError("--fps", 0, "expected a positive number of frames per simulated second");
     scene.output.fps = *o.fps;
   }
+  if (o.camera) scene.camera.mode = *o.camera;
   if (o.width) scene.output.width = *o.width;
   if (o.height) scene.output.height = *o.height;
   if (scene.output.width < 16 || scene.output.height < 16 || scene.output.width > 8192 ||
@@ -165,26 +320,47 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     throw InputError("--threads", 0,
                      "expected a thread count from 1 to " + std::to_string(RunOptions::kMaxThreads));
   Simulation sim(scene, replay);  // builds the grid: input errors surface before any output
+  // The scene's initial grid is the reference of the frames' colours and of the terrain series, in
+  // a run resumed from a checkpoint too (a copy, taken only then: its grid is the checkpoint's).
+  std::optional<soil::HeightGrid> initialCopy;
+  const bool drawsTerrain =
+      !options.framesDir.empty() || !options.videoPath.empty() || !options.terrainSeriesDir.empty();
+  if (!options.resumePath.empty() && drawsTerrain) initialCopy.emplace(sim.grid());
   if (!options.resumePath.empty()) readCheckpoint(options.resumePath, sim);
+  const soil::HeightGrid& initialGrid = initialCopy ? *initialCopy : sim.grid();
   long checkpointStep = -1;
   if (options.checkpointAt) {
     if (!std::isfinite(*options.checkpointAt) || *options.checkpointAt < sim.time() ||
-        *options.checkpointAt > scene.sim.duration)
+        *options.checkpointAt > runDuration(scene, replay))
       throw InputError("--checkpoint-at", 0,
                        "expected a time in seconds between the run's start and its end (" +
-                           std::to_string(scene.sim.duration) + " s)");
+                           std::to_string(runDuration(scene, replay)) + " s)");
     checkpointStep = static_cast<long>(std::llround(*options.checkpointAt / scene.sim.step));
     prepareParent(options.checkpointPath);
   }
 
   for (const std::string* p : {&options.metricsPath, &options.summaryPath, &options.terrainOutPath})
     if (!p->empty()) prepareParent(*p);
+  std::unique_ptr<VideoPipe> video;
+  if (!options.videoPath.empty()) {
+    if (!VideoPipe::supportedPath(options.videoPath))
+      throw InputError(options.videoPath, 0, "expected a video file ending in .mp4 or .gif");
+    const std::string ffmpeg = VideoPipe::findFfmpeg();
+    if (ffmpeg.empty())
+      throw InputError("--video", 0,
+                       "ffmpeg was not found on PATH; install it (Debian: apt-get install ffmpeg) or "
+                       "leave out --video");
+    prepareParent(options.videoPath);
+    video = std::make_unique<VideoPipe>(ffmpeg, options.videoPath, scene.output.width,
+                                        scene.output.height, scene.output.fps);
+  }
   std::unique_ptr<FrameSink> frames;
-  if (!options.framesDir.empty()) {
+  if (!options.framesDir.empty() || video) {
     std::error_code ec;
-    fs::create_directories(options.framesDir, ec);
+    if (!options.framesDir.empty()) fs::create_directories(options.framesDir, ec);
     if (ec) throw InputError(options.framesDir, 0, "cannot create the frames folder: " + ec.message());
-    frames = std::make_unique<FrameSink>(scene, options.framesDir, options.threads);
+    frames = std::make_unique<FrameSink>(scene, options.framesDir, video.get(), options.threads,
+                                         options.readout, options.antialias, initialGrid);
   }
   std::unique_ptr<ParticleSink> particles;
   if (!options.particlesOutDir.empty()) {
@@ -192,7 +368,16 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     fs::create_directories(options.particlesOutDir, ec);
     if (ec)
       throw InputError(options.particlesOutDir, 0, "cannot create the particles folder: " + ec.message());
-    particles = std::make_unique<ParticleSink>(options.particlesOutDir, scene.output.fps);
+    particles = std::make_unique<ParticleSink>(options.particlesOutDir, scene.output.fps,
+                                               scene.particles.hybrid.settleSpeed);
+  }
+  std::unique_ptr<TerrainSeriesSink> terrainSeries;
+  if (!options.terrainSeriesDir.empty()) {
+    std::error_code ec;
+    fs::create_directories(options.terrainSeriesDir, ec);
+    if (ec)
+      throw InputError(options.terrainSeriesDir, 0, "cannot create the terrain series folder: " + ec.message());
+    terrainSeries = std::make_unique<TerrainSeriesSink>(options.terrainSeriesDir, scene.output.fps, initialGrid);
   }
   std::unique_ptr<MetricsWriter> metrics;
   if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath, scene.tools);
@@ -209,9 +394,11 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
         frames->write(sim, 0.0);
       }
       if (particles) particles->write(sim);
+      if (terrainSeries) terrainSeries->write(sim);
     } else {
       if (frames) frames->skipTo(sim.time());
       if (particles) particles->skipTo(sim.time());
+      if (terrainSeries) terrainSeries->skipTo(sim.time());
     }
     while (sim.steps() < totalSteps) {
       if (sim.steps() == checkpointStep) writeCheckpoint(options.checkpointPath, sim);
@@ -228,12 +415,13 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
         StageTimer timer(sim.profile(), Stage::Metrics);
         particles->write(sim);
       }
+      if (terrainSeries && terrainSeries->due(sim.time())) {
+        StageTimer timer(sim.profile(), Stage::Metrics);
+        terrainSeries->write(sim);
+      }
       if (options.progress && Clock::now() - lastReport > std::chrono::seconds(2)) {
         lastReport = Clock::now();
-        const double w = wall();
-        log << "soilbox: t = " << sim.time() << " / " << duration << " s ("
-            << (100 * sim.steps() / std::max(1L, totalSteps)) << "%), real-time factor "
-            << (w > 0 ? sim.time() / w : 0.0) << std::endl;
+        log << progressLine(sim, duration, totalSteps, wall(), options.verbose) << std::endl;
       }
     }
     if (sim.steps() == checkpointStep) writeCheckpoint(options.checkpointPath, sim);
@@ -251,10 +439,19 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     throw;
   }
   metrics.reset();
+  frames.reset();
+  if (video) video->close();
   if (particles) particles->writeFinal(sim);
   nlohmann::json summary = makeSummary(sim, wall(), replayName);
-  if (!options.terrainOutPath.empty())
-    writeTextFile(options.terrainOutPath, esriAsciiGrid(sim.grid()));
+  if (!options.terrainOutPath.empty()) {
+    if (isPng16Path(options.terrainOutPath)) {  // PNG16 and its sidecar (src/SurfaceFile.h)
+      const Png16Surface png = png16Surface(sim.grid());
+      writeTextFile(options.terrainOutPath + ".json", png.sidecar);
+      writeTextFile(options.terrainOutPath, std::string(png.png.begin(), png.png.end()));
+    } else {
+      writeTextFile(options.terrainOutPath, esriAsciiGrid(sim.grid()));
+    }
+  }
   if (!options.summaryPath.empty()) writeTextFile(options.summaryPath, summary.dump(2) + "\n");
   return summary;
 }

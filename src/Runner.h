@@ -20,7 +20,12 @@ struct RunOptions {
   std::string metricsPath;            ///< empty: no metrics CSV
   std::string summaryPath;            ///< empty: no summary JSON
   std::string terrainOutPath;         ///< empty: no ESRI ASCII grid
-  std::string particlesOutDir;        ///< empty: no particle snapshots (legacy VTK at the frame rate)
+  std::string particlesOutDir;        ///< empty: no particle snapshots (legacy VTK and .vtp + .pvd at the frame rate)
+  std::string terrainSeriesDir;       ///< empty: no height-field series (.vti + .pvd at the frame rate)
+  std::string videoPath;              ///< empty: no video (.mp4 or .gif through ffmpeg)
+  std::optional<CameraMode> camera;   ///< overrides the scene's camera mode (--camera)
+  bool readout = false;               ///< time, speed, slip, blade force, particles on each frame
+  bool antialias = true;              ///< 4x multisampling (--no-aa: about half the render cost)
   bool progress = true;               ///< progress lines on the log stream
   /// s, write the whole state to checkpointPath once the simulated time reaches this (the run goes on)
   std::optional<double> checkpointAt;
@@ -28,6 +33,7 @@ struct RunOptions {
   /// Start from this checkpoint (written by the same build, scene, replay and options) instead of
   /// the scene's initial state; outputs cover the time from the checkpoint on.
   std::string resumePath;
+  bool verbose = false;               ///< progress lines add blade force, particles, mass drift, speed
   /// Threads the run may use, >= 1: 1 runs everything on the calling thread; more draw and write
   /// frames beside the simulation (src/render/FrameWriter.h). Outputs do not depend on it.
   int threads = 1;
@@ -42,6 +48,12 @@ inline constexpr double kReplaySettle = 5.0;
 /// Simulated time of a run: the scene's (or --duration's) duration when one of them set it, else
 /// the replay's last event plus kReplaySettle (a scene without a replay: the scene's default).
 double runDuration(const SceneConfig& scene, const Replay& replay);
+class Simulation;
+/// The progress line: simulated time of the run's duration (s, one decimal), share done,
+/// elapsed wall time and the ETA at the rate so far (m:ss), the real-time factor; verbose adds
+/// the blade force, live particles, mass drift and forward speed.
+std::string progressLine(const Simulation& sim, double duration, long totalSteps, double wallSeconds,
+                         bool verbose);
 
 /// Applies the command-line overrides to the scene and checks them. Throws InputError.
 SceneConfig applyOverrides(SceneConfig scene, const RunOptions& options);

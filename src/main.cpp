@@ -81,16 +81,30 @@ int main(int argc, char** argv) {
   run->add_option("--size", size, "Frame size WxH (default 1280x720)");
   run->add_option("--metrics", options.metricsPath, "Write one CSV row per step here");
   run->add_option("--summary", options.summaryPath, "Write the summary JSON here");
-  run->add_option("--terrain-out", options.terrainOutPath, "Write the final grid as ESRI ASCII here");
+  run->add_option("--terrain-out", options.terrainOutPath,
+                  "Write the final grid here: ESRI ASCII, or PNG16 + FILE.png.json for a .png name");
   run->add_option("--particles-out", options.particlesOutDir,
-                  "Write particle snapshots (legacy VTK) into this folder at the frame rate and at the end");
+                  "Write particle snapshots (legacy VTK, and XML .vtp indexed by particles.pvd) into this folder at the frame rate and at the end");
   std::vector<std::string> checkpointArgs;
   run->add_option("--checkpoint-at", checkpointArgs,
                   "T FILE: write the whole state to FILE when the simulated time reaches T s")
       ->expected(2);
   run->add_option("--resume", options.resumePath,
                   "Go on from a checkpoint written by the same scene, replay and options");
-  run->add_flag("--quiet", quiet, "No progress lines");
+  run->add_option("--terrain-series", options.terrainSeriesDir,
+                  "Write the height field (XML .vti, indexed by terrain.pvd) into this folder at the frame rate");
+  run->add_option("--video", options.videoPath,
+                  "Write the frames as a video (.mp4: H.264, .gif) through ffmpeg; PNGs only with --frames too");
+  std::string camera;
+  run->add_option("--camera", camera, "Camera: follow (default), side, blade, top or fixed (the scene's)")
+      ->check(CLI::IsMember({"follow", "side", "blade", "top", "fixed"}));
+  run->add_flag("--readout", options.readout,
+                "Write time, speed, slip, blade force and live particles in the frames' corner");
+  bool noAa = false;
+  run->add_flag("--no-aa", noAa, "Frames without 4x multisample anti-aliasing (about half the render cost)");
+  run->add_flag("-q,--quiet", quiet, "No progress lines");
+  run->add_flag("-v,--verbose", options.verbose,
+                "Progress lines add blade force, live particles, mass drift and speed");
   options.threads = static_cast<int>(
       std::clamp(std::thread::hardware_concurrency(), 1u, static_cast<unsigned>(RunOptions::kMaxThreads)));
   run->add_option("--threads", options.threads,
@@ -119,6 +133,14 @@ int main(int argc, char** argv) {
       if (!size.empty()) parseSize(size, options);
       if (!checkpointArgs.empty()) parseCheckpoint(checkpointArgs, options);
       options.progress = !quiet;
+      options.antialias = !noAa;
+      if (!camera.empty()) {
+        static const std::pair<const char*, CameraMode> kModes[] = {
+            {"follow", CameraMode::Follow}, {"side", CameraMode::Side}, {"blade", CameraMode::Blade},
+            {"top", CameraMode::Top}, {"fixed", CameraMode::Fixed}};
+        for (const auto& [name, mode] : kModes)
+          if (camera == name) options.camera = mode;
+      }
       LoadedInput in = loadInput(scenePath, replayPath);
       if (!fidelity.empty()) applyPreset(in.scene, *presetNamed(fidelity));
       const SceneConfig scene = applyOverrides(in.scene, options);
