@@ -30,7 +30,6 @@
 #pragma GCC diagnostic pop
 
 using soilbox::CameraView;
-using soilbox::FollowCamera;
 using soilbox::RenderBox;
 using soilbox::Renderer;
 using soilbox::RenderSphere;
@@ -522,39 +521,28 @@ TEST(Renderer, RejectsBadSizesAndViews) {
   EXPECT_THROW(r.render(grid, {}, {}, v), std::invalid_argument);
 }
 
-TEST(FollowCamera, SettlesBehindAndBesideTheHeading) {
-  const double distance = 14.0, height = 7.0, heading = 0.7;
-  FollowCamera cam(distance, height, 50.0);
-  cam.update(Eigen::Vector3d(-5, 3, 0), -2.5, 0.0);  // start elsewhere, facing elsewhere
-  const Eigen::Vector3d target(1.0, 2.0, 0.5);
-  CameraView v;
-  for (int k = 0; k < 600; ++k) v = cam.update(target, heading, 1.0 / 60.0);  // 10 s
-  // Left over after 10 s: exp(-10 / 0.25) of the position, exp(-10 / 0.6) = 6e-8 of the turn.
-  const double az = heading + M_PI + FollowCamera::kSideAngle;
-  EXPECT_NEAR((v.target - target).norm(), 0.0, 1e-9);
-  EXPECT_NEAR(v.eye.x(), target.x() + distance * std::cos(az), 1e-5);
-  EXPECT_NEAR(v.eye.y(), target.y() + distance * std::sin(az), 1e-5);
-  EXPECT_NEAR(v.eye.z(), target.z() + height, 1e-12);
-  const Eigen::Vector2d back = (v.eye - target).head<2>();
-  EXPECT_NEAR(back.norm(), distance, 1e-9);
-  EXPECT_LT(back.dot(Eigen::Vector2d(std::cos(heading), std::sin(heading))), 0.0);  // behind
-  EXPECT_DOUBLE_EQ(v.fovDeg, 50.0);
-}
-
-TEST(FollowCamera, FiltersFollowTheirClosedForm) {
-  FollowCamera cam(10.0, 5.0, 40.0);
-  const CameraView v0 = cam.update(Eigen::Vector3d::Zero(), 3.0, 0.1);  // first call snaps
-  EXPECT_NEAR(v0.target.norm(), 0.0, 1e-15);
+// Oracle: the rig's first-order filters in closed form, and the shortest turn across +-pi.
+TEST(CameraRig, FiltersFollowTheirClosedForm) {
+  soilbox::CameraRig rig(soilbox::CameraPreset::Follow, 10.0, 5.0, 40.0);
+  soilbox::RigTarget t;
+  t.heading = 3.0;
+  const CameraView v0 = rig.update(t, 0.1);  // the first call snaps
+  const Eigen::Vector3d look0 = soilbox::CameraRig::kBermLead * Eigen::Vector3d(std::cos(3.0), std::sin(3.0), 0.0);
+  EXPECT_NEAR((v0.target - look0).norm(), 0.0, 1e-15);
   const double dt = 0.05;
-  const CameraView v1 = cam.update(Eigen::Vector3d(1.0, 0.0, 0.0), -3.0, dt);
-  const double aPos = 1.0 - std::exp(-dt / FollowCamera::kPositionTau);
-  EXPECT_NEAR(v1.target.x(), aPos, 1e-15);
+  t.bladeCenter = t.bladeEdge = Eigen::Vector3d(1.0, 0.0, 0.0);
+  t.heading = -3.0;
+  const CameraView v1 = rig.update(t, dt);
+  const Eigen::Vector3d look1 =
+      Eigen::Vector3d(1.0, 0.0, 0.0) + soilbox::CameraRig::kBermLead * Eigen::Vector3d(std::cos(-3.0), std::sin(-3.0), 0.0);
+  const double aPos = 1.0 - std::exp(-dt / soilbox::CameraRig::kPositionTau);
+  EXPECT_NEAR((v1.target - (look0 + aPos * (look1 - look0))).norm(), 0.0, 1e-14);
   // The heading crossed +-pi: 3.0 -> -3.0 is a 0.283 rad turn the short way, not 6 rad back.
-  const double aHead = 1.0 - std::exp(-dt / FollowCamera::kHeadingTau);
-  const double filtered = 3.0 + aHead * (2.0 * M_PI - 6.0);
-  const double az = filtered + M_PI + FollowCamera::kSideAngle;
+  const double aHead = 1.0 - std::exp(-dt / soilbox::CameraRig::kHeadingTau);
+  const double az = 3.0 + aHead * (2.0 * M_PI - 6.0) + soilbox::CameraRig::kFollowAzimuth;
   EXPECT_NEAR(v1.eye.x(), v1.target.x() + 10.0 * std::cos(az), 1e-12);
   EXPECT_NEAR(v1.eye.y(), v1.target.y() + 10.0 * std::sin(az), 1e-12);
-  EXPECT_THROW(FollowCamera(0.0, 1.0, 50.0), std::invalid_argument);
-  EXPECT_THROW(cam.update(Eigen::Vector3d::Zero(), 0.0, -1.0), std::invalid_argument);
+  EXPECT_NEAR(v1.eye.z(), v1.target.z() + 5.0, 1e-12);
+  EXPECT_THROW(soilbox::CameraRig(soilbox::CameraPreset::Follow, 0.0, 1.0, 50.0), std::invalid_argument);
+  EXPECT_THROW(rig.update(t, -1.0), std::invalid_argument);
 }

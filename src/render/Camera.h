@@ -50,9 +50,9 @@ struct RigTarget {
   double heading = 0.0;                                    ///< rad, about +z from +x
 };
 
-/// The moving presets (follow, side, blade, top), filtered like FollowCamera: the look-at point
-/// and the heading are low-passed with first-order filters (alpha = 1 - exp(-dt / tau)), then
-/// the eye is placed from the filtered values.
+/// The moving presets (follow, side, blade, top): the look-at point and the heading are
+/// low-passed with first-order filters (alpha = 1 - exp(-dt / tau)), then the eye is placed from
+/// the filtered values.
 ///  - follow: ahead of the dozer and to its left (azimuth kFollowAzimuth from the heading),
 ///    looking at the ground just ahead of the blade, so the moldboard, the cut and the berm it
 ///    pushes are in view; distance and height from the scene's follow_distance/follow_height.
@@ -70,6 +70,11 @@ class CameraRig {
   static constexpr double kFollowAzimuth = 0.9599310885968813;  ///< rad, 55 deg left of ahead
   static constexpr double kBermLead = 0.3;  ///< m, follow looks this far ahead of the blade
   static constexpr double kTopHalfHeight = 7.0;  ///< m, top view: half the frame's height
+  /// s, filter time constants: the look-at point follows in about 0.25 s, the heading in about
+  /// 0.6 s (slow enough that a pivot turn swings the view smoothly). Chosen by eye for a dozer
+  /// turning at up to ~30 deg/s; not taken from a source.
+  static constexpr double kPositionTau = 0.25;
+  static constexpr double kHeadingTau = 0.6;
 
  private:
   CameraPreset preset_;
@@ -77,39 +82,6 @@ class CameraRig {
   bool started_ = false;
   Eigen::Vector3d target_ = Eigen::Vector3d::Zero();
   double heading_ = 0.0;
-};
-
-/// A camera that stays where the scene puts it.
-CameraView fixedView(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, double fovDeg);
-
-class FollowCamera {
- public:
-  /// distance: m, horizontal distance from the target to the eye; height: m, eye height above
-  /// the target; fovDeg: deg, vertical field of view. Throws std::invalid_argument unless
-  /// distance > 0, height >= 0 and 0 < fovDeg < 180.
-  FollowCamera(double distance, double height, double fovDeg);
-
-  /// Advances the filters by dt (s, >= 0) towards the target at targetPos (m) heading
-  /// headingRad (rad, about +z from +x) and returns the view. The first call snaps to the
-  /// target without smoothing.
-  CameraView update(const Eigen::Vector3d& targetPos, double headingRad, double dt);
-
-  /// rad, how far the eye is turned from straight behind the heading (towards -y of the
-  /// target's frame, i.e. behind and to the right of the driver).
-  static constexpr double kSideAngle = 0.4363323129985824;  // 25 deg
-  /// s, filter time constants: the look-at point follows in about 0.25 s, the heading in about
-  /// 0.6 s (slow enough that a pivot turn swings the view smoothly). Chosen by eye for a
-  /// dozer turning at up to ~30 deg/s; not taken from a source.
-  static constexpr double kPositionTau = 0.25;
-  static constexpr double kHeadingTau = 0.6;
-
- private:
-  double distance_;
-  double height_;
-  double fovDeg_;
-  bool started_ = false;
-  Eigen::Vector3d target_ = Eigen::Vector3d::Zero();  // m, filtered look-at point
-  double heading_ = 0.0;                              // rad, filtered heading (unwrapped)
 };
 
 }  // namespace soilbox
