@@ -1,8 +1,7 @@
 #pragma once
 // Cameras for the off-screen renderer: the view a frame is drawn from (perspective or
-// orthographic), the presets of --camera (CameraRig: follow, side, blade, top), the older
-// FollowCamera that trails the dozer (kept for its tested filters, which CameraRig shares), and
-// a fixed camera.
+// orthographic) and the moving presets of --camera (CameraRig: follow, side, blade, top); the
+// fixed camera is the scene's own position and target.
 //
 // Design note. The follow camera sits behind the target's heading and a little to one side
 // (so the blade and the berm it pushes stay in view), at a horizontal distance and a height
