@@ -123,6 +123,45 @@ TEST(Terramechanics, ThrustAtHeldSlipMatchesWong) {
   }
 }
 
+// Bekker's compaction resistance at more than one operating point: a track driven over fresh
+// ground at a small held slip and held at Bekker's static sinkage z of its load meets the motion
+// resistance R_c = b (kc / b + kphi) z^(n+1) / (n+1), the plastic work of its rut per metre. Two
+// loads on the default sand (98.1 kN, the default machine's share, and half of it) and the
+// 98.1 kN load on a softer sand (kphi x 0.3, a deeper rut); allowed 3% (the rut's cells are
+// entered a row at a time, and the elastic deflection p / k_e is taken off the plastic rut).
+TEST(Terramechanics, CompactionResistanceMatchesBekkerAtTwoLoadsAndTwoSoils) {
+  const SoilMaterial material;
+  const double length = 2.7, width = 0.56, beltSpeed = 2.0, slip = 0.05, h = 1.0 / 240.0;
+  struct Point { double load, kphiScale; };
+  for (const Point& pt : {Point{98100.0, 1.0}, Point{49050.0, 1.0}, Point{98100.0, 0.3}}) {
+    BekkerParams bekker;
+    bekker.kphi *= pt.kphiScale;
+    const double pressure = pt.load / (length * width);
+    const double sinkage = soil::bekkerSinkage(bekker, width, pressure);
+    HeightGrid grid = flatGrid(14.0, 3.0, 0.1, 2.0, 1800.0);
+    MassLedger ledger;
+    TrackSoilContact contact(bekker, material, length, width, grid.dx(), pt.load / kGravity);
+    TrackState track;
+    track.beltSpeed = beltSpeed;
+    const double groundSpeed = (1.0 - slip) * beltSpeed;
+    track.linearVelocity = Eigen::Vector3d(groundSpeed, 0.0, 0.0);
+    const int steps = static_cast<int>(std::lround(4.0 / h));
+    const int averaged = static_cast<int>(std::lround(0.5 / h));
+    double resistance = 0.0;
+    for (int s = 0; s < steps; ++s) {
+      track.pose.translation() = Eigen::Vector3d(1.6 + groundSpeed * s * h, 1.5, -sinkage);
+      const soil::TrackContactResult r = contact.step(track, h, grid, ledger);
+      if (s >= steps - averaged) resistance += r.motionResistance / averaged;
+    }
+    const double n1 = bekker.n + 1.0;
+    const double expected = width * (bekker.kc / width + bekker.kphi) * std::pow(sinkage, n1) / n1;
+    const double err = (resistance - expected) / expected;
+    std::printf("[R_c] W = %6.0f N, kphi x %.1f: static sinkage %.4f m, Bekker R_c %7.1f N, measured %7.1f N, "
+                "error %+.2f%%\n", pt.load, pt.kphiScale, sinkage, expected, resistance, 100.0 * err);
+    EXPECT_LT(std::fabs(err), 0.03) << pt.load << " " << pt.kphiScale;
+  }
+}
+
 TEST(Terramechanics, MassExactAndNothingBelowBedrock) {
   const BekkerParams bekker;
   const SoilMaterial material;
