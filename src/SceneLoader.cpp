@@ -37,36 +37,15 @@ std::string fmt(double v) {
   return s.str();
 }
 
-/// The interval a number must lie in, and its unit, for the check and the message.
-struct Range {
-  double lo = -kInf;
-  double hi = kInf;
-  bool loOpen = true;
-  bool hiOpen = true;
-  const char* unit = "";
+// The ranges of the library's settings are their soil::Parameter's (one definition for the
+// loader and validate()); the loader's own keys (terrain, camera, output) use the same Range.
+using soil::Range;
 
-  bool contains(double v) const {
-    if (!std::isfinite(v)) return false;
-    const bool aboveLo = loOpen ? v > lo : v >= lo;
-    const bool belowHi = hiOpen ? v < hi : v <= hi;
-    return aboveLo && belowHi;
-  }
-  std::string describe() const {
-    std::string d;
-    if (lo == 0.0 && loOpen && hi == kInf) d = "a positive finite number";
-    else if (lo == 0.0 && !loOpen && hi == kInf) d = "a finite number >= 0";
-    else if (lo == -kInf && hi == kInf) d = "a finite number";
-    else d = std::string("a number in ") + (loOpen ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + (hiOpen ? ")" : "]");
-    if (*unit) d += std::string(" (") + unit + ")";
-    return d;
-  }
-};
-
-Range finite(const char* unit) { return {-kInf, kInf, true, true, unit}; }
-Range positive(const char* unit) { return {0.0, kInf, true, true, unit}; }
-Range nonNegative(const char* unit) { return {0.0, kInf, false, true, unit}; }
+Range finite(const char* unit) { return soil::finiteRange(unit); }
+Range positive(const char* unit) { return soil::positiveRange(unit); }
+Range nonNegative(const char* unit) { return soil::nonNegativeRange(unit); }
 Range interval(double lo, bool loOpen, double hi, bool hiOpen, const char* unit) {
-  return {lo, hi, loOpen, hiOpen, unit};
+  return soil::intervalRange(lo, loOpen, hi, hiOpen, unit);
 }
 
 std::string typeName(const toml::node& n) {
@@ -155,6 +134,10 @@ class TableReader {
     if (!range.contains(v)) failKey(key, "expected " + range.describe() + ", got " + fmt(v));
     out = v;
   }
+
+  /// A library setting: its key and range come from its parameter.
+  void number(const soil::Parameter& p, double& out) { number(p.key, out, p.range); }
+  void integer(const soil::IntParameter& p, int& out) { integer(p.key, out, p.lo, p.hi, p.unit); }
 
   void integer(const char* key, int& out, int lo, int hi, const char* unit) {
     const toml::node* n = find(key);
@@ -409,12 +392,12 @@ void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceNa
 }
 
 void readMaterial(TableReader& r, soil::SoilMaterial& m) {
-  r.number("loose_density", m.looseDensity, positive("kg/m^3"));
-  r.number("max_density", m.maxDensity, positive("kg/m^3"));
-  r.number("young_modulus", m.youngModulus, positive("Pa"));
-  r.number("poisson_ratio", m.poissonRatio, interval(0.0, false, 0.5, true, "-"));
-  r.number("friction", m.frictionCoefficient, nonNegative("-"));
-  r.number("repose_angle_deg", m.reposeAngleDeg, interval(0.0, true, 89.0, true, "deg"));
+  r.number(soil::params::kLooseDensity, m.looseDensity);
+  r.number(soil::params::kMaxDensity, m.maxDensity);
+  r.number(soil::params::kYoungModulus, m.youngModulus);
+  r.number(soil::params::kPoissonRatio, m.poissonRatio);
+  r.number(soil::params::kFriction, m.frictionCoefficient);
+  r.number(soil::params::kReposeAngle, m.reposeAngleDeg);
   r.finish();
   if (m.maxDensity < m.looseDensity)
     r.failKey(r.has("max_density") ? "max_density" : "loose_density",
@@ -423,27 +406,27 @@ void readMaterial(TableReader& r, soil::SoilMaterial& m) {
 }
 
 void readBekker(TableReader& r, soil::BekkerParams& b) {
-  r.number("n", b.n, positive("-"));
-  r.number("kc", b.kc, nonNegative("N/m^(n+1)"));
-  r.number("kphi", b.kphi, positive("N/m^(n+2)"));
-  r.number("cohesion", b.cohesion, nonNegative("Pa"));
-  r.number("friction_angle_deg", b.frictionAngleDeg, interval(0.0, false, 89.0, true, "deg"));
-  r.number("shear_modulus_k", b.shearModulusK, positive("m"));
-  r.number("elastic_stiffness", b.elasticStiffness, positive("Pa/m"));
-  r.number("damping", b.damping, nonNegative("Pa s/m"));
+  r.number(soil::params::kBekkerN, b.n);
+  r.number(soil::params::kBekkerKc, b.kc);
+  r.number(soil::params::kBekkerKphi, b.kphi);
+  r.number(soil::params::kCohesion, b.cohesion);
+  r.number(soil::params::kFrictionAngle, b.frictionAngleDeg);
+  r.number(soil::params::kShearModulusK, b.shearModulusK);
+  r.number(soil::params::kElasticStiffness, b.elasticStiffness);
+  r.number(soil::params::kBekkerDamping, b.damping);
   r.finish();
 }
 
 void readExcavation(TableReader& r, soil::ExcavationSettings& e) {
-  r.number("margin_cells", e.marginCells, interval(0.0, false, 2.0, false, "cells"));
-  r.number("tool_friction_angle_deg", e.toolFrictionAngleDeg, interval(0.0, false, 45.0, true, "deg"));
-  r.number("push_speed_eps", e.pushSpeedEps, positive("m/s"));
-  r.number("cascade_reach_blade_heights", e.cascadeReachBladeHeights, interval(0.0, true, 20.0, false, "blade heights"));
+  r.number(soil::params::kMarginCells, e.marginCells);
+  r.number(soil::params::kToolFrictionAngle, e.toolFrictionAngleDeg);
+  r.number(soil::params::kPushSpeedEps, e.pushSpeedEps);
+  r.number(soil::params::kCascadeReach, e.cascadeReachBladeHeights);
   r.finish();
 }
 
 void readSoil(TableReader& r, soil::SoilSettings& s) {
-  r.number("avalanche_fraction", s.avalancheFraction, interval(0.0, true, 0.5, false, "-"));
+  r.number(soil::params::kAvalancheFraction, s.avalancheFraction);
   TableReader material = r.table("material");
   readMaterial(material, s.material);
   TableReader bekker = r.table("bekker");
@@ -506,23 +489,23 @@ void readParticles(TableReader& r, const soil::SoilMaterial& soil, const std::st
   d.particle.youngModulus = soil.youngModulus;
   d.particle.poissonRatio = soil.poissonRatio;
   d.friction = soil.frictionCoefficient;
-  r.number("radius", h.particleRadius, nonNegative("m, 0: half the cell size"));
-  r.number("density", d.particleDensity, positive("kg/m^3"));
-  r.number("young_modulus", d.particle.youngModulus, positive("Pa"));
-  r.number("poisson_ratio", d.particle.poissonRatio, interval(0.0, false, 0.5, true, "-"));
-  r.number("boundary_young_modulus", d.boundary.youngModulus, positive("Pa"));
-  r.number("boundary_poisson_ratio", d.boundary.poissonRatio, interval(0.0, false, 0.5, true, "-"));
-  r.number("friction", d.friction, nonNegative("-"));
-  r.number("rolling_resistance", d.rollingResistance, nonNegative("-"));
-  r.number("damping", d.damping, nonNegative("steps"));
-  r.integer("iterations", d.iterations, 1, 100000, "PGS sweeps per step");
-  r.number("residual_tolerance", d.residualTolerance, nonNegative("m/s"));
+  r.number(soil::params::kParticleRadius, h.particleRadius);
+  r.number(soil::params::kParticleDensity, d.particleDensity);
+  r.number(soil::params::kParticleYoungModulus, d.particle.youngModulus);
+  r.number(soil::params::kParticlePoissonRatio, d.particle.poissonRatio);
+  r.number(soil::params::kBoundaryYoungModulus, d.boundary.youngModulus);
+  r.number(soil::params::kBoundaryPoissonRatio, d.boundary.poissonRatio);
+  r.number(soil::params::kContactFriction, d.friction);
+  r.number(soil::params::kRollingResistance, d.rollingResistance);
+  r.number(soil::params::kSpookDamping, d.damping);
+  r.integer(soil::params::kIterations, d.iterations);
+  r.number(soil::params::kResidualTolerance, d.residualTolerance);
   r.flag("warm_start", d.warmStart);
-  r.number("skin", d.skin, nonNegative("m"));
-  r.integer("cap", h.particleCap, 0, 100000000, "particles");
-  r.number("settle_speed", h.settleSpeed, positive("m/s"));
-  r.number("settle_time", h.settleTime, nonNegative("s"));
-  r.number("tool_margin", h.toolMargin, nonNegative("m"));
+  r.number(soil::params::kSkin, d.skin);
+  r.integer(soil::params::kParticleCap, h.particleCap);
+  r.number(soil::params::kSettleSpeed, h.settleSpeed);
+  r.number(soil::params::kSettleTime, h.settleTime);
+  r.number(soil::params::kToolMargin, h.toolMargin);
   std::vector<TableReader> blocks = r.tables("block");
   for (TableReader& b : blocks) {
     p.blocks.emplace_back();
@@ -558,39 +541,39 @@ void readVehicle(TableReader& r, std::optional<vehicle::DozerSettings>& dozer) {
   bool enabled = true;
   vehicle::DozerSettings d;
   r.flag("enabled", enabled);
-  r.number("chassis_mass", d.chassisMass, positive("kg"));
-  r.number("track_mass", d.trackMass, positive("kg"));
-  r.number("blade_mass", d.bladeMass, positive("kg"));
+  r.number(vehicle::params::kChassisMass, d.chassisMass);
+  r.number(vehicle::params::kTrackMass, d.trackMass);
+  r.number(vehicle::params::kBladeMass, d.bladeMass);
   Eigen::Vector3d chassisSize = 2.0 * d.chassisHalfExtents;
   r.vector3("chassis_size", chassisSize, positive("m"));
   d.chassisHalfExtents = 0.5 * chassisSize;
-  r.number("chassis_height", d.chassisHeight, positive("m"));
-  r.number("com_forward_offset", d.comForwardOffset, finite("m"));
-  r.number("track_length", d.trackLength, positive("m"));
-  r.number("track_width", d.trackWidth, positive("m"));
-  r.number("track_height", d.trackHeight, positive("m"));
-  r.number("track_gauge", d.trackGauge, positive("m"));
-  r.number("blade_width", d.bladeWidth, positive("m"));
-  r.number("blade_height", d.bladeHeight, positive("m"));
-  r.number("blade_thickness", d.bladeThickness, positive("m"));
-  r.number("blade_forward_offset", d.bladeForwardOffset, positive("m"));
-  r.number("arm_pivot_forward_offset", d.armPivotForwardOffset, finite("m"));
-  r.number("arm_pivot_height", d.armPivotHeight, finite("m"));
-  r.number("blade_min_height", d.bladeMinHeight, finite("m"));
-  r.number("blade_max_height", d.bladeMaxHeight, finite("m"));
-  r.number("blade_lift_speed", d.bladeLiftSpeed, positive("m/s"));
-  r.number("blade_lift_accel", d.bladeLiftAccel, positive("m/s^2"));
-  r.number("blade_lift_max_torque", d.bladeLiftMaxTorque, positive("N m"));
-  r.number("max_speed", d.maxBeltSpeed, positive("m/s"));
-  r.number("max_reverse_speed", d.maxReverseSpeed, positive("m/s"));
-  r.number("engine_power", d.enginePower, positive("W"));
-  r.number("max_tractive_force", d.maxTractiveForce, positive("N"));
-  r.number("belt_inertia_mass", d.beltInertiaMass, positive("kg"));
-  r.number("throttle_rate", d.throttleRate, positive("1/s"));
-  r.number("steer_rate", d.steerRate, positive("1/s"));
-  r.number("steer_ratio", d.steerRatio, interval(0.0, false, 2.0, false, "-"));
+  r.number(vehicle::params::kChassisHeight, d.chassisHeight);
+  r.number(vehicle::params::kComForwardOffset, d.comForwardOffset);
+  r.number(vehicle::params::kTrackLength, d.trackLength);
+  r.number(vehicle::params::kTrackWidth, d.trackWidth);
+  r.number(vehicle::params::kTrackHeight, d.trackHeight);
+  r.number(vehicle::params::kTrackGauge, d.trackGauge);
+  r.number(vehicle::params::kBladeWidth, d.bladeWidth);
+  r.number(vehicle::params::kBladeHeight, d.bladeHeight);
+  r.number(vehicle::params::kBladeThickness, d.bladeThickness);
+  r.number(vehicle::params::kBladeForwardOffset, d.bladeForwardOffset);
+  r.number(vehicle::params::kArmPivotForwardOffset, d.armPivotForwardOffset);
+  r.number(vehicle::params::kArmPivotHeight, d.armPivotHeight);
+  r.number(vehicle::params::kBladeMinHeight, d.bladeMinHeight);
+  r.number(vehicle::params::kBladeMaxHeight, d.bladeMaxHeight);
+  r.number(vehicle::params::kBladeLiftSpeed, d.bladeLiftSpeed);
+  r.number(vehicle::params::kBladeLiftAccel, d.bladeLiftAccel);
+  r.number(vehicle::params::kBladeLiftMaxTorque, d.bladeLiftMaxTorque);
+  r.number(vehicle::params::kMaxBeltSpeed, d.maxBeltSpeed);
+  r.number(vehicle::params::kMaxReverseSpeed, d.maxReverseSpeed);
+  r.number(vehicle::params::kEnginePower, d.enginePower);
+  r.number(vehicle::params::kMaxTractiveForce, d.maxTractiveForce);
+  r.number(vehicle::params::kBeltInertiaMass, d.beltInertiaMass);
+  r.number(vehicle::params::kThrottleRate, d.throttleRate);
+  r.number(vehicle::params::kSteerRate, d.steerRate);
+  r.number(vehicle::params::kSteerRatio, d.steerRatio);
   r.vector3("position", d.startPosition, finite("m"), true);
-  r.number("heading_deg", d.startHeadingDeg, finite("deg"));
+  r.number(vehicle::params::kStartHeading, d.startHeadingDeg);
   r.finish();
   if (d.trackGauge <= d.trackWidth)
     r.failKey(r.has("track_gauge") ? "track_gauge" : "track_width",

@@ -789,3 +789,37 @@ TEST(SceneLoader, ParticlesTakeTheSoilMaterialUnlessTheySetTheirOwn) {
   EXPECT_EQ(own.particles.dem.particle.youngModulus, 9e7);
   EXPECT_EQ(own.particles.dem.particle.poissonRatio, 0.33);
 }
+
+// One definition of each parameter: the loader and the library's validate() refuse the same
+// values with the same range, because both read it from the parameter (soil/detail/Parameter.h).
+TEST(SceneLoader, LoaderAndValidateShareEachParametersRange) {
+  {
+    soil::SoilSettings s;
+    s.material.reposeAngleDeg = 89.5;
+    const std::string problem = soil::validate(s);
+    EXPECT_NE(problem.find(soil::params::kReposeAngle.range.describe()), std::string::npos) << problem;
+    try {
+      parseScene("[soil.material]\nrepose_angle_deg = 89.5\n", "r.toml");
+      ADD_FAILURE() << "accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(soil::params::kReposeAngle.range.describe()), std::string::npos);
+    }
+  }
+  {
+    vehicle::DozerSettings d;
+    d.steerRatio = 2.5;
+    EXPECT_NE(vehicle::validate(d).find(vehicle::params::kSteerRatio.range.describe()), std::string::npos);
+    try {
+      parseScene("[vehicle]\nsteer_ratio = 2.5\n", "v.toml");
+      ADD_FAILURE() << "accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(vehicle::params::kSteerRatio.range.describe()), std::string::npos);
+    }
+  }
+  {
+    soil::HybridSettings h;
+    h.settleSpeed = 0.0;
+    EXPECT_NE(soil::validate(h).find("particles.settle_speed"), std::string::npos);
+    EXPECT_THROW(parseScene("[particles]\nsettle_speed = 0.0\n", "p.toml"), InputError);
+  }
+}

@@ -16,7 +16,6 @@ namespace {
 
 using Eigen::Vector3d;
 
-bool finiteAtLeast(double v, double lo) { return std::isfinite(v) && v >= lo; }
 
 // splitmix64 (Steele, Lea and Flood, "Fast splittable pseudorandom number generators", OOPSLA
 // 2014): a stateless hash with full avalanche, so neighbouring sites get unrelated jitter.
@@ -139,23 +138,19 @@ struct GridHeights {
 }  // namespace
 
 std::string validate(const HybridSettings& s) {
-  if (!finiteAtLeast(s.particleRadius, 0.0))
-    return "particles.radius must be a number >= 0 (m; 0 means half the cell size)";
-  if (!(std::isfinite(s.settleSpeed) && s.settleSpeed > 0.0))
-    return "particles.settle_speed must be a positive number (m/s)";
-  if (!finiteAtLeast(s.settleTime, 0.0)) return "particles.settle_time must be a number >= 0 (s)";
-  if (!finiteAtLeast(s.toolMargin, 0.0)) return "particles.tool_margin must be a number >= 0 (m)";
-  if (s.particleCap < 0) return "particles.cap must be an integer >= 0";
-  if (!finiteAtLeast(s.restGap, 0.0) || s.restGap > 1.0)
-    return "particles.rest_gap must be in [0, 1] (radii)";
-  if (!finiteAtLeast(s.mergeOverlap, 0.0) || s.mergeOverlap > 1.0)
-    return "particles.merge_overlap must be in [0, 1] (radii)";
-  if (!finiteAtLeast(s.spawnJitter, 0.0) || s.spawnJitter > 0.5)
-    return "particles.spawn_jitter must be in [0, 0.5] (radii)";
-  if (!finiteAtLeast(s.spawnGap, 0.0) || s.spawnGap > 0.5)
-    return "particles.spawn_gap must be in [0, 0.5] (radii)";
-  if (s.spawnRows < 1 || s.spawnRows > 64) return "particles.spawn_rows must be an integer in [1, 64]";
-  return {};
+  using namespace params;
+  const struct {
+    const Parameter& p;
+    double v;
+  } fields[] = {
+      {kParticleRadius, s.particleRadius}, {kSettleSpeed, s.settleSpeed}, {kSettleTime, s.settleTime},
+      {kToolMargin, s.toolMargin},         {kRestGap, s.restGap},         {kMergeOverlap, s.mergeOverlap},
+      {kSpawnJitter, s.spawnJitter},       {kSpawnGap, s.spawnGap},
+  };
+  for (const auto& f : fields)
+    if (std::string problem = check(f.p, f.v, "particles"); !problem.empty()) return problem;
+  if (std::string problem = check(kParticleCap, s.particleCap, "particles"); !problem.empty()) return problem;
+  return check(kSpawnRows, s.spawnRows, "particles");
 }
 
 HybridSoil::HybridSoil(const SoilSettings& soil, const HybridSettings& settings, double dx)

@@ -98,6 +98,7 @@
 #include "soil/detail/Excavation.h"
 #include "soil/detail/HeightGrid.h"
 #include "soil/detail/MassLedger.h"
+#include "soil/detail/Parameter.h"
 #include "soil/detail/SoilSettings.h"
 #include "soil/detail/Tool.h"
 #include "soil/detail/dem/DemWorld.h"
@@ -149,6 +150,21 @@ struct HybridSettings {
   /// -, seed of the spawn jitter (any value; the same seed gives the same run).
   std::uint64_t seed = 0x5eed5011ull;
 };
+
+/// Each field's key (in the scene's [particles] table) and range, for the loader and validate().
+namespace params {
+inline constexpr Parameter kParticleRadius{"radius", nonNegativeRange("m, 0: half the cell size")};
+inline constexpr Parameter kSettleSpeed{"settle_speed", positiveRange("m/s")};
+inline constexpr Parameter kSettleTime{"settle_time", nonNegativeRange("s")};
+inline constexpr Parameter kToolMargin{"tool_margin", nonNegativeRange("m")};
+inline constexpr IntParameter kParticleCap{"cap", 0, 100000000, "particles"};
+// Not scene keys: numerical choices of the library (see the fields).
+inline constexpr Parameter kRestGap{"rest_gap", intervalRange(0.0, false, 1.0, false, "radii")};
+inline constexpr Parameter kMergeOverlap{"merge_overlap", intervalRange(0.0, false, 1.0, false, "radii")};
+inline constexpr Parameter kSpawnJitter{"spawn_jitter", intervalRange(0.0, false, 0.5, false, "radii")};
+inline constexpr Parameter kSpawnGap{"spawn_gap", intervalRange(0.0, false, 0.5, false, "radii")};
+inline constexpr IntParameter kSpawnRows{"spawn_rows", 1, 64, "rows"};
+}  // namespace params
 
 /// Empty when the settings are usable, else what is wrong (one message naming the scene key).
 std::string validate(const HybridSettings& s);

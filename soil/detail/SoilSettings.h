@@ -3,6 +3,8 @@
 // SI units throughout; each field states its unit.
 #include <string>
 
+#include "soil/detail/Parameter.h"
+
 namespace soil {
 
 /// Bulk material of the soil. Defaults: the source thesis's sand (see docs/reference.md):
@@ -54,6 +56,34 @@ struct SoilSettings {
   double avalancheFraction = 0.2;   ///< -, share of the excess slope relaxed per step (0, 0.5]
   ExcavationSettings excavation;
 };
+
+/// Each field's key and range, for the scene loader and validate() alike.
+namespace params {
+// [soil.material]
+inline constexpr Parameter kLooseDensity{"loose_density", positiveRange("kg/m^3")};
+inline constexpr Parameter kMaxDensity{"max_density", positiveRange("kg/m^3")};
+inline constexpr Parameter kYoungModulus{"young_modulus", positiveRange("Pa")};
+inline constexpr Parameter kPoissonRatio{"poisson_ratio", intervalRange(0.0, false, 0.5, true, "-")};
+inline constexpr Parameter kFriction{"friction", nonNegativeRange("-")};
+inline constexpr Parameter kReposeAngle{"repose_angle_deg", intervalRange(0.0, true, 89.0, true, "deg")};
+// [soil.bekker]
+inline constexpr Parameter kBekkerN{"n", positiveRange("-")};
+inline constexpr Parameter kBekkerKc{"kc", nonNegativeRange("N/m^(n+1)")};
+inline constexpr Parameter kBekkerKphi{"kphi", positiveRange("N/m^(n+2)")};
+inline constexpr Parameter kCohesion{"cohesion", nonNegativeRange("Pa")};
+inline constexpr Parameter kFrictionAngle{"friction_angle_deg", intervalRange(0.0, false, 89.0, true, "deg")};
+inline constexpr Parameter kShearModulusK{"shear_modulus_k", positiveRange("m")};
+inline constexpr Parameter kElasticStiffness{"elastic_stiffness", positiveRange("Pa/m")};
+inline constexpr Parameter kBekkerDamping{"damping", nonNegativeRange("Pa s/m")};
+// [soil]
+inline constexpr Parameter kAvalancheFraction{"avalanche_fraction", intervalRange(0.0, true, 0.5, false, "-")};
+// [soil.excavation]
+inline constexpr Parameter kMarginCells{"margin_cells", intervalRange(0.0, false, 2.0, false, "cells")};
+inline constexpr Parameter kToolFrictionAngle{"tool_friction_angle_deg", intervalRange(0.0, false, 45.0, true, "deg")};
+inline constexpr Parameter kPushSpeedEps{"push_speed_eps", positiveRange("m/s")};
+inline constexpr Parameter kCascadeReach{"cascade_reach_blade_heights",
+                                         intervalRange(0.0, true, 20.0, false, "blade heights")};
+}  // namespace params
 
 /// Returns an empty string when the settings are usable, else what is wrong (for the loader).
 std::string validate(const SoilSettings& s);

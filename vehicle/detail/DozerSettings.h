@@ -7,6 +7,8 @@
 #include <Eigen/Geometry>
 #include <string>
 
+#include "soil/SoilWorld.h"
+
 namespace vehicle {
 
 struct DozerSettings {
@@ -66,6 +68,45 @@ struct DozerSettings {
   Eigen::Vector3d startPosition{0.0, 0.0, 0.0};  ///< m, z is ignored: placed on the surface
   double startHeadingDeg = 0.0;     ///< deg, about z, 0 = facing +x
 };
+
+/// Each field's key (in the scene's [vehicle] table) and range, for the loader and validate().
+namespace params {
+using soil::finiteRange;
+using soil::positiveRange;
+inline constexpr soil::Parameter kChassisMass{"chassis_mass", positiveRange("kg")};
+inline constexpr soil::Parameter kTrackMass{"track_mass", positiveRange("kg")};
+inline constexpr soil::Parameter kBladeMass{"blade_mass", positiveRange("kg")};
+inline constexpr soil::Parameter kChassisHeight{"chassis_height", positiveRange("m")};
+inline constexpr soil::Parameter kComForwardOffset{"com_forward_offset", finiteRange("m")};
+inline constexpr soil::Parameter kTrackLength{"track_length", positiveRange("m")};
+inline constexpr soil::Parameter kTrackWidth{"track_width", positiveRange("m")};
+inline constexpr soil::Parameter kTrackHeight{"track_height", positiveRange("m")};
+inline constexpr soil::Parameter kTrackGauge{"track_gauge", positiveRange("m")};
+inline constexpr soil::Parameter kBladeWidth{"blade_width", positiveRange("m")};
+inline constexpr soil::Parameter kBladeHeight{"blade_height", positiveRange("m")};
+inline constexpr soil::Parameter kBladeThickness{"blade_thickness", positiveRange("m")};
+inline constexpr soil::Parameter kBladeForwardOffset{"blade_forward_offset", positiveRange("m")};
+inline constexpr soil::Parameter kArmPivotForwardOffset{"arm_pivot_forward_offset", finiteRange("m")};
+inline constexpr soil::Parameter kArmPivotHeight{"arm_pivot_height", finiteRange("m")};
+inline constexpr soil::Parameter kBladeMinHeight{"blade_min_height", finiteRange("m")};
+inline constexpr soil::Parameter kBladeMaxHeight{"blade_max_height", finiteRange("m")};
+inline constexpr soil::Parameter kBladeLiftSpeed{"blade_lift_speed", positiveRange("m/s")};
+inline constexpr soil::Parameter kBladeLiftAccel{"blade_lift_accel", positiveRange("m/s^2")};
+inline constexpr soil::Parameter kBladeLiftMaxTorque{"blade_lift_max_torque", positiveRange("N m")};
+// The depth hold's three are no scene keys: the library's users set them.
+inline constexpr soil::Parameter kHoldLookahead{"hold_lookahead", positiveRange("m")};
+inline constexpr soil::Parameter kHoldBaseline{"hold_baseline", positiveRange("m")};
+inline constexpr soil::Parameter kHoldTimeConstant{"hold_time_constant", positiveRange("s")};
+inline constexpr soil::Parameter kMaxBeltSpeed{"max_speed", positiveRange("m/s")};
+inline constexpr soil::Parameter kMaxReverseSpeed{"max_reverse_speed", positiveRange("m/s")};
+inline constexpr soil::Parameter kEnginePower{"engine_power", positiveRange("W")};
+inline constexpr soil::Parameter kMaxTractiveForce{"max_tractive_force", positiveRange("N")};
+inline constexpr soil::Parameter kBeltInertiaMass{"belt_inertia_mass", positiveRange("kg")};
+inline constexpr soil::Parameter kThrottleRate{"throttle_rate", positiveRange("1/s")};
+inline constexpr soil::Parameter kSteerRate{"steer_rate", positiveRange("1/s")};
+inline constexpr soil::Parameter kSteerRatio{"steer_ratio", soil::intervalRange(0.0, false, 2.0, false, "-")};
+inline constexpr soil::Parameter kStartHeading{"heading_deg", finiteRange("deg")};
+}  // namespace params
 
 /// Returns an empty string when the settings are usable, else what is wrong.
 std::string validate(const DozerSettings& s);

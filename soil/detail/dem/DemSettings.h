@@ -11,6 +11,7 @@
 #include <string>
 
 #include "soil/detail/Constants.h"
+#include "soil/detail/Parameter.h"
 
 namespace soil {
 
@@ -36,6 +37,25 @@ struct DemSettings {
   double overlapFloor = 1e-7;        ///< m, delta_f: the compliance is evaluated at max(delta, delta_f)
   double skin = 1e-3;                ///< m, broadphase margin added to v_max * h
 };
+
+/// Each field's key (in the scene's [particles] table) and range, for the loader and validate().
+namespace params {
+inline constexpr Parameter kParticleYoungModulus{"young_modulus", positiveRange("Pa")};
+inline constexpr Parameter kParticlePoissonRatio{"poisson_ratio", intervalRange(0.0, false, 0.5, true, "-")};
+inline constexpr Parameter kBoundaryYoungModulus{"boundary_young_modulus", positiveRange("Pa")};
+inline constexpr Parameter kBoundaryPoissonRatio{"boundary_poisson_ratio",
+                                                 intervalRange(0.0, false, 0.5, true, "-")};
+inline constexpr Parameter kParticleDensity{"density", positiveRange("kg/m^3")};
+inline constexpr Parameter kContactFriction{"friction", nonNegativeRange("-")};
+inline constexpr Parameter kRollingResistance{"rolling_resistance", nonNegativeRange("-")};
+inline constexpr Parameter kSpookDamping{"damping", nonNegativeRange("steps")};
+inline constexpr IntParameter kIterations{"iterations", 1, 100000, "PGS sweeps per step"};
+inline constexpr Parameter kResidualTolerance{"residual_tolerance", nonNegativeRange("m/s")};
+inline constexpr Parameter kSkin{"skin", nonNegativeRange("m")};
+// Not scene keys: set by the library's users.
+inline constexpr Parameter kGravityField{"gravity", finiteRange("m/s^2")};
+inline constexpr Parameter kOverlapFloor{"overlap_floor", positiveRange("m")};
+}  // namespace params
 
 /// Empty when the settings are usable, else what is wrong (one message naming the field).
 std::string validate(const DemSettings& s);
