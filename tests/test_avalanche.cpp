@@ -12,6 +12,7 @@
 #include <cstdio>
 
 #include "soil/Avalanche.h"
+#include "tests/TestSupport.h"
 
 using soil::Avalanche;
 using soil::CellRect;
@@ -64,8 +65,7 @@ double steepestSoilSlope(const HeightGrid& g) {
 }
 
 HeightGrid flatGrid(int nx, int ny, double dx, double z, double rho) {
-  GridSpec s{nx, ny, dx, 0.0, 0.0};
-  return HeightGrid(s, std::vector<double>(nx * ny, z), std::vector<double>(nx * ny, 0.0), rho);
+  return soilbox::test::flatGrid(nx, ny, z, 0.0, rho, dx);
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 #include "src/Replay.h"
 #include "src/SceneLoader.h"
 #include "src/TerrainBuilder.h"
+#include "tests/TestSupport.h"
 
 namespace fs = std::filesystem;
 using namespace soilbox;
@@ -124,11 +125,9 @@ struct CaseFiles {
   std::string named() const { return replay.empty() ? scene : replay; }
 };
 
-CaseFiles writeCase(const BadCase& c) {
+CaseFiles writeCase(const BadCase& c, const fs::path& dir) {
   CaseFiles f;
-  f.dir = fs::temp_directory_path() / "soilbox_bad_input" / c.name;
-  fs::remove_all(f.dir);
-  fs::create_directories(f.dir);
+  f.dir = dir;
   f.scene = (f.dir / "scene.toml").string();
   if (c.scene != kMissing) std::ofstream(f.scene, std::ios::binary) << c.scene;
   if (!c.replay.empty()) {
@@ -144,20 +143,14 @@ std::string where(const BadCase& c, const CaseFiles& f) {
   return c.line > 0 ? file + ":" + std::to_string(c.line) + ": " : file + ": ";
 }
 
-std::string readText(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 class BadInput : public ::testing::TestWithParam<BadCase> {};
 
 }  // namespace
 
 TEST_P(BadInput, LoaderThrowsInputErrorWithFileLineAndExpectation) {
   const BadCase& c = GetParam();
-  const CaseFiles f = writeCase(c);
+  const test::ScratchDir scratch;
+  const CaseFiles f = writeCase(c, scratch.path());
   try {
     const SceneConfig scene = loadScene(f.scene);
     buildGrid(scene);
@@ -172,12 +165,12 @@ TEST_P(BadInput, LoaderThrowsInputErrorWithFileLineAndExpectation) {
     EXPECT_NE(message.find(c.expected), std::string::npos) << message;
     EXPECT_EQ(message.find('\n'), std::string::npos) << "one line: " << message;
   }
-  fs::remove_all(f.dir);
 }
 
 TEST_P(BadInput, CommandLineExitsTwoWithOneMessageAndNoOutput) {
   const BadCase& c = GetParam();
-  const CaseFiles f = writeCase(c);
+  const test::ScratchDir scratch;
+  const CaseFiles f = writeCase(c, scratch.path());
   const fs::path out = f.dir / "out";
   const std::string replayArg = f.replay.empty() ? "" : " --replay '" + f.replay + "'";
   const std::string commands[] = {
@@ -187,20 +180,19 @@ TEST_P(BadInput, CommandLineExitsTwoWithOneMessageAndNoOutput) {
   };
   for (const std::string& args : commands) {
     SCOPED_TRACE(args);
-    const fs::path errPath = f.dir.parent_path() / (c.name + ".stderr");
+    const fs::path errPath = f.dir / "stderr.txt";
     const std::string cmd = std::string("'") + SOILBOX_BINARY + "' " + args + " > /dev/null 2> '" +
                             errPath.string() + "'";
     const int status = std::system(cmd.c_str());
     ASSERT_TRUE(WIFEXITED(status)) << "did not exit normally";
     EXPECT_EQ(WEXITSTATUS(status), 2);
-    const std::string err = readText(errPath);
+    const std::string err = test::readText(errPath);
     fs::remove(errPath);
     EXPECT_NE(err.find(where(c, f)), std::string::npos) << err;
     EXPECT_NE(err.find(c.expected), std::string::npos) << err;
     EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << "expected one message line: " << err;
     EXPECT_FALSE(fs::exists(out)) << "an output was started in " << out;
   }
-  fs::remove_all(f.dir);
 }
 
 INSTANTIATE_TEST_SUITE_P(Cases, BadInput, ::testing::ValuesIn(cases()),

@@ -11,40 +11,18 @@
 #include <sstream>
 #include <string>
 
+#include "tests/TestSupport.h"
+
 namespace fs = std::filesystem;
 
-namespace {
-
-int runCli(const std::string& args) {
-  const std::string cmd = std::string(SOILBOX_BINARY) + " " + args + " >/dev/null 2>&1";
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("soilbox_test_cli_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-nlohmann::json readJson(const fs::path& p) {
-  std::ifstream f(p);
-  return nlohmann::json::parse(f);
-}
-
-// The summary minus what depends on the wall clock.
-nlohmann::json physicsOnly(nlohmann::json j) {
-  j.erase("wall_time_s");
-  j.erase("real_time_factor");
-  j.erase("timing");
-  return j;
-}
-
-}  // namespace
+using soilbox::test::physicsOnly;
+using soilbox::test::readJson;
+using soilbox::test::runCli;
+using soilbox::test::ScratchDir;
 
 TEST(Cli, RunWritesEveryOutput) {
-  const fs::path d = freshDir("run");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   const std::string args = "run --duration 1 --fps 10 --size 160x90 --quiet --frames " +
                            (d / "frames").string() + " --metrics " + (d / "m.csv").string() +
                            " --summary " + (d / "s.json").string() + " --terrain-out " +
@@ -93,14 +71,16 @@ TEST(Cli, RunWritesEveryOutput) {
 }
 
 TEST(Cli, TwoRunsGiveIdenticalSummaries) {
-  const fs::path d = freshDir("det");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   ASSERT_EQ(runCli("run --duration 3 --quiet --summary " + (d / "a.json").string()), 0);
   ASSERT_EQ(runCli("run --duration 3 --quiet --summary " + (d / "b.json").string()), 0);
   EXPECT_EQ(physicsOnly(readJson(d / "a.json")), physicsOnly(readJson(d / "b.json")));
 }
 
 TEST(Cli, RegressPassesItsCasesAndCatchesAWrongGolden) {
-  const fs::path d = freshDir("regress");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   EXPECT_EQ(runCli("regress " + std::string(SOILBOX_SOURCE_DIR) + "/assets/regress/cases.toml --junit " +
                    (d / "j.xml").string()),
             0);
@@ -128,7 +108,8 @@ TEST(Cli, RegressPassesItsCasesAndCatchesAWrongGolden) {
 // 0.5 s. Snapshots come at the frame rate and at the end as legacy VTK, their point count is the
 // summary's, the DEM stage is timed, and mass is exact.
 TEST(Cli, ParticleSceneWritesVtkSnapshots) {
-  const fs::path d = freshDir("particles");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) + "/assets/scenes/column.toml --duration 1 "
                    "--fps 4 --quiet --particles-out " + (d / "p").string() + " --summary " +
                    (d / "s.json").string()),
@@ -161,7 +142,8 @@ TEST(Cli, ParticleSceneWritesVtkSnapshots) {
 // --fidelity applies a preset's knobs except those the scene sets itself; an unknown preset is a
 // usage error (exit 2).
 TEST(Cli, FidelityPresetKeepsTheScenesOwnKnobs) {
-  const fs::path d = freshDir("preset");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   const std::string base = "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\n"
                            "origin_x = -2.0\norigin_y = -2.0\n";
   std::ofstream(d / "plain.toml") << base;

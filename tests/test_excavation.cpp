@@ -10,6 +10,7 @@
 
 #include "soil/Avalanche.h"
 #include "soil/Excavation.h"
+#include "tests/TestSupport.h"
 
 using soil::GridExcavator;
 using soil::GridSpec;
@@ -23,10 +24,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kStep = 1.0 / 60.0;  // s
 
-HeightGrid flatGrid(int nx, int ny, double z, double bed, double rho) {
-  GridSpec s{nx, ny, 0.1, 0.0, 0.0};
-  return HeightGrid(s, std::vector<double>(nx * ny, z), std::vector<double>(nx * ny, bed), rho);
-}
+using soilbox::test::flatGrid;
 
 // An upright box whose cutting edge is at (x + hx, y, edgeZ), moving at vx along +x.
 ToolShape box(double x, double y, double edgeZ, double hx, double hy, double hz, double vx) {

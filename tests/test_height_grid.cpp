@@ -7,15 +7,13 @@
 #include <random>
 
 #include "soil/HeightGrid.h"
+#include "tests/TestSupport.h"
 
 using soil::GridSpec;
 using soil::HeightGrid;
 
 namespace {
-HeightGrid flatGrid(int nx, int ny, double z, double bed, double rho) {
-  GridSpec s{nx, ny, 0.1, 0.0, 0.0};
-  return HeightGrid(s, std::vector<double>(nx * ny, z), std::vector<double>(nx * ny, bed), rho);
-}
+using soilbox::test::flatGrid;
 }  // namespace
 
 TEST(HeightGrid, MassFollowsDepthAndDensity) {

@@ -18,6 +18,7 @@
 #include "soil/Excavation.h"
 #include "soil/HybridSoil.h"
 #include "soil/dem/DemWorld.h"
+#include "tests/TestSupport.h"
 
 using soil::DemSettings;
 using soil::DemWorld;
@@ -38,8 +39,7 @@ constexpr double kSurface = 1.0;      // m, initial flat surface
 constexpr double kRho = 1800.0;       // kg/m^3, the default loose density (SoilMaterial)
 
 HeightGrid flatGrid(int nx, int ny, double z = kSurface, double bed = 0.0) {
-  GridSpec s{nx, ny, kDx, 0.0, 0.0};
-  return HeightGrid(s, std::vector<double>(nx * ny, z), std::vector<double>(nx * ny, bed), kRho);
+  return soilbox::test::flatGrid(nx, ny, z, bed, kRho, kDx);
 }
 
 // An upright box whose cutting edge is at height edgeZ, centre at (x, y).

@@ -17,6 +17,7 @@
 #include "soil/HeightGrid.h"
 #include "src/render/Camera.h"
 #include "src/render/Renderer.h"
+#include "tests/TestSupport.h"
 
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-function"
@@ -258,7 +259,8 @@ TEST(Renderer, WritesAReadablePng) {
   v.eye = Eigen::Vector3d(-3.0, 2.0, 2.0);
   v.target = Eigen::Vector3d(3.0, 2.0, 0.0);
   r.render(grid, {testBox()}, {testSphere()}, v);
-  const std::string path = testing::TempDir() + "soilbox_renderer_test.png";
+  const soilbox::test::ScratchDir scratch;
+  const std::string path = (scratch / "frame.png").string();
   r.writePng(path);
   std::ifstream in(path, std::ios::binary);
   const std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)),
@@ -286,7 +288,7 @@ TEST(Renderer, WritesAReadablePng) {
   stbi_image_free(decoded);
   std::remove(path.c_str());
 
-  EXPECT_THROW(r.writePng(testing::TempDir() + "no_such_dir/frame.png"), std::runtime_error);
+  EXPECT_THROW(r.writePng((scratch / "no_such_dir" / "frame.png").string()), std::runtime_error);
 }
 
 TEST(Renderer, LargeFramePngRoundTrips) {
@@ -299,7 +301,8 @@ TEST(Renderer, LargeFramePngRoundTrips) {
   v.eye = Eigen::Vector3d(-2.0, -2.0, 6.0);
   v.target = Eigen::Vector3d(10.0, 10.0, 0.0);
   r.render(grid, {testBox()}, {testSphere()}, v);
-  const std::string path = testing::TempDir() + "soilbox_renderer_large.png";
+  const soilbox::test::ScratchDir scratch;
+  const std::string path = (scratch / "large.png").string();
   r.writePng(path);
   int w = 0, h = 0, n = 0;
   unsigned char* decoded = stbi_load(path.c_str(), &w, &h, &n, 3);

@@ -20,6 +20,7 @@
 #include "src/Replay.h"
 #include "src/SceneLoader.h"
 #include "src/TerrainBuilder.h"
+#include "tests/TestSupport.h"
 
 namespace fs = std::filesystem;
 using namespace soilbox;
@@ -40,10 +41,7 @@ void writeBytes(const fs::path& p, const std::vector<unsigned char>& bytes) {
   f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
 }
 
-void writeText(const fs::path& p, const std::string& text) {
-  std::ofstream f(p, std::ios::binary);
-  f << text;
-}
+using soilbox::test::writeText;
 
 // ---- a minimal PNG encoder (zlib stored blocks), so the tests need no image library --------
 std::uint32_t crc32(const std::vector<unsigned char>& data, std::size_t from) {
@@ -113,22 +111,7 @@ std::vector<unsigned char> makePng(int w, int h, int bitDepth, int channels,
   return png;
 }
 
-/// A scratch folder per test, removed afterwards.
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() /
-            (std::string("soilbox_scene_") + info->test_suite_name() + "_" + info->name());
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
+using TempDir = soilbox::test::ScratchDir;
 
 void expectSameDozer(const vehicle::DozerSettings& a, const vehicle::DozerSettings& b) {
   EXPECT_EQ(a.chassisMass, b.chassisMass);

@@ -19,40 +19,20 @@
 
 #include "soil/HeightGrid.h"
 #include "src/render/FrameWriter.h"
+#include "tests/TestSupport.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-int runCli(const std::string& args) {
-  // Without LP_NUM_THREADS in the environment the thread count sets llvmpipe's threads.
-  const std::string cmd = "env -u LP_NUM_THREADS " + std::string(SOILBOX_BINARY) + " " + args +
-                          " >/dev/null 2>&1";
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("soilbox_test_threads_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-std::vector<char> readBytes(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  return std::vector<char>((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-}
-
 // The summary minus what depends on the wall clock.
-nlohmann::json physicsOnly(const fs::path& p) {
-  std::ifstream f(p);
-  nlohmann::json j = nlohmann::json::parse(f);
-  j.erase("wall_time_s");
-  j.erase("real_time_factor");
-  j.erase("timing");
-  return j;
-}
+nlohmann::json physicsOnly(const fs::path& p) { return soilbox::test::physicsOnly(soilbox::test::readJson(p)); }
+
+// Without LP_NUM_THREADS in the environment the thread count sets llvmpipe's threads.
+int runCli(const std::string& args) { return soilbox::test::runCli(args, "env -u LP_NUM_THREADS"); }
+
+using soilbox::test::readBytes;
+using soilbox::test::ScratchDir;
 
 // The metrics CSV without its wall-clock columns (t_<stage>_s), one string per row.
 std::vector<std::string> metricsOnly(const fs::path& p) {
@@ -93,7 +73,8 @@ soil::HeightGrid waveGrid(double phase) {
 }  // namespace
 
 TEST(Threads, DefaultHybridPushIsIdenticalWithOneAndTwoThreads) {
-  const fs::path d = freshDir("push");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   // 4 s: the blade is down and cutting from about 1.5 s, so particles are alive in the frames.
   const std::string common = "run --fidelity hybrid --duration 4 --fps 10 --size 192x108 --quiet";
   for (const char* n : {"1", "2"}) {
@@ -120,7 +101,6 @@ TEST(Threads, DefaultHybridPushIsIdenticalWithOneAndTwoThreads) {
     ASSERT_FALSE(a.empty()) << f;
     EXPECT_TRUE(a == b) << f << " differs between 1 and 2 threads";
   }
-  fs::remove_all(d);
 }
 
 TEST(Threads, RejectsAThreadCountBelowOne) {
@@ -130,7 +110,8 @@ TEST(Threads, RejectsAThreadCountBelowOne) {
 
 TEST(FrameWriter, WorkersWriteTheBytesOfTheInlinePath) {
   // Six frames of changing ground, the view moving, one box: written inline and by workers.
-  const fs::path d = freshDir("writer");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   for (int threads : {1, 2}) {
     soilbox::FrameWriter writer(160, 120, threads);
     for (int k = 0; k < 6; ++k) {
@@ -153,7 +134,6 @@ TEST(FrameWriter, WorkersWriteTheBytesOfTheInlinePath) {
   }
   // Consecutive frames differ: a stale or reordered scene would not go unseen.
   EXPECT_FALSE(readBytes(d / "t2_0.png") == readBytes(d / "t2_1.png"));
-  fs::remove_all(d);
 }
 
 TEST(FrameWriter, AWorkersErrorReachesTheCaller) {
@@ -162,7 +142,8 @@ TEST(FrameWriter, AWorkersErrorReachesTheCaller) {
   s.terrain.capture(waveGrid(0.0));
   s.view.eye = Eigen::Vector3d(-1.0, -1.0, 3.0);
   s.view.target = Eigen::Vector3d(4.0, 3.0, 0.0);
-  s.path = (fs::temp_directory_path() / "soilbox_no_such_dir" / "f.png").string();
+  const ScratchDir scratch;
+  s.path = (scratch / "no_such_dir" / "f.png").string();
   writer.submit();
   EXPECT_THROW(writer.finish(), std::runtime_error);
   EXPECT_THROW(writer.next(), std::runtime_error);  // and it stays failed
