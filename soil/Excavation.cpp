@@ -321,7 +321,11 @@ void GridExcavator::cascade(const ToolShape& tool, HeightGrid& grid, MassLedger&
     if (!(h0 > floor0)) continue;
     // On level ground no soil lands farther than the toe of a repose slope from the source's top.
     const double radius = std::min(reach, (h0 - floor0) / tanRepose + dx);
-    const int span = static_cast<int>(std::ceil(radius / dx));
+    // Clipped to the grid's half-perimeter (range-checked before the conversion): no cone reaches
+    // farther over a site, and a flat repose angle must not make the square unbounded.
+    const int spanLimit = grid.nx() + grid.ny();
+    const double cells = std::ceil(radius / dx);
+    const int span = cells < static_cast<double>(spanLimit) ? static_cast<int>(cells) : spanLimit;
     const Eigen::Vector2d p0 = grid.cellCenter(i0, j0);
     receivers.clear();
     for (int j = j0 - span; j <= j0 + span; ++j) {

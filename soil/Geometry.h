@@ -69,10 +69,16 @@ SurfacePoint nearestSurfacePoint(const GridSpec& s, const Height& height, const 
   const double fx = (p.x() - s.x0) / s.dx - 0.5;
   const double fy = (p.y() - s.y0) / s.dx - 0.5;
   const double span = reach / s.dx;
-  const int i0 = std::max(-1, static_cast<int>(std::floor(fx - span)));
-  const int i1 = std::min(s.nx - 1, static_cast<int>(std::floor(fx + span)));
-  const int j0 = std::max(-1, static_cast<int>(std::floor(fy - span)));
-  const int j1 = std::min(s.ny - 1, static_cast<int>(std::floor(fy + span)));
+  // floor(v) clamped to [lo, hi] in double before the conversion (a far or non-finite point
+  // never overflows an int; NaN gives lo, so i0 > i1 and the search is empty).
+  const auto floorIn = [](double v, int lo, int hi) {
+    const double f = std::floor(v);
+    return f >= hi ? hi : f >= lo ? static_cast<int>(f) : lo;
+  };
+  const int i0 = floorIn(fx - span, -1, s.nx);
+  const int i1 = floorIn(fx + span, -2, s.nx - 1);
+  const int j0 = floorIn(fy - span, -1, s.ny);
+  const int j1 = floorIn(fy + span, -2, s.ny - 1);
   if (i0 > i1 || j0 > j1) return out;
   auto at = [&](int i, int j) { return height(std::clamp(i, 0, s.nx - 1), std::clamp(j, 0, s.ny - 1)); };
   double top = -std::numeric_limits<double>::infinity();

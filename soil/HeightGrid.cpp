@@ -51,7 +51,9 @@ HeightGrid::HeightGrid(const GridSpec& spec, const std::vector<double>& surface,
 }
 
 void HeightGrid::refresh(int k) {
+  const bool wasFinite = std::isfinite(height_[k]);
   height_[k] = bedrock_[k] + mass_[k] / (density_[k] * cellArea());
+  nonFiniteHeights_ += (std::isfinite(height_[k]) ? 0 : 1) - (wasFinite ? 0 : 1);
 }
 
 void HeightGrid::setMass(int k, double kg) {

@@ -91,6 +91,9 @@ class HeightGrid {
   /// kg, the exact sum of the cells' masses rounded once; O(1), kept up by every transfer.
   double totalMass() const;
   double totalVolume() const;  ///< m^3, soil volume above bedrock
+  /// Cells whose cached height is non-finite (NaN or inf); O(1), kept up by every height change.
+  /// With totalMass() (NaN when any cell mass is non-finite) the whole grid is checked in O(1).
+  int nonFiniteHeights() const { return nonFiniteHeights_; }
   /// 64-bit FNV-1a hash of the full state (mass, density, reference, disturbed), for determinism.
   std::uint64_t hash() const;
 
@@ -112,6 +115,7 @@ class HeightGrid {
   std::vector<std::uint8_t> disturbed_;  // [nx*ny] 0/1
   CellRect touched_;
   ExactSum massSum_;  // of mass_
+  int nonFiniteHeights_ = 0;  // cells whose height_ is not finite
 };
 
 }  // namespace soil

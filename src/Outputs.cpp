@@ -2,8 +2,6 @@
 
 #include <cinttypes>
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 #include <sstream>
 
 #include "src/InputError.h"
@@ -24,27 +22,18 @@ std::string hex(std::uint64_t v) {
 
 }  // namespace
 
-MetricsWriter::MetricsWriter(const std::string& path) {
-  file_ = std::fopen(path.c_str(), "w");
-  if (!file_) throw InputError(path, 0, "cannot create the metrics file");
-  std::fputs(
+MetricsWriter::MetricsWriter(const std::string& path) : file_(path, true) {
+  std::string header =
       "time_s,x_m,y_m,z_m,heading_rad,speed_mps,yaw_rate_radps,belt_left_mps,belt_right_mps,"
       "slip_left,slip_right,sinkage_left_m,sinkage_right_m,blade_edge_z_m,blade_edge_rel_m,"
       "blade_force_x_n,blade_force_y_n,blade_force_z_n,blade_force_h_n,cut_mass_kg,berm_mass_kg,"
       "cut_depth_m,avalanche_cells,grid_mass_kg,particle_mass_kg,left_domain_kg,mass_drift_rel,"
       "substeps,particles_alive,particles_spawned,particles_merged,particle_ke_j,max_overlap_ratio,"
       "pgs_residual_mps,pgs_iterations,dem_contacts,blade_torque_x_nm,blade_torque_y_nm,"
-      "blade_torque_z_nm",
-      file_);
-  for (const char* stage : kStageNames) std::fprintf(file_, ",t_%s_s", stage);
-  std::fputc('\n', file_);
+      "blade_torque_z_nm";
+  for (const char* stage : kStageNames) header += std::string(",t_") + stage + "_s";
+  file_.write(header + "\n");
 }
-
-MetricsWriter::~MetricsWriter() {
-  if (file_) std::fclose(file_);
-}
-
-void MetricsWriter::flush() { std::fflush(file_); }
 
 void MetricsWriter::write(const Simulation& sim) {
   const StepReport& r = sim.lastStep();
@@ -52,7 +41,8 @@ void MetricsWriter::write(const Simulation& sim) {
   if (sim.dozer()) d = sim.dozer()->telemetry();
   const Eigen::Vector3d& f = r.bladeLoad.force;
   const soil::MassLedger& l = sim.ledger();
-  std::fprintf(file_,
+  std::FILE* out = file_.stream();
+  file_.check(std::fprintf(out,
                "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,"
                "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%.17g,%.17g,%.17g,%.6e,%d,%d,%d,%d,%.9g,%.6g,"
                "%.6g,%d,%d,%.9g,%.9g,%.9g",
@@ -64,9 +54,9 @@ void MetricsWriter::write(const Simulation& sim) {
                r.gridMass, l.particleMass, l.leftDomain, r.massDrift, d.substeps,
                sim.dem() ? sim.dem()->particleCount() : 0, r.hybrid.spawned, r.hybrid.merged,
                r.dem.kineticEnergy, r.dem.maxOverlapRatio, r.dem.residual, r.dem.iterations,
-               r.dem.contacts, r.bladeLoad.torque.x(), r.bladeLoad.torque.y(), r.bladeLoad.torque.z());
-  for (double t : sim.profile().last) std::fprintf(file_, ",%.3e", t);
-  std::fputc('\n', file_);
+               r.dem.contacts, r.bladeLoad.torque.x(), r.bladeLoad.torque.y(), r.bladeLoad.torque.z()));
+  for (double t : sim.profile().last) file_.check(std::fprintf(out, ",%.3e", t));
+  file_.check(std::fputc('\n', out));
 }
 
 nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std::string& replay) {
@@ -121,16 +111,7 @@ nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std:
   return j;
 }
 
-void writeTextFile(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".part";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw InputError(path, 0, "cannot create the output file");
-    f << text;
-    if (!f) throw InputError(path, 0, "cannot write the output file");
-  }
-  std::filesystem::rename(tmp, path);
-}
+void writeTextFile(const std::string& path, const std::string& text) { writeWholeFile(path, text); }
 
 std::string particlesVtk(const soil::DemState& p, double time) {
   const std::size_t n = p.position.size();

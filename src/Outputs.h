@@ -1,35 +1,36 @@
 #pragma once
 // Output files: the per-step metrics CSV, the summary JSON and the final terrain as an ESRI ASCII
 // grid. Numbers are printed with enough digits to round-trip, so equal states give equal files.
-#include <cstdio>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "soil/HeightGrid.h"
 #include "soil/dem/DemState.h"
+#include "src/OutputFile.h"
 
 namespace soilbox {
 
 class Simulation;
 
-/// One CSV row per step; the header names every column with its unit.
+/// One CSV row per step; the header names every column with its unit. Written through an
+/// OutputFile: the file appears whole at commit(), or not at all.
 class MetricsWriter {
  public:
   explicit MetricsWriter(const std::string& path);  // throws InputError if it cannot be created
-  ~MetricsWriter();
-  MetricsWriter(const MetricsWriter&) = delete;
-  MetricsWriter& operator=(const MetricsWriter&) = delete;
-  void write(const Simulation& sim);
-  void flush();
+  void write(const Simulation& sim);  // throws OutputError
+  /// Makes the rows written so far the file (throws OutputError). Without it nothing appears.
+  void commit() { file_.commit(); }
 
  private:
-  std::FILE* file_ = nullptr;
+  OutputFile file_;
 };
 
 /// The summary of a run (see docs/outputs.md for every key).
 nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std::string& replay);
 
-/// Writes text to path through a temporary file and a rename, so a reader never sees half a file.
+/// Writes text to path through a temporary file and a rename, so a reader never sees half a file
+/// (an OutputFile). Throws OutputError naming the file when it cannot be written.
 void writeTextFile(const std::string& path, const std::string& text);
 
 /// The particles (position, radius, velocity, speed) as a legacy VTK POLYDATA file of vertices,

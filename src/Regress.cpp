@@ -1,15 +1,19 @@
 #include "src/Regress.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <ostream>
 #include <sstream>
 #include <toml++/toml.h>
+#include <vector>
 
 #include "src/InputError.h"
+#include "src/OutputFile.h"
 #include "src/Outputs.h"
 #include "src/Runner.h"
 #include "src/SceneLoader.h"
@@ -41,7 +45,19 @@ std::string xmlEscape(const std::string& s) {
       case '<': o += "&lt;"; break;
       case '>': o += "&gt;"; break;
       case '"': o += "&quot;"; break;
-      default: o += c;
+      case '\'': o += "&apos;"; break;
+      case '\t': o += "&#9;"; break;
+      case '\n': o += "&#10;"; break;
+      case '\r': o += "&#13;"; break;
+      default:
+        // XML 1.0 allows no other control character, not even as a reference: shown as \xNN.
+        if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\x%02X", static_cast<unsigned>(static_cast<unsigned char>(c)));
+          o += buf;
+        } else {
+          o += c;
+        }
     }
   }
   return o;
@@ -58,7 +74,10 @@ struct CaseResult {
 }  // namespace
 
 std::vector<RegressCase> loadRegressCases(const std::string& path) {
-  const std::string text = readFile(path);
+  return parseRegressCases(readFile(path), path);
+}
+
+std::vector<RegressCase> parseRegressCases(const std::string& text, const std::string& path) {
   toml::table root;
   try {
     root = toml::parse(text, path);
@@ -95,10 +114,11 @@ std::vector<RegressCase> loadRegressCases(const std::string& path) {
                          std::string("expected '") + key + "' to be a string");
       return **v->as_string();
     };
-    const auto num = [&](const char* key, double fallback, int* keyLine) -> double {
+    const auto num = [&](const char* key, double fallback, int* keyLine, int* keyColumn = nullptr) -> double {
       const toml::node* v = t->get(key);
       if (!v) return fallback;
       if (keyLine) *keyLine = static_cast<int>(v->source().begin.line);
+      if (keyColumn) *keyColumn = static_cast<int>(v->source().begin.column);
       const std::optional<double> d = v->value<double>();
       if (!d || !std::isfinite(*d))
         throw InputError(path, static_cast<int>(v->source().begin.line),
@@ -119,7 +139,7 @@ std::vector<RegressCase> loadRegressCases(const std::string& path) {
     if (!(c.relTolerance >= 0.0)) throw InputError(path, line, "rel_tolerance must be >= 0");
     if (!t->get("expected_volume_m3"))
       throw InputError(path, line, "[[case]] needs 'expected_volume_m3' (use 0 and --update to fill it)");
-    c.expectedVolume = num("expected_volume_m3", 0.0, &c.expectedLine);
+    c.expectedVolume = num("expected_volume_m3", 0.0, &c.expectedLine, &c.expectedColumn);
     out.push_back(c);
   }
   return out;
@@ -141,6 +161,10 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
     else if (c.scene == "default") p.replay = Replay::parse(builtinPushReplay(), "<builtin push>");
     prepared.push_back(std::move(p));
   }
+
+  // The JUnit file's location is checked before the first case runs.
+  std::unique_ptr<OutputFile> junit;
+  if (!options.junitPath.empty()) junit = std::make_unique<OutputFile>(options.junitPath);
 
   std::vector<CaseResult> results(cases.size());
   char line[256];
@@ -183,20 +207,31 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
       }
 
   if (options.update) {
+    // Only the number is replaced, where its value starts: a [[case]] table, an inline table or
+    // several cases on one line keep the rest of their text (keys, comments, line ends).
     std::istringstream in(readFile(casesPath));
     std::string text, l;
     for (int n = 1; std::getline(in, l); ++n) {
+      std::vector<std::size_t> onLine;
       for (std::size_t k = 0; k < cases.size(); ++k)
-        if (cases[k].expectedLine == n && results[k].error.empty()) {
-          char buf[96];
-          std::snprintf(buf, sizeof buf, "expected_volume_m3 = %.12f", results[k].volume);
-          l = buf;
-        }
+        if (cases[k].expectedLine == n && results[k].error.empty()) onLine.push_back(k);
+      std::sort(onLine.begin(), onLine.end(), [&](std::size_t a, std::size_t b) {
+        return cases[a].expectedColumn > cases[b].expectedColumn;  // right to left
+      });
+      for (std::size_t k : onLine) {
+        const std::size_t from = static_cast<std::size_t>(std::max(1, cases[k].expectedColumn) - 1);
+        if (from > l.size()) continue;
+        std::size_t to = from;
+        while (to < l.size() && std::string(" \t,}]#\r").find(l[to]) == std::string::npos) ++to;
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%.12f", results[k].volume);
+        l.replace(from, to - from, buf);
+      }
       text += l + "\n";
     }
     writeTextFile(casesPath, text);
   }
-  if (!options.junitPath.empty()) {
+  if (junit) {
     std::ostringstream x;
     x << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuite name=\"soilbox-regress\" tests=\""
       << cases.size() << "\" failures=\"" << failures << "\">\n";
@@ -213,7 +248,8 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
       x << "</testcase>\n";
     }
     x << "</testsuite>\n";
-    writeTextFile(options.junitPath, x.str());
+    junit->write(x.str());
+    junit->commit();
   }
   return failures == 0 ? 0 : 4;
 }

@@ -17,10 +17,13 @@ struct RegressCase {
   double expectedVolume = 0.0;  ///< m^3
   double relTolerance = 1e-9;   ///< -
   int expectedLine = 0;         ///< line of expected_volume_m3 in the cases file (for --update)
+  int expectedColumn = 0;       ///< column (1-based) where its value starts (for --update)
 };
 
 /// Parses a cases file. Throws InputError.
 std::vector<RegressCase> loadRegressCases(const std::string& path);
+/// The same from the file's text (path names it in messages and resolves relative paths).
+std::vector<RegressCase> parseRegressCases(const std::string& text, const std::string& path);
 
 struct RegressOptions {
   bool update = false;          ///< rewrite expected_volume_m3 with what the runs gave

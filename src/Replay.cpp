@@ -40,7 +40,14 @@ void apply(vehicle::KeyState& s, const KeyEvent& e) {
 
 Replay Replay::parse(const std::string& text, const std::string& file) {
   std::vector<KeyEvent> events;
-  std::istringstream in(text);
+  // Line ends: LF, CRLF or a bare CR (old Mac editors), each ends one line.
+  std::string normalised;
+  normalised.reserve(text.size());
+  for (std::size_t k = 0; k < text.size(); ++k) {
+    if (text[k] != '\r') normalised += text[k];
+    else if (k + 1 >= text.size() || text[k + 1] != '\n') normalised += '\n';
+  }
+  std::istringstream in(normalised);
   std::string raw;
   int lineNo = 0;
   double lastTime = 0.0;

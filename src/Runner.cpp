@@ -4,12 +4,18 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <exception>
 #include <memory>
+#include <optional>
 #include <ostream>
 
 #include "src/InputError.h"
 #include "src/Outputs.h"
+#include "src/MemoryEstimate.h"
+#include "src/OutputFile.h"
 #include "src/Simulation.h"
+#include "src/StopSignal.h"
+#include "src/Watchdog.h"
 #include "src/render/Camera.h"
 #include "src/render/FrameWriter.h"
 
@@ -18,14 +24,6 @@ namespace soilbox {
 namespace {
 
 namespace fs = std::filesystem;
-
-// Creates the folder that will hold `path` (a file) so that outputs can be opened.
-void prepareParent(const std::string& path) {
-  const fs::path parent = fs::path(path).parent_path();
-  std::error_code ec;
-  if (!parent.empty()) fs::create_directories(parent, ec);
-  if (ec) throw InputError(path, 0, "cannot create the folder " + parent.string() + ": " + ec.message());
-}
 
 Eigen::Vector3f partColor(vehicle::BodyBox::Part part) {
   switch (part) {
@@ -152,36 +150,54 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
   if (options.threads < 1 || options.threads > RunOptions::kMaxThreads)
     throw InputError("--threads", 0,
                      "expected a thread count from 1 to " + std::to_string(RunOptions::kMaxThreads));
+  // duration / step, range-checked before it becomes a step count.
+  const double stepRatio = scene.sim.duration / scene.sim.step;
+  if (!(stepRatio <= static_cast<double>(RunOptions::kMaxSteps)))
+    throw InputError(options.duration ? "--duration" : scene.sourcePath, 0,
+                     "the duration is " + std::to_string(stepRatio) + " steps of " +
+                         std::to_string(scene.sim.step) + " s; expected at most " +
+                         std::to_string(RunOptions::kMaxSteps) + " steps");
+  const long totalSteps = static_cast<long>(std::llround(stepRatio));
+  checkMemory(scene, !options.framesDir.empty());  // before anything large is allocated
   Simulation sim(scene, replay);  // builds the grid: input errors surface before any output
 
-  for (const std::string* p : {&options.metricsPath, &options.summaryPath, &options.terrainOutPath})
-    if (!p->empty()) prepareParent(*p);
+  // Every output location is checked and opened before the first step (OutputFile's rule).
+  std::unique_ptr<OutputFile> summaryFile, terrainFile;
+  if (!options.summaryPath.empty()) summaryFile = std::make_unique<OutputFile>(options.summaryPath, true);
+  if (!options.terrainOutPath.empty()) terrainFile = std::make_unique<OutputFile>(options.terrainOutPath, true);
+  std::unique_ptr<MetricsWriter> metrics;
+  if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath);
   std::unique_ptr<FrameSink> frames;
   if (!options.framesDir.empty()) {
-    std::error_code ec;
-    fs::create_directories(options.framesDir, ec);
-    if (ec) throw InputError(options.framesDir, 0, "cannot create the frames folder: " + ec.message());
+    OutputFile::prepareFolder(options.framesDir);
     frames = std::make_unique<FrameSink>(scene, options.framesDir, options.threads);
   }
   std::unique_ptr<ParticleSink> particles;
   if (!options.particlesOutDir.empty()) {
-    std::error_code ec;
-    fs::create_directories(options.particlesOutDir, ec);
-    if (ec)
-      throw InputError(options.particlesOutDir, 0, "cannot create the particles folder: " + ec.message());
+    OutputFile::prepareFolder(options.particlesOutDir);
     particles = std::make_unique<ParticleSink>(options.particlesOutDir, scene.output.fps);
   }
-  std::unique_ptr<MetricsWriter> metrics;
-  if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath);
+  // A frame writer's error is a failed write of the frames folder.
+  const auto framesDo = [&](const auto& what) {
+    try {
+      what();
+    } catch (const OutputError&) {
+      throw;
+    } catch (const std::runtime_error& e) {
+      throw OutputError(options.framesDir, e.what());
+    }
+  };
 
-  const long totalSteps = static_cast<long>(std::llround(scene.sim.duration / scene.sim.step));
+  const StopSignal stop;
   const auto start = Clock::now();
   auto lastReport = start;
   const auto wall = [&start] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  std::string ended = "done";
+  std::exception_ptr failure;  // a divergence or a failed write, rethrown once the outputs are closed
   try {
     if (frames) {
       StageTimer timer(sim.profile(), Stage::Render);
-      frames->write(sim, 0.0);
+      framesDo([&] { frames->write(sim, 0.0); });
     }
     if (particles) particles->write(sim);
     while (sim.steps() < totalSteps) {
@@ -190,13 +206,22 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
         StageTimer timer(sim.profile(), Stage::Metrics);
         metrics->write(sim);
       }
+      // After the metrics row, so that the row of a breached step shows what broke.
+      if (const std::optional<WatchdogBreach> breach = checkState(sim))
+        throw DivergenceError(sim.steps(), sim.time(), breach->stage, breach->what);
       if (frames && frames->due(sim.time())) {
         StageTimer timer(sim.profile(), Stage::Render);
-        frames->write(sim, 1.0 / scene.output.fps);
+        framesDo([&] { frames->write(sim, 1.0 / scene.output.fps); });
       }
       if (particles && particles->due(sim.time())) {
         StageTimer timer(sim.profile(), Stage::Metrics);
         particles->write(sim);
+      }
+      if (stop.requested()) {
+        ended = "interrupted";
+        log << "soilbox: signal " << stop.signal() << ": stopping after step " << sim.steps()
+            << " (t = " << sim.time() << " s)" << std::endl;
+        break;
       }
       if (options.progress && Clock::now() - lastReport > std::chrono::seconds(2)) {
         lastReport = Clock::now();
@@ -208,23 +233,50 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     }
     if (frames) {
       StageTimer timer(sim.profile(), Stage::Render);
-      frames->finish();
+      framesDo([&] { frames->finish(); });
     }
-  } catch (const DivergenceError&) {
-    if (metrics) metrics->flush();
-    // Keep the frames up to the divergence; a frame error now must not hide the divergence.
-    try {
-      if (frames) frames->finish();
-    } catch (const std::exception&) {
-    }
-    throw;
+  } catch (const DivergenceError& e) {
+    ended = std::string("diverged: ") + e.what();
+    failure = std::current_exception();
+  } catch (const OutputError& e) {
+    ended = std::string("write failed: ") + e.what();
+    failure = std::current_exception();
   }
-  metrics.reset();
-  if (particles) particles->writeFinal(sim);
+  // Close what was written whole. After a failure a second error must not hide the first; a
+  // failure while closing (a full disk at the terrain) is itself the run's end.
+  const auto close = [&](const auto& what) {
+    if (failure) {
+      try {
+        what();
+      } catch (const std::exception&) {
+      }
+      return;
+    }
+    try {
+      what();
+    } catch (const OutputError& e) {
+      ended = std::string("write failed: ") + e.what();
+      failure = std::current_exception();
+    }
+  };
+  if (failure) close([&] { if (frames) frames->finish(); });
+  close([&] { if (metrics) metrics->commit(); });
+  close([&] { if (particles) particles->writeFinal(sim); });
+  close([&] {
+    if (terrainFile) {
+      terrainFile->write(esriAsciiGrid(sim.grid()));
+      terrainFile->commit();
+    }
+  });
   nlohmann::json summary = makeSummary(sim, wall(), replayName);
-  if (!options.terrainOutPath.empty())
-    writeTextFile(options.terrainOutPath, esriAsciiGrid(sim.grid()));
-  if (!options.summaryPath.empty()) writeTextFile(options.summaryPath, summary.dump(2) + "\n");
+  summary["ended"] = ended;
+  close([&] {
+    if (summaryFile) {
+      summaryFile->write(summary.dump(2) + "\n");
+      summaryFile->commit();
+    }
+  });
+  if (failure) std::rethrow_exception(failure);
   return summary;
 }
 

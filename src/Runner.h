@@ -1,7 +1,10 @@
 #pragma once
 // Runs a scene to its end with the outputs a user asked for: frames, metrics, summary and the
-// final terrain. Input problems surface as InputError before any output is started; a diverging
-// simulation stops with DivergenceError after flushing what was written.
+// final terrain. Input problems, bad output locations included, surface as InputError before any
+// output is started. A diverging simulation (the step's own checks or the watchdog,
+// src/Watchdog.h) stops with DivergenceError and a failed write with OutputError, each after
+// closing whole what was written, summary included ("ended" says why). SIGINT or SIGTERM stops
+// the run after the current step, outputs whole, "ended": "interrupted".
 #include <iosfwd>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -26,6 +29,9 @@ struct RunOptions {
   /// frames beside the simulation (src/render/FrameWriter.h). Outputs do not depend on it.
   int threads = 1;
   static constexpr int kMaxThreads = 64;
+  /// The most steps a run may take (1e12: 31 years of simulated time at 1 ms steps); a duration
+  /// over it is refused before it becomes an integer step count.
+  static constexpr long kMaxSteps = 1000000000000L;
 };
 
 /// Applies the command-line overrides to the scene and checks them. Throws InputError.

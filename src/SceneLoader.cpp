@@ -346,6 +346,9 @@ void checkGridSize(const TableReader& r, const TerrainSettings& t) {
   if (!problem.empty()) r.failKey(key, problem);
 }
 
+/// cell_size * 2^52 * 1e-6: how far from 0 (in cells) a double still resolves a millionth of a cell.
+constexpr double kCoordinateCells = 4503599627370496.0 * 1e-6;
+
 void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceName) {
   r.number("size_x", t.sizeX, positive("m"));
   r.number("size_y", t.sizeY, positive("m"));
@@ -369,6 +372,17 @@ void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceNa
   r.finish();
 
   checkGridSize(r, t);
+  // A double resolves x to |x| * 2^-52; the grid needs a millionth of a cell, so coordinates stay
+  // within cell_size * 2^52 * 1e-6 (4.5e8 m at 0.1 m cells). Beyond it positions round to whole
+  // cells and searches along a cell edge never advance.
+  const double reach = std::max({std::fabs(t.originX), std::fabs(t.originX + t.sizeX), std::fabs(t.originY),
+                                 std::fabs(t.originY + t.sizeY)});
+  const double maxReach = t.cellSize * kCoordinateCells;
+  if (!(reach <= maxReach))
+    r.failKey(r.has("origin_x") ? "origin_x" : r.has("origin_y") ? "origin_y" : "size_x",
+              "the terrain reaches " + fmt(reach) + " m from the origin, where a double resolves only " +
+                  fmt(reach * std::ldexp(1.0, -52)) + " m; expected coordinates within +-" + fmt(maxReach) +
+                  " m at cell_size " + fmt(t.cellSize) + " m (a millionth of a cell resolved)");
   if (!(t.heightmapMax > t.heightmapMin))
     r.failKey(r.has("heightmap_max") ? "heightmap_max" : "heightmap_min",
               "expected heightmap_max > heightmap_min, got " + fmt(t.heightmapMax) + " <= " +
@@ -395,7 +409,9 @@ void readMaterial(TableReader& r, soil::SoilMaterial& m) {
   r.number("young_modulus", m.youngModulus, positive("Pa"));
   r.number("poisson_ratio", m.poissonRatio, interval(0.0, false, 0.5, true, "-"));
   r.number("friction", m.frictionCoefficient, nonNegative("-"));
-  r.number("repose_angle_deg", m.reposeAngleDeg, interval(0.0, true, 89.0, true, "deg"));
+  // Below 1 deg the avalanche's cascade would spread a pile over the whole site, cell by cell;
+  // no soil rests that flat (dry sands 30-35 deg, wet clays above 15 deg).
+  r.number("repose_angle_deg", m.reposeAngleDeg, interval(1.0, false, 89.0, true, "deg"));
   r.finish();
   if (m.maxDensity < m.looseDensity)
     r.failKey(r.has("max_density") ? "max_density" : "loose_density",
@@ -479,6 +495,24 @@ void readWall(TableReader& r, soil::Wall& w) {
   r.finish();
 }
 
+// The axis-aligned bounds of a block region (cylinders stand along +z).
+void regionBounds(const soil::BlockRegion& g, Eigen::Vector3d& lo, Eigen::Vector3d& hi) {
+  if (g.shape == soil::BlockRegion::Shape::Box) {
+    lo = g.lower;
+    hi = g.upper;
+  } else {
+    lo = g.base - Eigen::Vector3d(g.radius, g.radius, 0.0);
+    hi = g.base + Eigen::Vector3d(g.radius, g.radius, g.height);
+  }
+}
+
+bool boundsOverlap(const soil::BlockRegion& a, const soil::BlockRegion& b) {
+  Eigen::Vector3d alo, ahi, blo, bhi;
+  regionBounds(a, alo, ahi);
+  regionBounds(b, blo, bhi);
+  return (alo.array() < bhi.array()).all() && (blo.array() < ahi.array()).all();
+}
+
 void readParticles(TableReader& r, ParticleSettings& p) {
   soil::DemSettings& d = p.dem;
   soil::HybridSettings& h = p.hybrid;
@@ -504,6 +538,14 @@ void readParticles(TableReader& r, ParticleSettings& p) {
     p.blocks.emplace_back();
     readBlock(b, p.blocks.back());
   }
+  // Blocks must not overlap: their spheres would start inside each other (a hundred coincident
+  // blocks blow up at the first contact). Checked on the regions' bounding boxes.
+  for (std::size_t a = 0; a < p.blocks.size(); ++a)
+    for (std::size_t b = 0; b < a; ++b)
+      if (boundsOverlap(p.blocks[a].region, p.blocks[b].region))
+        blocks[a].fail(p.blocks[a].line, "[[particles.block]]: the region overlaps the block at line " +
+                                             std::to_string(p.blocks[b].line) +
+                                             "; expected blocks whose regions do not overlap");
   std::vector<TableReader> walls = r.tables("wall");
   for (TableReader& w : walls) {
     p.walls.emplace_back();
@@ -515,13 +557,17 @@ void readParticles(TableReader& r, ParticleSettings& p) {
   if (!problem.empty()) r.fail(r.line(), "[particles]: " + problem);
 }
 
+// A body of the machine weighs at least 1 kg: lighter ones (milligrams) ask the vehicle for
+// substeps past any bound (its stable substep shrinks with sqrt(mass)) and mean nothing for a dozer.
+const Range kBodyMass = interval(1.0, false, kInf, true, "kg");
+
 void readVehicle(TableReader& r, std::optional<vehicle::DozerSettings>& dozer) {
   bool enabled = true;
   vehicle::DozerSettings d;
   r.flag("enabled", enabled);
-  r.number("chassis_mass", d.chassisMass, positive("kg"));
-  r.number("track_mass", d.trackMass, positive("kg"));
-  r.number("blade_mass", d.bladeMass, positive("kg"));
+  r.number("chassis_mass", d.chassisMass, kBodyMass);
+  r.number("track_mass", d.trackMass, kBodyMass);
+  r.number("blade_mass", d.bladeMass, kBodyMass);
   Eigen::Vector3d chassisSize = 2.0 * d.chassisHalfExtents;
   r.vector3("chassis_size", chassisSize, positive("m"));
   d.chassisHalfExtents = 0.5 * chassisSize;

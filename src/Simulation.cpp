@@ -72,7 +72,11 @@ void Simulation::step() {
     }
     {
       StageTimer timer(profile_, Stage::Vehicle);
-      dozer_->advance(h, scene_.sim.maxVehicleSubstep, controls_, grid_, ledger_);
+      try {
+        dozer_->advance(h, scene_.sim.maxVehicleSubstep, controls_, grid_, ledger_);
+      } catch (const std::range_error& e) {  // the substep cap
+        throw DivergenceError(steps_, t, "vehicle", e.what());
+      }
     }
     if (!dozer_->finite()) throw DivergenceError(steps_, t, "vehicle", "a dozer body went non-finite");
     tools.push_back(dozer_->bladeTool());

@@ -1,7 +1,9 @@
 // The soilbox command line: run, check, regress. Exit codes: 0 done, 1 internal error, 2 bad
-// input or usage, 3 the simulation diverged, 4 a regression case fell outside its tolerance.
+// input or usage, 3 the simulation diverged, 4 a regression case fell outside its tolerance,
+// 5 an output could not be written, 130 stopped by SIGINT or SIGTERM (outputs whole).
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <charconv>
 #include <cstdio>
 #include <iostream>
 #include <optional>
@@ -9,6 +11,8 @@
 #include <thread>
 
 #include "src/InputError.h"
+#include "src/MemoryEstimate.h"
+#include "src/OutputFile.h"
 #include "src/Regress.h"
 #include "src/Runner.h"
 #include "src/SceneLoader.h"
@@ -38,13 +42,32 @@ LoadedInput loadInput(const std::string& scenePath, const std::string& replayPat
   return in;
 }
 
-void parseSize(const std::string& size, RunOptions& o) {
-  int w = 0, h = 0;
-  char x = 0, extra = 0;
-  if (std::sscanf(size.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || (x != 'x' && x != 'X'))
+// One side of WxH: decimal digits only, range-checked (no overflow into a small number).
+int parseSide(const std::string& text, const std::string& size) {
+  int v = 0;
+  const char* end = text.data() + text.size();
+  const auto r = std::from_chars(text.data(), end, v);
+  if (text.empty() || text[0] == '-' || text[0] == '+' || r.ec != std::errc() || r.ptr != end)
     throw InputError("--size", 0, "expected WxH in pixels (for example 1280x720), got '" + size + "'");
-  o.width = w;
-  o.height = h;
+  return v;
+}
+
+void parseSize(const std::string& size, RunOptions& o) {
+  const std::size_t x = size.find_first_of("xX");
+  if (x == std::string::npos)
+    throw InputError("--size", 0, "expected WxH in pixels (for example 1280x720), got '" + size + "'");
+  o.width = parseSide(size.substr(0, x), size);
+  o.height = parseSide(size.substr(x + 1), size);
+}
+
+// A usage error as one line on stderr: CLI11's message, with its line breaks folded.
+int usageError(const CLI::ParseError& e) {
+  std::string what = e.what();
+  for (char& c : what)
+    if (c == '\n' || c == '\r') c = ' ';
+  while (!what.empty() && what.back() == ' ') what.pop_back();
+  std::fprintf(stderr, "soilbox: error: %s (see soilbox --help)\n", what.c_str());
+  return 2;
 }
 
 }  // namespace
@@ -91,8 +114,8 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help, --version
+    return usageError(e);
   }
 
   try {
@@ -105,6 +128,11 @@ int main(int argc, char** argv) {
       if (!fidelity.empty()) applyPreset(in.scene, *presetNamed(fidelity));
       const SceneConfig scene = applyOverrides(in.scene, options);
       const nlohmann::json s = runScene(scene, in.replay, in.replayName, options, std::cerr);
+      if (s.value("ended", "") == "interrupted") {
+        std::fprintf(stderr, "soilbox: interrupted after %ld steps; outputs closed whole\n",
+                     s["steps"].get<long>());
+        return 130;
+      }
       std::printf("soilbox: %ld steps, %.3f s simulated in %.3f s (real-time factor %.2f), final "
                   "terrain volume %.6f m^3, mass drift %.2e\n",
                   s["steps"].get<long>(), s["sim_time_s"].get<double>(), s["wall_time_s"].get<double>(),
@@ -114,10 +142,12 @@ int main(int argc, char** argv) {
     }
     if (*check) {
       LoadedInput in = loadInput(scenePath, replayPath);
+      checkMemory(in.scene, false);
       const soil::HeightGrid grid = buildGrid(in.scene);  // heightmaps and sizes are checked here
-      std::printf("%s: ok (%d x %d cells, %s, replay %s with %zu events)\n", scenePath.c_str(),
+      std::printf("%s: ok (%d x %d cells, %s, replay %s with %zu events; memory %s)\n", scenePath.c_str(),
                   grid.nx(), grid.ny(), in.scene.dozer ? "one dozer" : "no vehicle",
-                  in.replayName.empty() ? "none" : in.replayName.c_str(), in.replay.events().size());
+                  in.replayName.empty() ? "none" : in.replayName.c_str(), in.replay.events().size(),
+                  estimateMemory(in.scene, false).describe().c_str());
       return 0;
     }
     if (*regress) {
@@ -132,6 +162,9 @@ int main(int argc, char** argv) {
   } catch (const DivergenceError& e) {
     std::fprintf(stderr, "soilbox: %s\n", e.what());
     return 3;
+  } catch (const OutputError& e) {
+    std::fprintf(stderr, "soilbox: error: cannot write an output: %s\n", e.what());
+    return 5;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "soilbox: internal error: %s\n", e.what());
     return 1;

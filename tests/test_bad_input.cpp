@@ -64,7 +64,7 @@ const std::vector<BadCase>& cases() {
       {"ZeroCellSize", "[terrain]\ncell_size = 0.0\n", "", Names::Scene, 2,
        "'cell_size' in [terrain]: expected a positive finite number (m), got 0"},
       {"NegativeMass", "[vehicle]\nchassis_mass = -15000.0\n", "", Names::Scene, 2,
-       "'chassis_mass' in [vehicle]: expected a positive finite number (kg), got -15000"},
+       "'chassis_mass' in [vehicle]: expected a number in [1, inf) (kg), got -15000"},
       {"InfiniteStep", "[simulation]\nduration = 5.0\nstep = inf\n", "", Names::Scene, 3,
        "'step' in [simulation]: expected a number in [1e-06, 1] (s), got inf"},
       {"ZeroStep", "[simulation]\nstep = 0\n", "", Names::Scene, 2,

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "soil/Hash.h"
 
@@ -242,7 +243,14 @@ void Dozer::advance(double h, double maxSubstep, const Controls& c, soil::Height
                     soil::MassLedger& ledger) {
   if (!(h > 0.0) || !(maxSubstep > 0.0)) throw std::invalid_argument("Dozer::advance: h and maxSubstep must be > 0");
   const double limit = std::min(maxSubstep, stableSubstep());
-  const int n = std::max(1, static_cast<int>(std::ceil(h / limit - 1e-9)));
+  // Range-checked before the conversion: a tiny mass or a huge stiffness asks for more substeps
+  // than any run can take (and more than an int holds).
+  const double wanted = std::ceil(h / limit - 1e-9);
+  if (!(wanted <= kMaxSubsteps))
+    throw std::range_error("the vehicle needs " + std::to_string(wanted) + " substeps of at most " +
+                           std::to_string(limit) + " s in a step of " + std::to_string(h) +
+                           " s; the cap is " + std::to_string(kMaxSubsteps));
+  const int n = std::max(1, static_cast<int>(wanted));
   const double hv = h / n;
   for (int k = 0; k < n; ++k) substep(hv, c, grid, ledger);
   lastSubsteps_ = n;

@@ -74,6 +74,9 @@ class Dozer {
   Dozer(const Dozer&) = delete;
   Dozer& operator=(const Dozer&) = delete;
 
+  /// The most substeps one advance() takes; more needed (a tiny mass, a huge stiffness) throws
+  /// std::range_error, which the simulation reports as a divergence of the vehicle stage.
+  static constexpr int kMaxSubsteps = 10000;
   /// One step of h (s), split into n equal substeps h_v <= maxSubstep and <= the stable substep
   /// of the track contact. Presses the grid (ruts), books mass pushed off the grid in `ledger`.
   void advance(double h, double maxSubstep, const Controls& c, soil::HeightGrid& grid,

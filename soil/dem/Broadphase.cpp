@@ -14,6 +14,16 @@ std::uint32_t hashCell(int x, int y, int z, std::uint32_t mask) {
                           (static_cast<std::uint32_t>(z) * 83492791u);
   return h & mask;
 }
+
+// The grid cell of a coordinate in cell units: floor(v), clamped to +-2^30 in double before the
+// conversion, so that a far or non-finite particle never overflows an int (nor does a neighbour
+// cell, c +- 1). Particles past the clamp share border cells: more candidate pairs, the same
+// contacts (the narrowphase measures real distances).
+int cellIndex(double v) {
+  constexpr double kLimit = 1073741824.0;  // 2^30
+  const double f = std::floor(v);
+  return f >= kLimit ? static_cast<int>(kLimit) : f >= -kLimit ? static_cast<int>(f) : -static_cast<int>(kLimit);
+}
 }  // namespace
 
 void Broadphase::findPairs(const std::vector<Eigen::Vector3d>& position,
@@ -37,9 +47,7 @@ void Broadphase::findPairs(const std::vector<Eigen::Vector3d>& position,
   order_.resize(n);
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector3d& p = position[i];
-    cell_[i] = Eigen::Vector3i(static_cast<int>(std::floor(p.x() * inv)),
-                               static_cast<int>(std::floor(p.y() * inv)),
-                               static_cast<int>(std::floor(p.z() * inv)));
+    cell_[i] = Eigen::Vector3i(cellIndex(p.x() * inv), cellIndex(p.y() * inv), cellIndex(p.z() * inv));
     bucket_[i] = hashCell(cell_[i].x(), cell_[i].y(), cell_[i].z(), mask);
     ++bucketStart_[bucket_[i] + 1];
   }

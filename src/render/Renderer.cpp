@@ -12,6 +12,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
+#include <string>
+
+#include "src/OutputFile.h"
 
 namespace soilbox {
 namespace {
@@ -956,8 +959,15 @@ void writeRgbPng(const std::string& path, const std::vector<std::uint8_t>& rgb, 
   (void)subFilter;
   if (rgb.size() != static_cast<std::size_t>(width) * height * 3)
     throw std::runtime_error("writeRgbPng: the frame is not width x height x 3 bytes");
-  if (!stbi_write_png(path.c_str(), width, height, 3, rgb.data(), width * 3))
-    throw std::runtime_error("Renderer: could not write PNG '" + path + "'");
+  // Encoded in memory, then written whole through an OutputFile (every write checked, a part
+  // file and a rename): stbi_write_png itself ignores fwrite's and fclose's results.
+  std::string png;
+  const auto append = [](void* context, void* data, int size) {
+    static_cast<std::string*>(context)->append(static_cast<const char*>(data), static_cast<std::size_t>(size));
+  };
+  if (!stbi_write_png_to_func(append, &png, width, height, 3, rgb.data(), width * 3))
+    throw std::runtime_error("Renderer: could not encode PNG '" + path + "'");
+  writeWholeFile(path, png);
 }
 
 void Renderer::writePng(const std::string& path) const { writeRgbPng(path, rgb_, width_, height_); }
