@@ -2,7 +2,10 @@ cmake_minimum_required(VERSION 3.20)
 project(soilbox VERSION 0.1.0 LANGUAGES CXX)
 
 option(SOILBOX_WERROR "Treat warnings as errors" OFF)
-option(SOILBOX_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+option(SOILBOX_SANITIZE "Build with address and undefined-behaviour sanitizers (float-cast-overflow included)" OFF)
+# A sanitizer list of its own, e.g. "thread" (tools/run-sanitizers); overrides SOILBOX_SANITIZE.
+set(SOILBOX_SANITIZERS "" CACHE STRING "Comma-separated -fsanitize= list, e.g. thread")
+option(SOILBOX_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang only)" OFF)
 option(SOILBOX_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
 option(SOILBOX_BUILD_BENCHMARKS "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
 
@@ -21,9 +24,22 @@ target_compile_options(soilbox_flags INTERFACE -Wall -Wextra -Wpedantic -ffp-con
 if(SOILBOX_WERROR)
   target_compile_options(soilbox_flags INTERFACE -Werror)
 endif()
-if(SOILBOX_SANITIZE)
-  target_compile_options(soilbox_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
-  target_link_options(soilbox_flags INTERFACE -fsanitize=address,undefined)
+# GCC's and clang's "undefined" leave out float-cast-overflow (a double too large for its int):
+# named here. Every report is an error (-fno-sanitize-recover), so a test that meets one fails.
+set(soilbox_sanitizers "")
+if(SOILBOX_SANITIZERS)
+  set(soilbox_sanitizers "${SOILBOX_SANITIZERS}")
+elseif(SOILBOX_SANITIZE)
+  set(soilbox_sanitizers "address,undefined,float-cast-overflow")
+endif()
+if(soilbox_sanitizers)
+  target_compile_options(soilbox_flags INTERFACE -fsanitize=${soilbox_sanitizers}
+                         -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  target_link_options(soilbox_flags INTERFACE -fsanitize=${soilbox_sanitizers})
+endif()
+if(SOILBOX_BUILD_FUZZERS)
+  # Coverage for libFuzzer in every library of ours (the fuzz targets add the fuzzer's main).
+  target_compile_options(soilbox_flags INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
 find_package(PkgConfig REQUIRED)
@@ -43,6 +59,9 @@ add_subdirectory(src)
 if(SOILBOX_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(SOILBOX_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()
 if(SOILBOX_BUILD_BENCHMARKS)
   add_subdirectory(tools/bench)
