@@ -64,7 +64,7 @@ FrameScene& FrameWriter::next() {
     freeScenes_.push_back(scenes_.back().get());
   }
   changed_.wait(lock, [this] { return error_ || !freeScenes_.empty(); });
-  rethrowIfFailed();
+  rethrowIfFailed(lock);
   filling_ = freeScenes_.front();
   freeScenes_.pop_front();
   return *filling_;
@@ -97,7 +97,7 @@ void FrameWriter::finish() {
   changed_.wait(lock, [this] {
     return error_ || (toRender_.empty() && rendering_ == 0 && toEncode_.empty() && encoding_ == 0);
   });
-  rethrowIfFailed();
+  rethrowIfFailed(lock);
 }
 
 void FrameWriter::fail(std::exception_ptr e) {
@@ -105,8 +105,13 @@ void FrameWriter::fail(std::exception_ptr e) {
   changed_.notify_all();
 }
 
-void FrameWriter::rethrowIfFailed() {
-  if (error_) std::rethrow_exception(error_);
+void FrameWriter::rethrowIfFailed(std::unique_lock<std::mutex>& lock) {
+  if (!error_) return;
+  const std::exception_ptr e = error_;
+  // Thrown with mutex_ released: the unwinder takes its own lock (libgcc's frame registry, which
+  // llvmpipe's JIT also takes), and never under ours.
+  lock.unlock();
+  std::rethrow_exception(e);
 }
 
 void FrameWriter::renderLoop(std::promise<void>& started) {

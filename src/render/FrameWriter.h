@@ -77,7 +77,7 @@ class FrameWriter {
   void renderLoop(std::promise<void>& started);
   void encodeLoop();
   void fail(std::exception_ptr e);  // with mutex_ held
-  void rethrowIfFailed();           // with mutex_ held
+  void rethrowIfFailed(std::unique_lock<std::mutex>& lock);  // with mutex_ held; releases it to throw
 
   int width_, height_;                // px
   std::unique_ptr<Renderer> inline_;  // one thread: the renderer lives here
