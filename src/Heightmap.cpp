@@ -75,6 +75,23 @@ HeightmapInfo probeHeightmap(const std::vector<unsigned char>& bytes, const std:
     throw InputError(name, 0, "heightmap of " + std::to_string(w) + " x " + std::to_string(h) +
                                   " pixels is larger than the limit of " +
                                   std::to_string(kMaxHeightmapPixels) + " pixels");
+  // Every chunk must fit in the file (stb's decoder adds a chunk's declared length to its read
+  // pointer before comparing), and no IDAT chunk may be empty (stb then copies 0 bytes into a
+  // null buffer): both undefined behaviour in stb, the second found by fuzz_heightmap.
+  for (std::size_t at = 8; at + 8 <= bytes.size();) {
+    const std::size_t n = (static_cast<std::size_t>(bytes[at]) << 24) | (static_cast<std::size_t>(bytes[at + 1]) << 16) |
+                          (static_cast<std::size_t>(bytes[at + 2]) << 8) | bytes[at + 3];
+    if (n > bytes.size() - at - 8)
+      throw InputError(name, 0, "corrupt PNG: the chunk at byte " + std::to_string(at) + " declares " +
+                                    std::to_string(n) + " bytes, the file has " +
+                                    std::to_string(bytes.size() - at - 8) +
+                                    " left; expected an 8- or 16-bit grey PNG heightmap");
+    if (n == 0 && std::memcmp(&bytes[at + 4], "IDAT", 4) == 0)
+      throw InputError(name, 0, "corrupt PNG: the IDAT chunk at byte " + std::to_string(at) +
+                                    " is empty; expected an 8- or 16-bit grey PNG heightmap");
+    if (std::memcmp(&bytes[at + 4], "IEND", 4) == 0) break;
+    at += 12 + n;  // length, type, data, CRC
+  }
   HeightmapInfo info;
   info.width = w;
   info.height = h;

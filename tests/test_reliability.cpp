@@ -20,6 +20,7 @@
 #include "soil/Geometry.h"
 #include "soil/dem/Broadphase.h"
 #include "soil/dem/DemWorld.h"
+#include "src/Heightmap.h"
 #include "src/InputError.h"
 #include "src/OutputFile.h"
 #include "src/Regress.h"
@@ -411,6 +412,31 @@ TEST(Limits, FarAndNonFiniteCoordinatesConvertSafely) {
   for (const Eigen::Vector3d& p : {Eigen::Vector3d(1e300, 0.5, 0.05), Eigen::Vector3d(-1e300, 0.5, 0.05),
                                    Eigen::Vector3d(std::nan(""), 0.5, 0.05)})
     EXPECT_FALSE(soil::nearestSurfacePoint(spec, flat, p, 0.2).found) << p.transpose();
+}
+
+// fuzz_heightmap's finding (fuzz/corpus/heightmap/finding-chunk-length.png): an empty IDAT chunk
+// made stb copy into a null buffer; a chunk longer than the file would overrun its read pointer.
+TEST(Defects, CorruptPngChunksAreRefusedBeforeStbReadsThem) {
+  const std::vector<unsigned char> finding = [] {
+    const std::string t = test::readText(std::string(SOILBOX_SOURCE_DIR) + "/fuzz/corpus/heightmap/finding-chunk-length.png");
+    return std::vector<unsigned char>(t.begin(), t.end());
+  }();
+  ASSERT_GT(finding.size(), 33u);
+  try {
+    decodeHeightmap(finding, "finding.png");
+    FAIL() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("the IDAT chunk at byte 33 is empty"), std::string::npos) << e.what();
+  }
+  std::vector<unsigned char> longChunk(finding.begin(), finding.begin() + 33);
+  const unsigned char tail[] = {0x7f, 0xff, 0xff, 0xff, 'I', 'D', 'A', 'T', 1, 2, 3};
+  longChunk.insert(longChunk.end(), std::begin(tail), std::end(tail));
+  try {
+    decodeHeightmap(longChunk, "long.png");
+    FAIL() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("declares 2147483647 bytes"), std::string::npos) << e.what();
+  }
 }
 
 // ---- Smaller defects -------------------------------------------------------------------------
