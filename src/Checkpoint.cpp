@@ -9,7 +9,6 @@
 
 #include "soil/SoilWorld.h"
 #include "src/InputError.h"
-#include "src/Outputs.h"
 #include "src/Simulation.h"
 
 namespace soilbox {
@@ -26,7 +25,7 @@ void append(std::string& out, const T& v) {
 }
 }  // namespace
 
-void writeCheckpoint(const std::string& path, const Simulation& sim) {
+std::string checkpointBytes(const Simulation& sim) {
   const std::vector<unsigned char> state = sim.save();
   soil::Fnv1a digest;
   digest.mix(state);
@@ -38,7 +37,7 @@ void writeCheckpoint(const std::string& path, const Simulation& sim) {
   append(out, static_cast<std::uint64_t>(state.size()));
   out.append(reinterpret_cast<const char*>(state.data()), state.size());
   append(out, digest.value());
-  writeTextFile(path, out);
+  return out;
 }
 
 void readCheckpoint(const std::string& path, Simulation& sim) {

@@ -12,8 +12,8 @@ namespace soilbox {
 
 class Simulation;
 
-/// Writes sim's state to path (through a temporary file and a rename).
-void writeCheckpoint(const std::string& path, const Simulation& sim);
+/// The checkpoint file's bytes for sim's state.
+std::string checkpointBytes(const Simulation& sim);
 
 /// Reads a checkpoint into sim, which was built from the scene and replay that wrote it. Throws
 /// InputError (naming the file) for a file that is not a whole checkpoint or not of this scene.

@@ -2,8 +2,6 @@
 
 #include <cinttypes>
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 #include <sstream>
 
 #include "src/InputError.h"
@@ -24,10 +22,8 @@ std::string hex(std::uint64_t v) {
 
 }  // namespace
 
-MetricsWriter::MetricsWriter(const std::string& path, const std::vector<SceneTool>& tools) {
-  file_ = std::fopen(path.c_str(), "w");
-  if (!file_) throw InputError(path, 0, "cannot create the metrics file");
-  std::fputs(
+MetricsWriter::MetricsWriter(const std::string& path, const std::vector<SceneTool>& tools) : file_(path, true) {
+  std::string header =
       "time_s,x_m,y_m,z_m,heading_rad,speed_mps,yaw_rate_radps,belt_left_mps,belt_right_mps,"
       "slip_left,slip_right,sinkage_left_m,sinkage_right_m,blade_edge_z_m,blade_edge_rel_m,"
       "blade_force_x_n,blade_force_y_n,blade_force_z_n,blade_force_h_n,cut_mass_kg,berm_mass_kg,"
@@ -35,20 +31,13 @@ MetricsWriter::MetricsWriter(const std::string& path, const std::vector<SceneToo
       "substeps,particles_alive,particles_spawned,particles_merged,particle_ke_j,max_overlap_ratio,"
       "pgs_residual_mps,pgs_iterations,dem_contacts,blade_torque_x_nm,blade_torque_y_nm,"
       "blade_torque_z_nm,budget_thrust_n,budget_compaction_n,budget_bulldozing_n,budget_grade_n,"
-      "budget_blade_n,budget_hull_n,budget_inertia_n",
-      file_);
-  for (const char* stage : kStageNames) std::fprintf(file_, ",t_%s_s", stage);
+      "budget_blade_n,budget_hull_n,budget_inertia_n";
+  for (const char* stage : kStageNames) header += std::string(",t_") + stage + "_s";
   for (const SceneTool& t : tools)
     for (const char* column : {"fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "travel_m"})
-      std::fprintf(file_, ",tool_%s_%s", t.name.c_str(), column);
-  std::fputc('\n', file_);
+      header += ",tool_" + t.name + "_" + column;
+  file_.write(header + "\n");
 }
-
-MetricsWriter::~MetricsWriter() {
-  if (file_) std::fclose(file_);
-}
-
-void MetricsWriter::flush() { std::fflush(file_); }
 
 void MetricsWriter::write(const Simulation& sim) {
   const StepReport& r = sim.lastStep();
@@ -56,7 +45,8 @@ void MetricsWriter::write(const Simulation& sim) {
   if (sim.dozer()) d = sim.dozer()->telemetry();
   const Eigen::Vector3d& f = r.bladeLoad.force;
   const soil::MassLedger& l = sim.ledger();
-  std::fprintf(file_,
+  std::FILE* out = file_.stream();
+  file_.check(std::fprintf(out,
                "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,"
                "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%.17g,%.17g,%.17g,%.6e,%d,%d,%d,%d,%.9g,%.6g,"
                "%.6g,%d,%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g",
@@ -70,15 +60,16 @@ void MetricsWriter::write(const Simulation& sim) {
                r.dem.kineticEnergy, r.dem.maxOverlapRatio, r.dem.residual, r.dem.iterations,
                r.dem.contacts, r.bladeLoad.torque.x(), r.bladeLoad.torque.y(), r.bladeLoad.torque.z(),
                d.budget.thrust, d.budget.compaction, d.budget.bulldozing, d.budget.grade, d.budget.blade,
-               d.budget.hull, d.budget.inertia);
-  for (double t : sim.profile().last) std::fprintf(file_, ",%.3e", t);
+               d.budget.hull, d.budget.inertia));
+  for (double t : sim.profile().last) file_.check(std::fprintf(out, ",%.3e", t));
   const std::vector<SceneTool>& tools = sim.scene().tools;
   for (std::size_t k = 0; k < tools.size() && k < r.toolLoads.size(); ++k) {
     const soil::ToolLoad& load = r.toolLoads[k];
-    std::fprintf(file_, ",%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g", load.force.x(), load.force.y(), load.force.z(),
-                 load.torque.x(), load.torque.y(), load.torque.z(), sceneToolState(tools[k], sim.time()).travel);
+    file_.check(std::fprintf(out, ",%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g", load.force.x(), load.force.y(),
+                             load.force.z(), load.torque.x(), load.torque.y(), load.torque.z(),
+                             sceneToolState(tools[k], sim.time()).travel));
   }
-  std::fputc('\n', file_);
+  file_.check(std::fputc('\n', out));
 }
 
 nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std::string& replay) {
@@ -133,16 +124,7 @@ nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std:
   return j;
 }
 
-void writeTextFile(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".part";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw InputError(path, 0, "cannot create the output file");
-    f << text;
-    if (!f) throw InputError(path, 0, "cannot write the output file");
-  }
-  std::filesystem::rename(tmp, path);
-}
+void writeTextFile(const std::string& path, const std::string& text) { writeWholeFile(path, text); }
 
 std::string particlesVtk(const soil::DemState& p, double time) {
   const std::size_t n = p.position.size();

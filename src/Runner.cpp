@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <exception>
 #include <memory>
 #include <optional>
 #include <ostream>
@@ -11,9 +12,13 @@
 #include "src/Checkpoint.h"
 #include "src/InputError.h"
 #include "src/Outputs.h"
+#include "src/MemoryEstimate.h"
+#include "src/OutputFile.h"
 #include "src/Simulation.h"
 #include "src/SurfaceFile.h"
 #include "src/VtkSeries.h"
+#include "src/StopSignal.h"
+#include "src/Watchdog.h"
 #include "src/render/Camera.h"
 #include "src/render/FrameWriter.h"
 #include "src/render/Machine.h"
@@ -319,28 +324,46 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
   if (options.threads < 1 || options.threads > RunOptions::kMaxThreads)
     throw InputError("--threads", 0,
                      "expected a thread count from 1 to " + std::to_string(RunOptions::kMaxThreads));
-  Simulation sim(scene, replay);  // builds the grid: input errors surface before any output
+  // duration / step, range-checked before it becomes a step count.
+  const double duration = runDuration(scene, replay);
+  const double stepRatio = duration / scene.sim.step;
+  if (!(stepRatio <= static_cast<double>(RunOptions::kMaxSteps)))
+    throw InputError(options.duration ? "--duration" : scene.sourcePath, 0,
+                     "the duration is " + std::to_string(stepRatio) + " steps of " +
+                         std::to_string(scene.sim.step) + " s; expected at most " +
+                         std::to_string(RunOptions::kMaxSteps) + " steps");
+  const long totalSteps = static_cast<long>(std::llround(stepRatio));
+  const bool drawsFrames = !options.framesDir.empty() || !options.videoPath.empty();
+  checkMemory(scene, drawsFrames);  // before anything large is allocated
+  Simulation sim(scene, replay);    // builds the grid: input errors surface before any output
   // The scene's initial grid is the reference of the frames' colours and of the terrain series, in
   // a run resumed from a checkpoint too (a copy, taken only then: its grid is the checkpoint's).
   std::optional<soil::HeightGrid> initialCopy;
-  const bool drawsTerrain =
-      !options.framesDir.empty() || !options.videoPath.empty() || !options.terrainSeriesDir.empty();
-  if (!options.resumePath.empty() && drawsTerrain) initialCopy.emplace(sim.grid());
+  if (!options.resumePath.empty() && (drawsFrames || !options.terrainSeriesDir.empty()))
+    initialCopy.emplace(sim.grid());
   if (!options.resumePath.empty()) readCheckpoint(options.resumePath, sim);
   const soil::HeightGrid& initialGrid = initialCopy ? *initialCopy : sim.grid();
   long checkpointStep = -1;
+  std::unique_ptr<OutputFile> checkpointFile;  // its location is checked now, like every output's
   if (options.checkpointAt) {
-    if (!std::isfinite(*options.checkpointAt) || *options.checkpointAt < sim.time() ||
-        *options.checkpointAt > runDuration(scene, replay))
+    if (!std::isfinite(*options.checkpointAt) || *options.checkpointAt < sim.time() || *options.checkpointAt > duration)
       throw InputError("--checkpoint-at", 0,
                        "expected a time in seconds between the run's start and its end (" +
-                           std::to_string(runDuration(scene, replay)) + " s)");
+                           std::to_string(duration) + " s)");
     checkpointStep = static_cast<long>(std::llround(*options.checkpointAt / scene.sim.step));
-    prepareParent(options.checkpointPath);
+    checkpointFile = std::make_unique<OutputFile>(options.checkpointPath, true);
   }
 
-  for (const std::string* p : {&options.metricsPath, &options.summaryPath, &options.terrainOutPath})
-    if (!p->empty()) prepareParent(*p);
+  // Every output location is checked and opened before the first step (OutputFile's rule).
+  std::unique_ptr<OutputFile> summaryFile, terrainFile, terrainSidecar;
+  if (!options.summaryPath.empty()) summaryFile = std::make_unique<OutputFile>(options.summaryPath, true);
+  if (!options.terrainOutPath.empty()) {
+    terrainFile = std::make_unique<OutputFile>(options.terrainOutPath, true);
+    if (isPng16Path(options.terrainOutPath))  // PNG16 and its sidecar (src/SurfaceFile.h)
+      terrainSidecar = std::make_unique<OutputFile>(options.terrainOutPath + ".json", true);
+  }
+  std::unique_ptr<MetricsWriter> metrics;
+  if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath, scene.tools);
   std::unique_ptr<VideoPipe> video;
   if (!options.videoPath.empty()) {
     if (!VideoPipe::supportedPath(options.videoPath))
@@ -355,43 +378,49 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
                                         scene.output.height, scene.output.fps);
   }
   std::unique_ptr<FrameSink> frames;
-  if (!options.framesDir.empty() || video) {
-    std::error_code ec;
-    if (!options.framesDir.empty()) fs::create_directories(options.framesDir, ec);
-    if (ec) throw InputError(options.framesDir, 0, "cannot create the frames folder: " + ec.message());
+  if (drawsFrames) {
+    if (!options.framesDir.empty()) OutputFile::prepareFolder(options.framesDir);
     frames = std::make_unique<FrameSink>(scene, options.framesDir, video.get(), options.threads,
                                          options.readout, options.antialias, initialGrid);
   }
   std::unique_ptr<ParticleSink> particles;
   if (!options.particlesOutDir.empty()) {
-    std::error_code ec;
-    fs::create_directories(options.particlesOutDir, ec);
-    if (ec)
-      throw InputError(options.particlesOutDir, 0, "cannot create the particles folder: " + ec.message());
+    OutputFile::prepareFolder(options.particlesOutDir);
     particles = std::make_unique<ParticleSink>(options.particlesOutDir, scene.output.fps,
                                                scene.particles.hybrid.settleSpeed);
   }
   std::unique_ptr<TerrainSeriesSink> terrainSeries;
   if (!options.terrainSeriesDir.empty()) {
-    std::error_code ec;
-    fs::create_directories(options.terrainSeriesDir, ec);
-    if (ec)
-      throw InputError(options.terrainSeriesDir, 0, "cannot create the terrain series folder: " + ec.message());
+    OutputFile::prepareFolder(options.terrainSeriesDir);
     terrainSeries = std::make_unique<TerrainSeriesSink>(options.terrainSeriesDir, scene.output.fps, initialGrid);
   }
-  std::unique_ptr<MetricsWriter> metrics;
-  if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath, scene.tools);
+  // A frame writer's error is a failed write of the frames (the folder, or the video).
+  const std::string framesName = !options.framesDir.empty() ? options.framesDir : options.videoPath;
+  const auto framesDo = [&](const auto& what) {
+    try {
+      what();
+    } catch (const OutputError&) {
+      throw;
+    } catch (const std::runtime_error& e) {
+      throw OutputError(framesName, e.what());
+    }
+  };
+  const auto saveCheckpoint = [&] {
+    checkpointFile->write(checkpointBytes(sim));
+    checkpointFile->commit();
+  };
 
-  const double duration = runDuration(scene, replay);
-  const long totalSteps = static_cast<long>(std::llround(duration / scene.sim.step));
+  const StopSignal stop;
   const auto start = Clock::now();
   auto lastReport = start;
   const auto wall = [&start] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  std::string ended = "done";
+  std::exception_ptr failure;  // a divergence or a failed write, rethrown once the outputs are closed
   try {
     if (options.resumePath.empty()) {
       if (frames) {
         StageTimer timer(sim.profile(), Stage::Render);
-        frames->write(sim, 0.0);
+        framesDo([&] { frames->write(sim, 0.0); });
       }
       if (particles) particles->write(sim);
       if (terrainSeries) terrainSeries->write(sim);
@@ -401,15 +430,18 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
       if (terrainSeries) terrainSeries->skipTo(sim.time());
     }
     while (sim.steps() < totalSteps) {
-      if (sim.steps() == checkpointStep) writeCheckpoint(options.checkpointPath, sim);
+      if (sim.steps() == checkpointStep) saveCheckpoint();
       sim.step();
       if (metrics) {  // a run without --metrics pays nothing here, not even the clock
         StageTimer timer(sim.profile(), Stage::Metrics);
         metrics->write(sim);
       }
+      // After the metrics row, so that the row of a breached step shows what broke.
+      if (const std::optional<WatchdogBreach> breach = checkState(sim))
+        throw DivergenceError(sim.steps(), sim.time(), breach->stage, breach->what);
       if (frames && frames->due(sim.time())) {
         StageTimer timer(sim.profile(), Stage::Render);
-        frames->write(sim, 1.0 / scene.output.fps);
+        framesDo([&] { frames->write(sim, 1.0 / scene.output.fps); });
       }
       if (particles && particles->due(sim.time())) {
         StageTimer timer(sim.profile(), Stage::Metrics);
@@ -419,40 +451,72 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
         StageTimer timer(sim.profile(), Stage::Metrics);
         terrainSeries->write(sim);
       }
+      if (stop.requested()) {
+        ended = "interrupted";
+        log << "soilbox: signal " << stop.signal() << ": stopping after step " << sim.steps()
+            << " (t = " << sim.time() << " s)" << std::endl;
+        break;
+      }
       if (options.progress && Clock::now() - lastReport > std::chrono::seconds(2)) {
         lastReport = Clock::now();
         log << progressLine(sim, duration, totalSteps, wall(), options.verbose) << std::endl;
       }
     }
-    if (sim.steps() == checkpointStep) writeCheckpoint(options.checkpointPath, sim);
+    if (sim.steps() == checkpointStep) saveCheckpoint();
     if (frames) {
       StageTimer timer(sim.profile(), Stage::Render);
-      frames->finish();
+      framesDo([&] { frames->finish(); });
     }
-  } catch (const DivergenceError&) {
-    if (metrics) metrics->flush();
-    // Keep the frames up to the divergence; a frame error now must not hide the divergence.
+  } catch (const DivergenceError& e) {
+    ended = std::string("diverged: ") + e.what();
+    failure = std::current_exception();
+  } catch (const OutputError& e) {
+    ended = std::string("write failed: ") + e.what();
+    failure = std::current_exception();
+  }
+  // Close what was written whole. After a failure a second error must not hide the first; a
+  // failure while closing (a full disk at the terrain) is itself the run's end.
+  const auto close = [&](const auto& what) {
+    if (failure) {
+      try {
+        what();
+      } catch (const std::exception&) {
+      }
+      return;
+    }
     try {
-      if (frames) frames->finish();
-    } catch (const std::exception&) {
+      what();
+    } catch (const OutputError& e) {
+      ended = std::string("write failed: ") + e.what();
+      failure = std::current_exception();
     }
-    throw;
-  }
-  metrics.reset();
-  frames.reset();
-  if (video) video->close();
-  if (particles) particles->writeFinal(sim);
-  nlohmann::json summary = makeSummary(sim, wall(), replayName);
-  if (!options.terrainOutPath.empty()) {
-    if (isPng16Path(options.terrainOutPath)) {  // PNG16 and its sidecar (src/SurfaceFile.h)
+  };
+  if (failure) close([&] { if (frames) frames->finish(); });
+  close([&] { frames.reset(); });
+  close([&] { if (video) video->close(); });
+  close([&] { if (metrics) metrics->commit(); });
+  close([&] { if (particles) particles->writeFinal(sim); });
+  close([&] {
+    if (!terrainFile) return;
+    if (terrainSidecar) {
       const Png16Surface png = png16Surface(sim.grid());
-      writeTextFile(options.terrainOutPath + ".json", png.sidecar);
-      writeTextFile(options.terrainOutPath, std::string(png.png.begin(), png.png.end()));
+      terrainSidecar->write(png.sidecar);
+      terrainSidecar->commit();
+      terrainFile->write(std::string(png.png.begin(), png.png.end()));
     } else {
-      writeTextFile(options.terrainOutPath, esriAsciiGrid(sim.grid()));
+      terrainFile->write(esriAsciiGrid(sim.grid()));
     }
-  }
-  if (!options.summaryPath.empty()) writeTextFile(options.summaryPath, summary.dump(2) + "\n");
+    terrainFile->commit();
+  });
+  nlohmann::json summary = makeSummary(sim, wall(), replayName);
+  summary["ended"] = ended;
+  close([&] {
+    if (summaryFile) {
+      summaryFile->write(summary.dump(2) + "\n");
+      summaryFile->commit();
+    }
+  });
+  if (failure) std::rethrow_exception(failure);
   return summary;
 }
 

@@ -333,6 +333,9 @@ void checkGridSize(const TableReader& r, const TerrainSettings& t) {
   if (!problem.empty()) r.failKey(key, problem);
 }
 
+/// cell_size * 2^52 * 1e-6: how far from 0 (in cells) a double still resolves a millionth of a cell.
+constexpr double kCoordinateCells = 4503599627370496.0 * 1e-6;
+
 void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceName) {
   r.number("size_x", t.sizeX, positive("m"));
   r.number("size_y", t.sizeY, positive("m"));
@@ -359,6 +362,17 @@ void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceNa
   r.finish();
 
   checkGridSize(r, t);
+  // A double resolves x to |x| * 2^-52; the grid needs a millionth of a cell, so coordinates stay
+  // within cell_size * 2^52 * 1e-6 (4.5e8 m at 0.1 m cells). Beyond it positions round to whole
+  // cells and searches along a cell edge never advance.
+  const double reach = std::max({std::fabs(t.originX), std::fabs(t.originX + t.sizeX), std::fabs(t.originY),
+                                 std::fabs(t.originY + t.sizeY)});
+  const double maxReach = t.cellSize * kCoordinateCells;
+  if (!(reach <= maxReach))
+    r.failKey(r.has("origin_x") ? "origin_x" : r.has("origin_y") ? "origin_y" : "size_x",
+              "the terrain reaches " + fmt(reach) + " m from the origin, where a double resolves only " +
+                  fmt(reach * std::ldexp(1.0, -52)) + " m; expected coordinates within +-" + fmt(maxReach) +
+                  " m at cell_size " + fmt(t.cellSize) + " m (a millionth of a cell resolved)");
   if (!(t.heightmapMax > t.heightmapMin))
     r.failKey(r.has("heightmap_max") ? "heightmap_max" : "heightmap_min",
               "expected heightmap_max > heightmap_min, got " + fmt(t.heightmapMax) + " <= " +
@@ -481,6 +495,24 @@ void readWall(TableReader& r, soil::Wall& w) {
   r.finish();
 }
 
+// The axis-aligned bounds of a block region (cylinders stand along +z).
+void regionBounds(const soil::BlockRegion& g, Eigen::Vector3d& lo, Eigen::Vector3d& hi) {
+  if (g.shape == soil::BlockRegion::Shape::Box) {
+    lo = g.lower;
+    hi = g.upper;
+  } else {
+    lo = g.base - Eigen::Vector3d(g.radius, g.radius, 0.0);
+    hi = g.base + Eigen::Vector3d(g.radius, g.radius, g.height);
+  }
+}
+
+bool boundsOverlap(const soil::BlockRegion& a, const soil::BlockRegion& b) {
+  Eigen::Vector3d alo, ahi, blo, bhi;
+  regionBounds(a, alo, ahi);
+  regionBounds(b, blo, bhi);
+  return (alo.array() < bhi.array()).all() && (blo.array() < ahi.array()).all();
+}
+
 // soil: the scene's soil material, which the spheres are made of unless the table says otherwise.
 void readParticles(TableReader& r, const soil::SoilMaterial& soil, const std::string& sourceName,
                    ParticleSettings& p) {
@@ -511,6 +543,14 @@ void readParticles(TableReader& r, const soil::SoilMaterial& soil, const std::st
     p.blocks.emplace_back();
     readBlock(b, p.blocks.back());
   }
+  // Blocks must not overlap: their spheres would start inside each other (a hundred coincident
+  // blocks blow up at the first contact). Checked on the regions' bounding boxes.
+  for (std::size_t a = 0; a < p.blocks.size(); ++a)
+    for (std::size_t b = 0; b < a; ++b)
+      if (boundsOverlap(p.blocks[a].region, p.blocks[b].region))
+        blocks[a].fail(p.blocks[a].line, "[[particles.block]]: the region overlaps the block at line " +
+                                             std::to_string(p.blocks[b].line) +
+                                             "; expected blocks whose regions do not overlap");
   for (TableReader& f : r.tables("file")) {
     ParticleFile file;
     file.line = f.line();
@@ -536,6 +576,7 @@ void readParticles(TableReader& r, const soil::SoilMaterial& soil, const std::st
   if (problem.empty()) problem = soil::validate(h);
   if (!problem.empty()) r.fail(r.line(), "[particles]: " + problem);
 }
+
 
 void readVehicle(TableReader& r, std::optional<vehicle::DozerSettings>& dozer) {
   bool enabled = true;

@@ -150,7 +150,11 @@ void Simulation::driveVehicle(double h, double t) {
   }
   {
     StageTimer timer(profile_, Stage::Vehicle);
-    dozer_->advance(h, scene_.sim.maxVehicleSubstep, controls_, soil_.grid(), soil_.ledger());
+    try {
+      dozer_->advance(h, scene_.sim.maxVehicleSubstep, controls_, soil_.grid(), soil_.ledger());
+    } catch (const std::range_error& e) {  // the substep cap
+      throw DivergenceError(steps_, t, "vehicle", e.what());
+    }
   }
   if (!dozer_->finite()) throw DivergenceError(steps_, t, "vehicle", "a dozer body went non-finite");
 }

@@ -11,40 +11,18 @@
 #include <sstream>
 #include <string>
 
+#include "tests/TestSupport.h"
+
 namespace fs = std::filesystem;
 
-namespace {
-
-int runCli(const std::string& args) {
-  const std::string cmd = std::string(SOILBOX_BINARY) + " " + args + " >/dev/null 2>&1";
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("soilbox_test_cli_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-nlohmann::json readJson(const fs::path& p) {
-  std::ifstream f(p);
-  return nlohmann::json::parse(f);
-}
-
-// The summary minus what depends on the wall clock.
-nlohmann::json physicsOnly(nlohmann::json j) {
-  j.erase("wall_time_s");
-  j.erase("real_time_factor");
-  j.erase("timing");
-  return j;
-}
-
-}  // namespace
+using soilbox::test::physicsOnly;
+using soilbox::test::readJson;
+using soilbox::test::runCli;
+using soilbox::test::ScratchDir;
 
 TEST(Cli, RunWritesEveryOutput) {
-  const fs::path d = freshDir("run");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   const std::string args = "run --duration 1 --fps 10 --size 160x90 --quiet --frames " +
                            (d / "frames").string() + " --metrics " + (d / "m.csv").string() +
                            " --summary " + (d / "s.json").string() + " --terrain-out " +
@@ -93,14 +71,16 @@ TEST(Cli, RunWritesEveryOutput) {
 }
 
 TEST(Cli, TwoRunsGiveIdenticalSummaries) {
-  const fs::path d = freshDir("det");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   ASSERT_EQ(runCli("run --duration 3 --quiet --summary " + (d / "a.json").string()), 0);
   ASSERT_EQ(runCli("run --duration 3 --quiet --summary " + (d / "b.json").string()), 0);
   EXPECT_EQ(physicsOnly(readJson(d / "a.json")), physicsOnly(readJson(d / "b.json")));
 }
 
 TEST(Cli, RegressPassesItsCasesAndCatchesAWrongGolden) {
-  const fs::path d = freshDir("regress");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   EXPECT_EQ(runCli("regress " + std::string(SOILBOX_SOURCE_DIR) + "/assets/regress/cases.toml --junit " +
                    (d / "j.xml").string()),
             0);
@@ -128,7 +108,8 @@ TEST(Cli, RegressPassesItsCasesAndCatchesAWrongGolden) {
 // 0.5 s. Snapshots come at the frame rate and at the end as legacy VTK, their point count is the
 // summary's, the DEM stage is timed, and mass is exact.
 TEST(Cli, ParticleSceneWritesVtkSnapshots) {
-  const fs::path d = freshDir("particles");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) + "/assets/scenes/column.toml --duration 1 "
                    "--fps 4 --quiet --particles-out " + (d / "p").string() + " --summary " +
                    (d / "s.json").string()),
@@ -161,7 +142,8 @@ TEST(Cli, ParticleSceneWritesVtkSnapshots) {
 // --fidelity applies a preset's knobs except those the scene sets itself; an unknown preset is a
 // usage error (exit 2).
 TEST(Cli, FidelityPresetKeepsTheScenesOwnKnobs) {
-  const fs::path d = freshDir("preset");
+  const ScratchDir scratch;
+  const fs::path& d = scratch.path();
   const std::string base = "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\n"
                            "origin_x = -2.0\norigin_y = -2.0\n";
   std::ofstream(d / "plain.toml") << base;
@@ -190,7 +172,8 @@ TEST(Cli, FidelityPresetKeepsTheScenesOwnKnobs) {
 // run that resumes from it end in the state of one run straight through: same state hash, grid
 // hash, terrain volume and blade work.
 TEST(Cli, ResumedRunEndsWhereTheStraightRunEnds) {
-  const fs::path d = freshDir("checkpoint");
+  const soilbox::test::ScratchDir scratch;
+  const fs::path d = scratch.path();
   const std::string ck = (d / "at1.5.ckpt").string();
   ASSERT_EQ(runCli("run --duration 3 --quiet --threads 1 --summary " + (d / "straight.json").string() +
                    " --checkpoint-at 1.5 " + ck),
@@ -210,7 +193,8 @@ TEST(Cli, ResumedRunEndsWhereTheStraightRunEnds) {
 }
 
 TEST(Cli, ResumeRefusesAFileThatIsNoCheckpoint) {
-  const fs::path d = freshDir("badcheckpoint");
+  const soilbox::test::ScratchDir scratch;
+  const fs::path d = scratch.path();
   { std::ofstream(d / "junk.ckpt") << "not a checkpoint\n"; }
   EXPECT_EQ(runCli("run --duration 1 --quiet --resume " + (d / "junk.ckpt").string() + " --summary " +
                    (d / "s.json").string()),
@@ -227,7 +211,8 @@ TEST(Cli, ResumeRefusesAFileThatIsNoCheckpoint) {
 // Without --duration a run lasts as long as its replay plus the 5 s settle (a 40 s replay on the
 // default scene ran 20 s before); a scene's own duration and --duration still win.
 TEST(Cli, RunLastsAsLongAsItsReplayPlusTheSettle) {
-  const fs::path d = freshDir("duration");
+  const soilbox::test::ScratchDir scratch;
+  const fs::path d = scratch.path();
   std::ofstream(d / "short.keys") << "0.0 W down\n1.5 W up\n";
   std::ofstream(d / "long.keys") << "0.0 S down\n0.5 S up\n24.0 SPACE down\n24.5 SPACE up\n";
   const std::string base = "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\n"

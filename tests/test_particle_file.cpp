@@ -16,17 +16,13 @@
 #include "src/Replay.h"
 #include "src/SceneLoader.h"
 #include "src/Simulation.h"
+#include "tests/TestSupport.h"
 
 using namespace soilbox;
 namespace fs = std::filesystem;
 
 namespace {
 
-fs::path freshDir(const std::string& name) {
-  std::string pattern = (fs::temp_directory_path() / ("soilbox_particle_file_" + name + "_XXXXXX")).string();
-  if (!mkdtemp(pattern.data())) throw std::runtime_error("mkdtemp failed");
-  return pattern;
-}
 
 std::string sceneWithFile(const std::string& file) {
   return "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\norigin_x = -2.0\norigin_y = -2.0\n"
@@ -36,7 +32,8 @@ std::string sceneWithFile(const std::string& file) {
 }  // namespace
 
 TEST(ParticleFile, CsvBedBecomesTheSameSpheres) {
-  const fs::path d = freshDir("csv");
+  const soilbox::test::ScratchDir scratch;
+  const fs::path d = scratch.path();
   {
     std::ofstream f(d / "bed.csv");
     f << "# a tiny bed\nx, y, z, r\n0.0,0.0,0.05,0.05\n0.2,0.0,0.05,0.04\n-0.25,0.1,0.06,0.06\n";
@@ -56,7 +53,8 @@ TEST(ParticleFile, VtkSnapshotComesBack) {
   soil::DemWorld dem(settings);
   for (int k = 0; k < 20; ++k)
     dem.addParticleOfDensity(Eigen::Vector3d(0.123456789 * k, -0.05 * k, 0.3 + 0.011 * k), 0.02 + 0.001 * k);
-  const fs::path d = freshDir("vtk");
+  const soilbox::test::ScratchDir scratch;
+  const fs::path d = scratch.path();
   writeTextFile((d / "snap.vtk").string(), particlesVtk(dem.state(), 1.25));
   const SphereBed bed = readSphereBed((d / "snap.vtk").string());
   ASSERT_EQ(bed.centres.size(), 20u);
@@ -67,7 +65,8 @@ TEST(ParticleFile, VtkSnapshotComesBack) {
 }
 
 TEST(ParticleFile, BadFilesAreRefusedWithTheirLine) {
-  const fs::path d = freshDir("bad");
+  const soilbox::test::ScratchDir scratch;
+  const fs::path d = scratch.path();
   const struct {
     const char* name;
     const char* text;

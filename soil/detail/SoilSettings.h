@@ -65,7 +65,9 @@ inline constexpr Parameter kMaxDensity{"max_density", positiveRange("kg/m^3")};
 inline constexpr Parameter kYoungModulus{"young_modulus", positiveRange("Pa")};
 inline constexpr Parameter kPoissonRatio{"poisson_ratio", intervalRange(0.0, false, 0.5, true, "-")};
 inline constexpr Parameter kFriction{"friction", nonNegativeRange("-")};
-inline constexpr Parameter kReposeAngle{"repose_angle_deg", intervalRange(0.0, true, 89.0, true, "deg")};
+// Below 1 deg the avalanche's cascade would spread a pile over the whole site, cell by cell; no
+// soil rests that flat (dry sands 30-35 deg, wet clays above 15 deg).
+inline constexpr Parameter kReposeAngle{"repose_angle_deg", intervalRange(1.0, false, 89.0, true, "deg")};
 // [soil.bekker]
 inline constexpr Parameter kBekkerN{"n", positiveRange("-")};
 inline constexpr Parameter kBekkerKc{"kc", nonNegativeRange("N/m^(n+1)")};

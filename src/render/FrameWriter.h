@@ -85,7 +85,7 @@ class FrameWriter {
   void renderLoop(std::promise<void>& started);
   void encodeLoop();
   void fail(std::exception_ptr e);  // with mutex_ held
-  void rethrowIfFailed();           // with mutex_ held
+  void rethrowIfFailed(std::unique_lock<std::mutex>& lock);  // with mutex_ held; releases it to throw
 
   int width_, height_;                // px
   VideoPipe* video_ = nullptr;

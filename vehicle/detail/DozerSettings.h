@@ -5,6 +5,7 @@
 // 0.56 m wide, about 2.7 m of track on the ground, net power about 160 kW, top forward speed
 // about 10 km/h). The scene file restates and cites them.
 #include <Eigen/Geometry>
+#include <limits>
 #include <string>
 
 #include "soil/SoilWorld.h"
@@ -73,9 +74,12 @@ struct DozerSettings {
 namespace params {
 using soil::finiteRange;
 using soil::positiveRange;
-inline constexpr soil::Parameter kChassisMass{"chassis_mass", positiveRange("kg")};
-inline constexpr soil::Parameter kTrackMass{"track_mass", positiveRange("kg")};
-inline constexpr soil::Parameter kBladeMass{"blade_mass", positiveRange("kg")};
+// A body of the machine weighs at least 1 kg: lighter ones (milligrams) ask the vehicle for
+// substeps past any bound (its stable substep shrinks with sqrt(mass)) and mean nothing for a dozer.
+inline constexpr soil::Range kBodyMass = soil::intervalRange(1.0, false, std::numeric_limits<double>::infinity(), true, "kg");
+inline constexpr soil::Parameter kChassisMass{"chassis_mass", kBodyMass};
+inline constexpr soil::Parameter kTrackMass{"track_mass", kBodyMass};
+inline constexpr soil::Parameter kBladeMass{"blade_mass", kBodyMass};
 inline constexpr soil::Parameter kChassisHeight{"chassis_height", positiveRange("m")};
 inline constexpr soil::Parameter kComForwardOffset{"com_forward_offset", finiteRange("m")};
 inline constexpr soil::Parameter kTrackLength{"track_length", positiveRange("m")};
