@@ -38,9 +38,10 @@ MemoryEstimate estimateMemory(const SceneConfig& scene, bool frames) {
   const ParticleSettings& p = scene.particles;
   if (p.any(scene.sim.fidelity)) {
     const double r = p.hybrid.particleRadius > 0.0 ? p.hybrid.particleRadius : 0.5 * t.cellSize;
-    const double sphere = 4.0 / 3.0 * M_PI * r * r * r;
+    const double sphere = 4.0 / 3.0 * soil::kPi * r * r * r;
     // pi / (3 sqrt 2) = 0.7405: the densest packing, an upper bound for every packing.
     for (const ParticleBlock& b : p.blocks) m.particles += b.region.volume() * 0.7405 / sphere;
+    for (const ParticleFile& f : p.files) m.particles += static_cast<double>(f.centres.size());
     if (scene.sim.fidelity == Fidelity::Hybrid) m.particles += p.hybrid.particleCap;
   }
   if (frames) m.frameBytes = MemoryEstimate::kFrameBytes;

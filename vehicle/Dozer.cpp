@@ -231,10 +231,6 @@ double Dozer::totalMass() const {
 
 double Dozer::stableSubstep() const { return contacts_[0].stableSubstep(0.5 * totalMass()); }
 
-double Dozer::edgeHeightAt(double angle) const {
-  return settings_.armPivotHeight + edgeRadius_ * std::sin(angle + edgePhase_);
-}
-
 void Dozer::setBladeLoad(const soil::ToolLoad& load) { bladeLoad_ = load; }
 
 void Dozer::advance(double h, double maxSubstep, const Controls& c, soil::HeightGrid& grid,
@@ -256,8 +252,6 @@ void Dozer::advance(double h, double maxSubstep, const Controls& c, soil::Height
                        &budget_.blade, &budget_.hull, &budget_.inertia})
     *term /= n;
   lastSubsteps_ = n;
-  if (!c.hold) lastLiftCommand_ = c.bladeLift;
-  lastHold_ = c.hold;
 }
 
 double Dozer::holdLiftCommand(double depth, const soil::HeightGrid& grid) const {
@@ -287,7 +281,6 @@ void Dozer::driveBlade(double hv, const Controls& c, const soil::HeightGrid& gri
   // The lift speed follows the valve command at the hydraulic acceleration limit; the depth
   // hold opens the valve itself.
   const double command = c.hold ? holdLiftCommand(c.holdDepth, grid) : std::clamp(c.bladeLift, -1.0, 1.0);
-  if (c.hold) lastLiftCommand_ = command;
   const double target = command * s.bladeLiftSpeed;
   liftSpeed_ = approach(liftSpeed_, target, s.bladeLiftAccel * hv);
   const double angle = kBulletHingeSign * world_->hinge->getHingeAngle();
@@ -423,8 +416,6 @@ DozerTelemetry Dozer::telemetry() const {
       blade.pose * Eigen::Vector3d(blade.halfExtents.x(), 0.0, -blade.halfExtents.z());
   t.bladeEdgeHeight = edge.z();
   t.bladeEdgeRelative = (chassis.inverse() * edge).z() + settings_.chassisHeight;
-  t.bladeLiftCommand = lastLiftCommand_;
-  t.bladeHold = lastHold_;
   t.budget = budget_;
   t.substeps = lastSubsteps_;
   return t;
@@ -548,7 +539,6 @@ void Dozer::save(soil::StateWriter& out) const {
   out.put(beltSpeed_);
   out.put(lastContact_);
   out.put(liftSpeed_);
-  out.put(lastLiftCommand_);
   out.put(lastSubsteps_);
   out.put(bladeLoad_);
   out.put(hullLoads_);
@@ -577,7 +567,6 @@ void Dozer::restore(soil::StateReader& in) {
   in.get(beltSpeed_);
   in.get(lastContact_);
   in.get(liftSpeed_);
-  in.get(lastLiftCommand_);
   in.get(lastSubsteps_);
   in.get(bladeLoad_);
   in.get(hullLoads_);

@@ -68,8 +68,6 @@ struct DozerTelemetry {
   std::array<TrackTelemetry, 2> tracks;  ///< [0] left, [1] right
   double bladeEdgeHeight = 0.0;    ///< m, world z of the cutting edge's midpoint
   double bladeEdgeRelative = 0.0;  ///< m, cutting edge above the track bottom (dozer frame)
-  double bladeLiftCommand = 0.0;   ///< -, [-1, 1], the lift command of the last advance
-  bool bladeHold = false;          ///< the depth hold set the lift in the last advance
   int substeps = 0;                ///< substeps used in the last advance
   TractionBudget budget;           ///< N, along the heading, averaged over the last advance
 };
@@ -134,7 +132,6 @@ class Dozer {
   // Valve command ([-1, 1]) of the depth hold: the cutting edge to `depth` (m) below the ground
   // ahead (see DozerSettings::holdLookahead).
   double holdLiftCommand(double depth, const soil::HeightGrid& grid) const;
-  double edgeHeightAt(double angle) const;  // m, cutting edge above track bottom at hinge angle
 
   DozerSettings settings_;
   std::unique_ptr<VehicleWorld> world_;
@@ -142,8 +139,6 @@ class Dozer {
   std::array<double, 2> beltSpeed_{0.0, 0.0};     // m/s
   std::array<soil::TrackContactResult, 2> lastContact_{};
   double liftSpeed_ = 0.0;   // m/s, cutting-edge speed the hydraulics currently deliver
-  double lastLiftCommand_ = 0.0;
-  bool lastHold_ = false;
   TractionBudget budget_;  // accumulated over the current advance's substeps
   int lastSubsteps_ = 0;
   soil::ToolLoad bladeLoad_;

@@ -121,11 +121,6 @@ double TrackSoilContact::stableSubstep(double mass) const {
   return 0.5 * 2.0 / omega;
 }
 
-void TrackSoilContact::resetShear() {
-  for (Eigen::Vector2d& j : shear_) j.setZero();
-  for (Eigen::Vector2d& v : shearRate_) v.setZero();
-}
-
 void TrackSoilContact::lowerSurface(int i, int j, double drop, const Eigen::Vector3d& side,
                                     HeightGrid& grid, MassLedger& ledger) const {
   const double thickness = grid.height(i, j) - grid.bedrock(i, j);
@@ -404,7 +399,6 @@ void TrackSoilContact::pressPatch(const TrackState& track, const Frame& f, int r
   out.normalLoad += pressure * f.patchArea;
   out.force += force;
   out.torque += (p - f.origin).cross(force);
-  out.contactArea += f.patchArea;
 }
 
 double TrackSoilContact::dampedSoilPressure(double soilPressure, double dashpot, double yield,

@@ -72,7 +72,6 @@ struct TrackContactResult {
   Eigen::Vector3d force = Eigen::Vector3d::Zero();   ///< N, world, soil on track
   Eigen::Vector3d torque = Eigen::Vector3d::Zero();  ///< N m, world, about the track frame origin
   double meanSinkage = 0.0;   ///< m, mean depth of the track bottom below the Bekker reference, over patches in contact
-  double contactArea = 0.0;   ///< m^2, area of the patches in contact
   double slip = 0.0;          ///< -, in [-1, 1]: trackSlip(belt speed, ground speed along the track)
   double shearForce = 0.0;    ///< N, longitudinal shear force along the track's +x (thrust)
   double normalLoad = 0.0;    ///< N, sum of the normal forces' magnitudes
@@ -105,8 +104,6 @@ class TrackSoilContact {
   double width() const { return width_; }
   /// m, shear displacement (longitudinal, lateral) of row r (0 = front), track frame.
   const Eigen::Vector2d& shearDisplacement(int r) const { return shear_[r]; }
-  /// Sets every row's shear displacement to zero (a track lifted off the ground).
-  void resetShear();
 
   /// The shear memory and the cells pressed in the last substep; restore() expects a contact
   /// built from the same settings. Throws std::runtime_error on mismatched data.
