@@ -14,7 +14,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const soilbox::HeightmapInfo info = soilbox::probeHeightmap(bytes, "fuzz.png");
     const soilbox::Heightmap map = soilbox::decodeHeightmap(bytes, "fuzz.png");
     if (map.width != info.width || map.height != info.height) std::abort();
-  } catch (const soilbox::InputError&) {
-  }
+  } catch (const soilbox::InputError&) {}
   return 0;
 }

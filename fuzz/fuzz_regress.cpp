@@ -10,7 +10,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string text(reinterpret_cast<const char*>(data), size);
   try {
     (void)soilbox::parseRegressCases(text, "fuzz-cases.toml");
-  } catch (const soilbox::InputError&) {
-  }
+  } catch (const soilbox::InputError&) {}
   return 0;
 }

@@ -18,7 +18,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       if (!std::isfinite(e.time) || e.time < last) std::abort();
       last = e.time;
     }
-  } catch (const soilbox::InputError&) {
-  }
+  } catch (const soilbox::InputError&) {}
   return 0;
 }

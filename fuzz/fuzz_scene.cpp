@@ -13,7 +13,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   try {
     const soilbox::SceneConfig scene = soilbox::parseScene(text, "fuzz.toml");
     (void)soilbox::estimateMemory(scene, true);
-  } catch (const soilbox::InputError&) {
-  }
+  } catch (const soilbox::InputError&) {}
   return 0;
 }

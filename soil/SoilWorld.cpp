@@ -5,10 +5,7 @@
 namespace soil {
 
 SoilWorld::SoilWorld(HeightGrid grid, const SoilWorldSettings& settings)
-    : settings_(settings),
-      grid_(std::move(grid)),
-      excavator_(settings.soil),
-      avalanche_(settings.soil) {
+    : settings_(settings), grid_(std::move(grid)), excavator_(settings.soil), avalanche_(settings.soil) {
   if (settings.hybrid && !settings.particles)
     throw std::invalid_argument("SoilWorld: hybrid fidelity needs particles");
   if (settings.particles) dem_ = std::make_unique<DemWorld>(settings.dem);
@@ -39,7 +36,8 @@ int SoilWorld::addParticleBlock(const BlockRegion& region, Packing packing, doub
 
 void SoilWorld::addParticles(const std::vector<Eigen::Vector3d>& centres, const std::vector<double>& radii) {
   if (!dem_) throw std::logic_error("SoilWorld: particles added to a world built without them");
-  if (radii.size() != centres.size()) throw std::invalid_argument("SoilWorld::addParticles: one radius per centre");
+  if (radii.size() != centres.size())
+    throw std::invalid_argument("SoilWorld::addParticles: one radius per centre");
   for (std::size_t k = 0; k < centres.size(); ++k) dem_->addParticleOfDensity(centres[k], radii[k]);
 }
 

@@ -43,7 +43,8 @@ std::string checkpointBytes(const Simulation& sim) {
 void readCheckpoint(const std::string& path, Simulation& sim) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw InputError(path, 0, "cannot open the checkpoint");
-  const std::vector<unsigned char> file((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  const std::vector<unsigned char> file((std::istreambuf_iterator<char>(f)),
+                                        std::istreambuf_iterator<char>());
   soil::StateReader in(file);
   const auto fail = [&path](const std::string& what) { throw InputError(path, 0, what); };
   try {
@@ -66,7 +67,8 @@ void readCheckpoint(const std::string& path, Simulation& sim) {
     in.get(expected);
     soil::Fnv1a digest;
     digest.mix(state);
-    if (digest.value() != expected || !in.atEnd()) fail("the checkpoint is damaged (its digest does not match)");
+    if (digest.value() != expected || !in.atEnd())
+      fail("the checkpoint is damaged (its digest does not match)");
     sim.restore(state);
   } catch (const std::runtime_error& e) {
     if (dynamic_cast<const InputError*>(&e)) throw;

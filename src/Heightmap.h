@@ -26,10 +26,10 @@ struct HeightmapInfo {
 /// A decoded heightmap. Row 0 is the image's top row, which the terrain builder puts at the
 /// grid's +y edge (north up, as a map is read).
 struct Heightmap {
-  int width = 0;              ///< px
-  int height = 0;             ///< px
-  int bitDepth = 8;           ///< 8 or 16
-  std::vector<double> values; ///< [height * width], row-major, in [0, 1]
+  int width = 0;               ///< px
+  int height = 0;              ///< px
+  int bitDepth = 8;            ///< 8 or 16
+  std::vector<double> values;  ///< [height * width], row-major, in [0, 1]
   double at(int px, int py) const { return values[static_cast<std::size_t>(py) * width + px]; }
 };
 

@@ -57,9 +57,10 @@ void checkMemory(const SceneConfig& scene, bool frames) {
   const MemoryEstimate m = estimateMemory(scene, frames);
   const double budget = memoryBudget();
   if (!(m.bytes() <= budget))
-    throw InputError(scene.sourcePath, 0, "the scene needs " + m.describe() + "; this machine has " +
-                                              gib(budget) + ": expected a scene that fits (fewer or "
-                                              "larger particles, larger cells, a smaller site)");
+    throw InputError(scene.sourcePath, 0,
+                     "the scene needs " + m.describe() + "; this machine has " + gib(budget) +
+                         ": expected a scene that fits (fewer or "
+                         "larger particles, larger cells, a smaller site)");
 }
 
 }  // namespace soilbox

@@ -40,13 +40,13 @@ OutputFile::OutputFile(std::string path, bool createFolder) : path_(std::move(pa
     std::error_code ec;
     const fs::path resolved = fs::canonical(path_, ec);  // every link on the way followed
     if (ec)
-      throw InputError(path_, 0, "is a symbolic link whose target cannot be reached (" + ec.message() +
-                                     "); expected a file, a new name or a link to a file");
+      throw InputError(path_, 0,
+                       "is a symbolic link whose target cannot be reached (" + ec.message() +
+                           "); expected a file, a new name or a link to a file");
     target_ = resolved.string();
   }
   if (::stat(target_.c_str(), &st) == 0) {
-    if (S_ISDIR(st.st_mode))
-      throw InputError(path_, 0, "is a folder; expected a file name for this output");
+    if (S_ISDIR(st.st_mode)) throw InputError(path_, 0, "is a folder; expected a file name for this output");
     if (S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode)) {
       // A device or a pipe: written directly (never replaced by a regular file).
       file_ = std::fopen(target_.c_str(), "w");
@@ -54,8 +54,9 @@ OutputFile::OutputFile(std::string path, bool createFolder) : path_(std::move(pa
       return;
     }
     if (!S_ISREG(st.st_mode))
-      throw InputError(path_, 0, "is neither a regular file, a character device nor a FIFO; "
-                                 "expected a file name for this output");
+      throw InputError(path_, 0,
+                       "is neither a regular file, a character device nor a FIFO; "
+                       "expected a file name for this output");
     if (::access(target_.c_str(), W_OK) != 0)
       throw InputError(path_, 0, "cannot be overwritten: " + errnoText());
   } else if (createFolder) {

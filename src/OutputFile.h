@@ -61,9 +61,9 @@ class OutputFile {
 
  private:
   void fail(const std::string& what);  // closes, removes the part file, throws OutputError
-  std::string path_;     // the name the user gave
-  std::string target_;   // the file finally written (path_, or a symbolic link's target)
-  std::string part_;     // target_ + ".part"; empty when writing a device or FIFO directly
+  std::string path_;                   // the name the user gave
+  std::string target_;                 // the file finally written (path_, or a symbolic link's target)
+  std::string part_;                   // target_ + ".part"; empty when writing a device or FIFO directly
   std::FILE* file_ = nullptr;
   bool committed_ = false;
 };

@@ -22,7 +22,8 @@ std::string hex(std::uint64_t v) {
 
 }  // namespace
 
-MetricsWriter::MetricsWriter(const std::string& path, const std::vector<SceneTool>& tools) : file_(path, true) {
+MetricsWriter::MetricsWriter(const std::string& path, const std::vector<SceneTool>& tools)
+    : file_(path, true) {
   std::string header =
       "time_s,x_m,y_m,z_m,heading_rad,speed_mps,yaw_rate_radps,belt_left_mps,belt_right_mps,"
       "slip_left,slip_right,sinkage_left_m,sinkage_right_m,blade_edge_z_m,blade_edge_rel_m,"
@@ -46,21 +47,20 @@ void MetricsWriter::write(const Simulation& sim) {
   const Eigen::Vector3d& f = r.bladeLoad.force;
   const soil::MassLedger& l = sim.ledger();
   std::FILE* out = file_.stream();
-  file_.check(std::fprintf(out,
-               "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,"
-               "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%.17g,%.17g,%.17g,%.6e,%d,%d,%d,%d,%.9g,%.6g,"
-               "%.6g,%d,%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g",
-               sim.time(), d.position.x(), d.position.y(), d.position.z(), d.heading, d.forwardSpeed,
-               d.yawRate, d.tracks[0].beltSpeed, d.tracks[1].beltSpeed, d.tracks[0].slip,
-               d.tracks[1].slip, d.tracks[0].meanSinkage, d.tracks[1].meanSinkage, d.bladeEdgeHeight,
-               d.bladeEdgeRelative, f.x(), f.y(), f.z(), std::hypot(f.x(), f.y()),
-               r.excavation.cutMass, r.excavation.bermMass, r.excavation.cutDepth, r.avalancheCells,
-               r.gridMass, l.particleMass, l.leftDomain, r.massDrift, d.substeps,
-               sim.dem() ? sim.dem()->particleCount() : 0, r.hybrid.spawned, r.hybrid.merged,
-               r.dem.kineticEnergy, r.dem.maxOverlapRatio, r.dem.residual, r.dem.iterations,
-               r.dem.contacts, r.bladeLoad.torque.x(), r.bladeLoad.torque.y(), r.bladeLoad.torque.z(),
-               d.budget.thrust, d.budget.compaction, d.budget.bulldozing, d.budget.grade, d.budget.blade,
-               d.budget.hull, d.budget.inertia));
+  file_.check(std::fprintf(
+      out,
+      "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,"
+      "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%.17g,%.17g,%.17g,%.6e,%d,%d,%d,%d,%.9g,%.6g,"
+      "%.6g,%d,%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g",
+      sim.time(), d.position.x(), d.position.y(), d.position.z(), d.heading, d.forwardSpeed, d.yawRate,
+      d.tracks[0].beltSpeed, d.tracks[1].beltSpeed, d.tracks[0].slip, d.tracks[1].slip,
+      d.tracks[0].meanSinkage, d.tracks[1].meanSinkage, d.bladeEdgeHeight, d.bladeEdgeRelative, f.x(), f.y(),
+      f.z(), std::hypot(f.x(), f.y()), r.excavation.cutMass, r.excavation.bermMass, r.excavation.cutDepth,
+      r.avalancheCells, r.gridMass, l.particleMass, l.leftDomain, r.massDrift, d.substeps,
+      sim.dem() ? sim.dem()->particleCount() : 0, r.hybrid.spawned, r.hybrid.merged, r.dem.kineticEnergy,
+      r.dem.maxOverlapRatio, r.dem.residual, r.dem.iterations, r.dem.contacts, r.bladeLoad.torque.x(),
+      r.bladeLoad.torque.y(), r.bladeLoad.torque.z(), d.budget.thrust, d.budget.compaction,
+      d.budget.bulldozing, d.budget.grade, d.budget.blade, d.budget.hull, d.budget.inertia));
   for (double t : sim.profile().last) file_.check(std::fprintf(out, ",%.3e", t));
   const std::vector<SceneTool>& tools = sim.scene().tools;
   for (std::size_t k = 0; k < tools.size() && k < r.toolLoads.size(); ++k) {
@@ -93,8 +93,7 @@ nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std:
   j["mass_drift_rel"] = initial > 0.0 ? (finalMass - initial) / initial : 0.0;
   j["grid_hash"] = hex(sim.grid().hash());
   j["state_hash"] = hex(sim.stateHash());
-  j["blade"] = {{"work_j", sim.bladeWork()},
-                {"mean_horizontal_force_n", sim.meanHorizontalBladeForce()}};
+  j["blade"] = {{"work_j", sim.bladeWork()}, {"mean_horizontal_force_n", sim.meanHorizontalBladeForce()}};
   const soil::HybridSoil* hybrid = sim.hybrid();
   j["particles"] = {{"peak_alive", sim.peakParticles()},
                     {"alive", sim.dem() ? sim.dem()->particleCount() : 0},
@@ -109,7 +108,8 @@ nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std:
                    {"cell_size_m", sc.terrain.cellSize},
                    {"grid_cells", static_cast<long long>(sim.grid().nx()) * sim.grid().ny()},
                    {"vehicle", sc.dozer.has_value()}};
-  j["build"] = {{"version", SOILBOX_VERSION}, {"compiler", __VERSION__},
+  j["build"] = {{"version", SOILBOX_VERSION},
+                {"compiler", __VERSION__},
 #ifdef NDEBUG
                 {"optimised", true}
 #else

@@ -14,7 +14,8 @@ namespace {
 
 std::string trimmed(const std::string& s) {
   const auto first = std::find_if_not(s.begin(), s.end(), [](unsigned char c) { return std::isspace(c); });
-  const auto last = std::find_if_not(s.rbegin(), s.rend(), [](unsigned char c) { return std::isspace(c); }).base();
+  const auto last =
+      std::find_if_not(s.rbegin(), s.rend(), [](unsigned char c) { return std::isspace(c); }).base();
   return first < last ? std::string(first, last) : std::string();
 }
 
@@ -53,7 +54,8 @@ SphereBed readCsv(std::istream& in, const std::string& path) {
       const std::string f = trimmed(field);
       char* end = nullptr;
       v[k] = std::strtod(f.c_str(), &end);
-      if (f.empty() || *end != '\0') throw InputError(path, n, "expected four numbers x,y,z,r (m), got '" + f + "'");
+      if (f.empty() || *end != '\0')
+        throw InputError(path, n, "expected four numbers x,y,z,r (m), got '" + f + "'");
     }
     std::string rest;
     if (std::getline(row, rest) && !trimmed(rest).empty())
@@ -109,7 +111,8 @@ SphereBed readVtk(std::istream& in, const std::string& path) {
       points = static_cast<std::size_t>(tok.number("the number of points"));
       tok.word(w);  // the value type
       for (std::size_t k = 0; k < points; ++k) {
-        const double x = tok.number("a point's x"), y = tok.number("a point's y"), z = tok.number("a point's z");
+        const double x = tok.number("a point's x"), y = tok.number("a point's y"),
+                     z = tok.number("a point's z");
         bed.centres.emplace_back(x, y, z);
       }
       sawPoints = true;

@@ -7,12 +7,21 @@
 
 namespace soilbox {
 
-enum class Stage : std::size_t { Controls, Vehicle, Excavation, Dem, Settle, Avalanche, Ledger,
-                                 Metrics, Render, Count };
+enum class Stage : std::size_t {
+  Controls,
+  Vehicle,
+  Excavation,
+  Dem,
+  Settle,
+  Avalanche,
+  Ledger,
+  Metrics,
+  Render,
+  Count
+};
 
 constexpr std::array<const char*, static_cast<std::size_t>(Stage::Count)> kStageNames = {
-    "controls", "vehicle", "excavation", "dem", "settle", "avalanche", "ledger", "metrics",
-    "render"};
+    "controls", "vehicle", "excavation", "dem", "settle", "avalanche", "ledger", "metrics", "render"};
 
 struct Profile {
   std::array<double, static_cast<std::size_t>(Stage::Count)> total{};  ///< s, whole run
@@ -29,9 +38,7 @@ struct Profile {
 class StageTimer {
  public:
   StageTimer(Profile& p, Stage s) : profile_(p), stage_(s), start_(Clock::now()) {}
-  ~StageTimer() {
-    profile_.add(stage_, std::chrono::duration<double>(Clock::now() - start_).count());
-  }
+  ~StageTimer() { profile_.add(stage_, std::chrono::duration<double>(Clock::now() - start_).count()); }
   StageTimer(const StageTimer&) = delete;
   StageTimer& operator=(const StageTimer&) = delete;
 

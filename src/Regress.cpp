@@ -1,5 +1,6 @@
 #include "src/Regress.h"
 
+#include <toml++/toml.h>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -9,7 +10,6 @@
 #include <memory>
 #include <ostream>
 #include <sstream>
-#include <toml++/toml.h>
 #include <vector>
 
 #include "src/InputError.h"
@@ -41,14 +41,30 @@ std::string xmlEscape(const std::string& s) {
   std::string o;
   for (char c : s) {
     switch (c) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      case '\'': o += "&apos;"; break;
-      case '\t': o += "&#9;"; break;
-      case '\n': o += "&#10;"; break;
-      case '\r': o += "&#13;"; break;
+      case '&':
+        o += "&amp;";
+        break;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      case '\'':
+        o += "&apos;";
+        break;
+      case '\t':
+        o += "&#9;";
+        break;
+      case '\n':
+        o += "&#10;";
+        break;
+      case '\r':
+        o += "&#13;";
+        break;
       default:
         // XML 1.0 allows no other control character, not even as a reference: shown as \xNN.
         if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
@@ -85,23 +101,23 @@ std::vector<RegressCase> parseRegressCases(const std::string& text, const std::s
     throw InputError(path, static_cast<int>(e.source().begin.line), std::string(e.description()));
   }
   const toml::array* cases = root["case"].as_array();
-  if (!cases || cases->empty())
-    throw InputError(path, 1, "expected one or more [[case]] tables");
+  if (!cases || cases->empty()) throw InputError(path, 1, "expected one or more [[case]] tables");
   std::vector<RegressCase> out;
   for (const toml::node& node : *cases) {
     const int line = static_cast<int>(node.source().begin.line);
     const toml::table* t = node.as_table();
     if (!t) throw InputError(path, line, "expected [[case]] to be a table");
     RegressCase c;
-    static const char* kKeys[] = {"name", "scene", "replay", "duration", "fidelity",
-                                  "expected_volume_m3", "rel_tolerance"};
+    static const char* kKeys[] = {
+        "name", "scene", "replay", "duration", "fidelity", "expected_volume_m3", "rel_tolerance"};
     for (const auto& [key, value] : *t) {
       bool known = false;
       for (const char* k : kKeys) known = known || key.str() == k;
       if (!known)
         throw InputError(path, static_cast<int>(value.source().begin.line),
-                         "unknown key '" + std::string(key.str()) + "' in [[case]] (expected one of "
-                         "name, scene, replay, duration, fidelity, expected_volume_m3, rel_tolerance)");
+                         "unknown key '" + std::string(key.str()) +
+                             "' in [[case]] (expected one of "
+                             "name, scene, replay, duration, fidelity, expected_volume_m3, rel_tolerance)");
     }
     const auto str = [&](const char* key, bool required) -> std::string {
       const toml::node* v = t->get(key);
@@ -133,7 +149,8 @@ std::vector<RegressCase> parseRegressCases(const std::string& text, const std::s
     if (!c.fidelity.empty() && !presetNamed(c.fidelity))
       throw InputError(path, line,
                        "fidelity must be \"grid\", \"fast\", \"balanced\" (or \"hybrid\") or "
-                       "\"accurate\", got \"" + c.fidelity + "\"");
+                       "\"accurate\", got \"" +
+                           c.fidelity + "\"");
     c.duration = num("duration", -1.0, nullptr);
     c.relTolerance = num("rel_tolerance", 1e-9, nullptr);
     if (!(c.relTolerance >= 0.0)) throw InputError(path, line, "rel_tolerance must be >= 0");
@@ -148,7 +165,11 @@ std::vector<RegressCase> parseRegressCases(const std::string& text, const std::s
 int runRegress(const std::string& casesPath, const RegressOptions& options, std::ostream& out) {
   const std::vector<RegressCase> cases = loadRegressCases(casesPath);
   // Load every scene and replay first: bad input fails before anything runs or is written.
-  struct Prepared { SceneConfig scene; Replay replay; std::string replayName; };
+  struct Prepared {
+    SceneConfig scene;
+    Replay replay;
+    std::string replayName;
+  };
   std::vector<Prepared> prepared;
   for (const RegressCase& c : cases) {
     Prepared p{c.scene == "default" ? defaultScene() : loadScene(c.scene), Replay{}, {}};
@@ -157,8 +178,10 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
     if (!c.fidelity.empty()) applyPreset(p.scene, *presetNamed(c.fidelity), casesPath);
     p.scene = applyOverrides(p.scene, o);
     p.replayName = !c.replay.empty() ? c.replay : p.scene.replayPath;
-    if (!p.replayName.empty()) p.replay = Replay::load(p.replayName);
-    else if (c.scene == "default") p.replay = Replay::parse(builtinPushReplay(), "<builtin push>");
+    if (!p.replayName.empty())
+      p.replay = Replay::load(p.replayName);
+    else if (c.scene == "default")
+      p.replay = Replay::parse(builtinPushReplay(), "<builtin push>");
     prepared.push_back(std::move(p));
   }
 
@@ -168,8 +191,8 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
 
   std::vector<CaseResult> results(cases.size());
   char line[256];
-  std::snprintf(line, sizeof line, "%-24s %18s %18s %12s %10s  %s\n", "case", "expected_m3",
-                "actual_m3", "rel_diff", "wall_s", "result");
+  std::snprintf(line, sizeof line, "%-24s %18s %18s %12s %10s  %s\n", "case", "expected_m3", "actual_m3",
+                "rel_diff", "wall_s", "result");
   out << line;
   int failures = 0;
   for (std::size_t k = 0; k < cases.size(); ++k) {
@@ -178,7 +201,8 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
     o.progress = false;
     const auto t0 = std::chrono::steady_clock::now();
     try {
-      const nlohmann::json s = runScene(prepared[k].scene, prepared[k].replay, prepared[k].replayName, o, out);
+      const nlohmann::json s =
+          runScene(prepared[k].scene, prepared[k].replay, prepared[k].replayName, o, out);
       r.volume = s["final_terrain_volume_m3"].get<double>();
       const double e = cases[k].expectedVolume;
       r.relDiff = e != 0.0 ? std::fabs(r.volume - e) / std::fabs(e) : std::fabs(r.volume);
@@ -190,7 +214,10 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
     if (!r.pass) ++failures;
     std::snprintf(line, sizeof line, "%-24s %18.9f %18.9f %12.3e %10.2f  %s\n", cases[k].name.c_str(),
                   cases[k].expectedVolume, r.volume, r.relDiff, r.wallSeconds,
-                  !r.error.empty() ? "ERROR" : options.update ? "updated" : r.pass ? "pass" : "FAIL");
+                  !r.error.empty() ? "ERROR"
+                  : options.update ? "updated"
+                  : r.pass         ? "pass"
+                                   : "FAIL");
     out << line;
     if (!r.error.empty()) out << "  " << r.error << "\n";
   }
@@ -240,9 +267,11 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
         << results[k].wallSeconds << "\">";
       if (!results[k].pass) {
         std::ostringstream msg;
-        if (!results[k].error.empty()) msg << results[k].error;
-        else msg << "final volume " << results[k].volume << " m^3, expected " << cases[k].expectedVolume
-                 << " within " << cases[k].relTolerance << " relative (diff " << results[k].relDiff << ")";
+        if (!results[k].error.empty())
+          msg << results[k].error;
+        else
+          msg << "final volume " << results[k].volume << " m^3, expected " << cases[k].expectedVolume
+              << " within " << cases[k].relTolerance << " relative (diff " << results[k].relDiff << ")";
         x << "<failure message=\"" << xmlEscape(msg.str()) << "\"/>";
       }
       x << "</testcase>\n";

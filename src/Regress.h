@@ -26,8 +26,8 @@ std::vector<RegressCase> loadRegressCases(const std::string& path);
 std::vector<RegressCase> parseRegressCases(const std::string& text, const std::string& path);
 
 struct RegressOptions {
-  bool update = false;          ///< rewrite expected_volume_m3 with what the runs gave
-  std::string junitPath;        ///< empty: no JUnit XML
+  bool update = false;    ///< rewrite expected_volume_m3 with what the runs gave
+  std::string junitPath;  ///< empty: no JUnit XML
 };
 
 /// Runs every case, prints a table to out, returns the exit code (0 all pass, 4 some failed).

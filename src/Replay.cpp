@@ -13,9 +13,11 @@ namespace soilbox {
 namespace {
 
 bool parseKey(const std::string& word, Key& key) {
-  static const struct { const char* name; Key key; } kKeys[] = {
-      {"W", Key::W}, {"S", Key::S}, {"A", Key::A}, {"D", Key::D},
-      {"Q", Key::Q}, {"E", Key::E}, {"SPACE", Key::Space}};
+  static const struct {
+    const char* name;
+    Key key;
+  } kKeys[] = {{"W", Key::W}, {"S", Key::S}, {"A", Key::A},        {"D", Key::D},
+               {"Q", Key::Q}, {"E", Key::E}, {"SPACE", Key::Space}};
   for (const auto& k : kKeys)
     if (word == k.name) {
       key = k.key;
@@ -59,20 +61,53 @@ bool parseNumber(const std::string& word, double& value) {
 void apply(vehicle::OperatorInput& in, const KeyEvent& e) {
   vehicle::KeyState& s = in.keys;
   switch (e.input) {
-    case Input::Throttle: in.throttle = e.value; return;
-    case Input::Steer: in.steer = e.value; return;
-    case Input::Blade: in.bladeRate = e.value; in.holdDepth.reset(); return;
-    case Input::Hold: in.holdDepth = e.value; in.bladeRate.reset(); return;
-    case Input::None: break;
+    case Input::Throttle:
+      in.throttle = e.value;
+      return;
+    case Input::Steer:
+      in.steer = e.value;
+      return;
+    case Input::Blade:
+      in.bladeRate = e.value;
+      in.holdDepth.reset();
+      return;
+    case Input::Hold:
+      in.holdDepth = e.value;
+      in.bladeRate.reset();
+      return;
+    case Input::None:
+      break;
   }
   switch (e.key) {
-    case Key::W: s.forward = e.down; in.throttle.reset(); break;
-    case Key::S: s.backward = e.down; in.throttle.reset(); break;
-    case Key::A: s.left = e.down; in.steer.reset(); break;
-    case Key::D: s.right = e.down; in.steer.reset(); break;
-    case Key::Q: s.bladeUp = e.down; in.bladeRate.reset(); in.holdDepth.reset(); break;
-    case Key::E: s.bladeDown = e.down; in.bladeRate.reset(); in.holdDepth.reset(); break;
-    case Key::Space: s.brake = e.down; break;
+    case Key::W:
+      s.forward = e.down;
+      in.throttle.reset();
+      break;
+    case Key::S:
+      s.backward = e.down;
+      in.throttle.reset();
+      break;
+    case Key::A:
+      s.left = e.down;
+      in.steer.reset();
+      break;
+    case Key::D:
+      s.right = e.down;
+      in.steer.reset();
+      break;
+    case Key::Q:
+      s.bladeUp = e.down;
+      in.bladeRate.reset();
+      in.holdDepth.reset();
+      break;
+    case Key::E:
+      s.bladeDown = e.down;
+      in.bladeRate.reset();
+      in.holdDepth.reset();
+      break;
+    case Key::Space:
+      s.brake = e.down;
+      break;
   }
 }
 
@@ -84,8 +119,10 @@ Replay Replay::parse(const std::string& text, const std::string& file) {
   std::string normalised;
   normalised.reserve(text.size());
   for (std::size_t k = 0; k < text.size(); ++k) {
-    if (text[k] != '\r') normalised += text[k];
-    else if (k + 1 >= text.size() || text[k + 1] != '\n') normalised += '\n';
+    if (text[k] != '\r')
+      normalised += text[k];
+    else if (k + 1 >= text.size() || text[k + 1] != '\n')
+      normalised += '\n';
   }
   std::istringstream in(normalised);
   std::string raw;
@@ -99,8 +136,9 @@ Replay Replay::parse(const std::string& text, const std::string& file) {
     std::string timeWord, keyWord, stateWord, extra;
     if (!(line >> timeWord)) continue;  // blank or comment-only line
     if (!(line >> keyWord >> stateWord) || (line >> extra))
-      throw InputError(file, lineNo,
-                       "expected '<time_s> <KEY> <down|up>' or '<time_s> <INPUT> <value>', got '" + raw + "'");
+      throw InputError(
+          file, lineNo,
+          "expected '<time_s> <KEY> <down|up>' or '<time_s> <INPUT> <value>', got '" + raw + "'");
     KeyEvent e;
     e.line = lineNo;
     std::size_t used = 0;
@@ -113,20 +151,24 @@ Replay Replay::parse(const std::string& text, const std::string& file) {
       throw InputError(file, lineNo, "expected a finite time in seconds, got '" + timeWord + "'");
     if (e.time < 0.0) throw InputError(file, lineNo, "time must be >= 0, got " + timeWord);
     if (e.time < lastTime)
-      throw InputError(file, lineNo, "times must never decrease: " + timeWord + " s comes after " +
-                                         lastTimeWord + " s");
+      throw InputError(file, lineNo,
+                       "times must never decrease: " + timeWord + " s comes after " + lastTimeWord + " s");
     if (const InputSpec* spec = inputNamed(keyWord)) {
       e.input = spec->input;
       if (!parseNumber(stateWord, e.value) || e.value < spec->lo || e.value > spec->hi)
-        throw InputError(file, lineNo, std::string("expected ") + spec->what + " after " + spec->name +
-                                           ", got '" + stateWord + "'");
+        throw InputError(
+            file, lineNo,
+            std::string("expected ") + spec->what + " after " + spec->name + ", got '" + stateWord + "'");
     } else if (!parseKey(keyWord, e.key)) {
       throw InputError(file, lineNo,
                        "unknown key '" + keyWord +
                            "' (expected W, S, A, D, Q, E or SPACE, or THROTTLE, STEER, BLADE or HOLD)");
-    } else if (stateWord == "down") e.down = true;
-    else if (stateWord == "up") e.down = false;
-    else throw InputError(file, lineNo, "expected 'down' or 'up', got '" + stateWord + "'");
+    } else if (stateWord == "down")
+      e.down = true;
+    else if (stateWord == "up")
+      e.down = false;
+    else
+      throw InputError(file, lineNo, "expected 'down' or 'up', got '" + stateWord + "'");
     lastTime = e.time;
     lastTimeWord = timeWord;
     events.push_back(e);

@@ -20,8 +20,8 @@ struct KeyEvent {
   Key key = Key::W;   ///< the key, when input is None
   bool down = true;
   Input input = Input::None;
-  double value = 0.0; ///< -, the input's value ([-1, 1]; m for Hold)
-  int line = 0;       ///< line in the source file
+  double value = 0.0;  ///< -, the input's value ([-1, 1]; m for Hold)
+  int line = 0;        ///< line in the source file
 };
 
 class Replay {

@@ -3,21 +3,21 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <exception>
+#include <filesystem>
 #include <memory>
 #include <optional>
 #include <ostream>
 
 #include "src/Checkpoint.h"
 #include "src/InputError.h"
-#include "src/Outputs.h"
 #include "src/MemoryEstimate.h"
 #include "src/OutputFile.h"
+#include "src/Outputs.h"
 #include "src/Simulation.h"
+#include "src/StopSignal.h"
 #include "src/SurfaceFile.h"
 #include "src/VtkSeries.h"
-#include "src/StopSignal.h"
 #include "src/Watchdog.h"
 #include "src/render/Camera.h"
 #include "src/render/FrameWriter.h"
@@ -71,8 +71,8 @@ class Cadence {
 // steps.
 class FrameSink {
  public:
-  FrameSink(const SceneConfig& scene, const std::string& dir, VideoPipe* video, int threads,
-            bool readout, bool antialias, const soil::HeightGrid& initialGrid)
+  FrameSink(const SceneConfig& scene, const std::string& dir, VideoPipe* video, int threads, bool readout,
+            bool antialias, const soil::HeightGrid& initialGrid)
       : dir_(dir),
         writer_(scene.output.width, scene.output.height, threads, video),
         camera_(scene.camera),
@@ -140,10 +140,14 @@ class FrameSink {
  private:
   static CameraPreset preset(CameraMode m) {
     switch (m) {
-      case CameraMode::Side: return CameraPreset::Side;
-      case CameraMode::Blade: return CameraPreset::Blade;
-      case CameraMode::Top: return CameraPreset::Top;
-      default: return CameraPreset::Follow;
+      case CameraMode::Side:
+        return CameraPreset::Side;
+      case CameraMode::Blade:
+        return CameraPreset::Blade;
+      case CameraMode::Top:
+        return CameraPreset::Top;
+      default:
+        return CameraPreset::Follow;
     }
   }
 
@@ -181,9 +185,9 @@ class FrameSink {
     if (const vehicle::Dozer* dozer = sim.dozer()) {
       const vehicle::DozerTelemetry d = dozer->telemetry();
       const Eigen::Vector3d& f = sim.lastStep().bladeLoad.force;
-      n += std::snprintf(text + n, sizeof text - n,
-                         "\nspeed %5.2f m/s\nslip L %4.2f  R %4.2f\nblade %6.1f kN", d.forwardSpeed,
-                         d.tracks[0].slip, d.tracks[1].slip, 1e-3 * std::hypot(f.x(), f.y()));
+      n +=
+          std::snprintf(text + n, sizeof text - n, "\nspeed %5.2f m/s\nslip L %4.2f  R %4.2f\nblade %6.1f kN",
+                        d.forwardSpeed, d.tracks[0].slip, d.tracks[1].slip, 1e-3 * std::hypot(f.x(), f.y()));
     }
     if (const soil::DemWorld* dem = sim.dem())
       std::snprintf(text + n, sizeof text - n, "\nparticles %d", static_cast<int>(dem->particleCount()));
@@ -205,7 +209,10 @@ class FrameSink {
 class ParticleSink {
  public:
   ParticleSink(const std::string& dir, double fps, double settleSpeed)
-      : dir_(dir), cadence_(fps), settleSpeed_(settleSpeed), index_((fs::path(dir) / "particles.pvd").string()) {}
+      : dir_(dir),
+        cadence_(fps),
+        settleSpeed_(settleSpeed),
+        index_((fs::path(dir) / "particles.pvd").string()) {}
   bool due(double t) const { return cadence_.due(t); }
   void skipTo(double t) { cadence_.skipTo(t); }
   void write(const Simulation& sim) {
@@ -278,9 +285,10 @@ std::string progressLine(const Simulation& sim, double duration, long totalSteps
   const double done = totalSteps > 0 ? static_cast<double>(sim.steps()) / totalSteps : 1.0;
   const double eta = done > 0.0 ? wallSeconds * (1.0 - done) / done : 0.0;
   char buf[256];
-  int n = std::snprintf(buf, sizeof buf, "soilbox: t %.1f / %.1f s (%.0f%%), elapsed %s, ETA %s, %.2fx real time",
-                        sim.time(), duration, 100.0 * done, wallClock(wallSeconds).c_str(), wallClock(eta).c_str(),
-                        wallSeconds > 0.0 ? sim.time() / wallSeconds : 0.0);
+  int n =
+      std::snprintf(buf, sizeof buf, "soilbox: t %.1f / %.1f s (%.0f%%), elapsed %s, ETA %s, %.2fx real time",
+                    sim.time(), duration, 100.0 * done, wallClock(wallSeconds).c_str(),
+                    wallClock(eta).c_str(), wallSeconds > 0.0 ? sim.time() / wallSeconds : 0.0);
   if (verbose) {
     const Eigen::Vector3d& f = sim.lastStep().bladeLoad.force;
     n += std::snprintf(buf + n, sizeof buf - n, ", blade %.1f kN, particles %d, mass drift %.1e",
@@ -318,8 +326,8 @@ double runDuration(const SceneConfig& scene, const Replay& replay) {
   return replay.endTime() + kReplaySettle;
 }
 
-nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
-                        const std::string& replayName, const RunOptions& options, std::ostream& log) {
+nlohmann::json runScene(const SceneConfig& scene, const Replay& replay, const std::string& replayName,
+                        const RunOptions& options, std::ostream& log) {
   using Clock = std::chrono::steady_clock;
   if (options.threads < 1 || options.threads > RunOptions::kMaxThreads)
     throw InputError("--threads", 0,
@@ -346,7 +354,8 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
   long checkpointStep = -1;
   std::unique_ptr<OutputFile> checkpointFile;  // its location is checked now, like every output's
   if (options.checkpointAt) {
-    if (!std::isfinite(*options.checkpointAt) || *options.checkpointAt < sim.time() || *options.checkpointAt > duration)
+    if (!std::isfinite(*options.checkpointAt) || *options.checkpointAt < sim.time() ||
+        *options.checkpointAt > duration)
       throw InputError("--checkpoint-at", 0,
                        "expected a time in seconds between the run's start and its end (" +
                            std::to_string(duration) + " s)");
@@ -363,7 +372,8 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
       terrainSidecar = std::make_unique<OutputFile>(options.terrainOutPath + ".json", true);
   }
   std::unique_ptr<MetricsWriter> metrics;
-  if (!options.metricsPath.empty()) metrics = std::make_unique<MetricsWriter>(options.metricsPath, scene.tools);
+  if (!options.metricsPath.empty())
+    metrics = std::make_unique<MetricsWriter>(options.metricsPath, scene.tools);
   std::unique_ptr<VideoPipe> video;
   if (!options.videoPath.empty()) {
     if (!VideoPipe::supportedPath(options.videoPath))
@@ -374,8 +384,8 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
                        "ffmpeg was not found on PATH; install it (Debian: apt-get install ffmpeg) or "
                        "leave out --video");
     prepareParent(options.videoPath);
-    video = std::make_unique<VideoPipe>(ffmpeg, options.videoPath, scene.output.width,
-                                        scene.output.height, scene.output.fps);
+    video = std::make_unique<VideoPipe>(ffmpeg, options.videoPath, scene.output.width, scene.output.height,
+                                        scene.output.fps);
   }
   std::unique_ptr<FrameSink> frames;
   if (drawsFrames) {
@@ -392,7 +402,8 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
   std::unique_ptr<TerrainSeriesSink> terrainSeries;
   if (!options.terrainSeriesDir.empty()) {
     OutputFile::prepareFolder(options.terrainSeriesDir);
-    terrainSeries = std::make_unique<TerrainSeriesSink>(options.terrainSeriesDir, scene.output.fps, initialGrid);
+    terrainSeries =
+        std::make_unique<TerrainSeriesSink>(options.terrainSeriesDir, scene.output.fps, initialGrid);
   }
   // A frame writer's error is a failed write of the frames (the folder, or the video).
   const std::string framesName = !options.framesDir.empty() ? options.framesDir : options.videoPath;
@@ -480,8 +491,7 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
     if (failure) {
       try {
         what();
-      } catch (const std::exception&) {
-      }
+      } catch (const std::exception&) {}
       return;
     }
     try {
@@ -491,11 +501,20 @@ nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
       failure = std::current_exception();
     }
   };
-  if (failure) close([&] { if (frames) frames->finish(); });
+  if (failure)
+    close([&] {
+      if (frames) frames->finish();
+    });
   close([&] { frames.reset(); });
-  close([&] { if (video) video->close(); });
-  close([&] { if (metrics) metrics->commit(); });
-  close([&] { if (particles) particles->writeFinal(sim); });
+  close([&] {
+    if (video) video->close();
+  });
+  close([&] {
+    if (metrics) metrics->commit();
+  });
+  close([&] {
+    if (particles) particles->writeFinal(sim);
+  });
   close([&] {
     if (!terrainFile) return;
     if (terrainSidecar) {

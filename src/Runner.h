@@ -16,27 +16,28 @@
 namespace soilbox {
 
 struct RunOptions {
-  std::optional<double> duration;     ///< s, overrides the scene's simulation.duration
-  std::string framesDir;              ///< empty: no frames
-  std::optional<double> fps;          ///< frames per simulated second, overrides the scene
-  std::optional<int> width, height;   ///< px, override the scene
-  std::string metricsPath;            ///< empty: no metrics CSV
-  std::string summaryPath;            ///< empty: no summary JSON
-  std::string terrainOutPath;         ///< empty: no ESRI ASCII grid
-  std::string particlesOutDir;        ///< empty: no particle snapshots (legacy VTK and .vtp + .pvd at the frame rate)
-  std::string terrainSeriesDir;       ///< empty: no height-field series (.vti + .pvd at the frame rate)
-  std::string videoPath;              ///< empty: no video (.mp4 or .gif through ffmpeg)
-  std::optional<CameraMode> camera;   ///< overrides the scene's camera mode (--camera)
-  bool readout = false;               ///< time, speed, slip, blade force, particles on each frame
-  bool antialias = true;              ///< 4x multisampling (--no-aa: about half the render cost)
-  bool progress = true;               ///< progress lines on the log stream
+  std::optional<double> duration;    ///< s, overrides the scene's simulation.duration
+  std::string framesDir;             ///< empty: no frames
+  std::optional<double> fps;         ///< frames per simulated second, overrides the scene
+  std::optional<int> width, height;  ///< px, override the scene
+  std::string metricsPath;           ///< empty: no metrics CSV
+  std::string summaryPath;           ///< empty: no summary JSON
+  std::string terrainOutPath;        ///< empty: no ESRI ASCII grid
+  std::string
+      particlesOutDir;  ///< empty: no particle snapshots (legacy VTK and .vtp + .pvd at the frame rate)
+  std::string terrainSeriesDir;      ///< empty: no height-field series (.vti + .pvd at the frame rate)
+  std::string videoPath;             ///< empty: no video (.mp4 or .gif through ffmpeg)
+  std::optional<CameraMode> camera;  ///< overrides the scene's camera mode (--camera)
+  bool readout = false;              ///< time, speed, slip, blade force, particles on each frame
+  bool antialias = true;             ///< 4x multisampling (--no-aa: about half the render cost)
+  bool progress = true;              ///< progress lines on the log stream
   /// s, write the whole state to checkpointPath once the simulated time reaches this (the run goes on)
   std::optional<double> checkpointAt;
   std::string checkpointPath;
   /// Start from this checkpoint (written by the same build, scene, replay and options) instead of
   /// the scene's initial state; outputs cover the time from the checkpoint on.
   std::string resumePath;
-  bool verbose = false;               ///< progress lines add blade force, particles, mass drift, speed
+  bool verbose = false;  ///< progress lines add blade force, particles, mass drift, speed
   /// Threads the run may use, >= 1: 1 runs everything on the calling thread; more draw and write
   /// frames beside the simulation (src/render/FrameWriter.h). Outputs do not depend on it.
   int threads = 1;
@@ -66,7 +67,7 @@ SceneConfig applyOverrides(SceneConfig scene, const RunOptions& options);
 
 /// Runs `scene` (overrides already applied) with `replay` and returns the summary JSON.
 /// replayName is what the summary records as the replay's source.
-nlohmann::json runScene(const SceneConfig& scene, const Replay& replay,
-                        const std::string& replayName, const RunOptions& options, std::ostream& log);
+nlohmann::json runScene(const SceneConfig& scene, const Replay& replay, const std::string& replayName,
+                        const RunOptions& options, std::ostream& log);
 
 }  // namespace soilbox

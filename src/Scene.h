@@ -3,8 +3,8 @@
 // command line. See docs/scene-format.md for every key, its unit and its default.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-#include <optional>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,14 +22,14 @@ enum class SurfaceKind { Flat, Sloped, Heightmap, Bank, File };
 enum class CameraMode { Follow, Side, Blade, Top, Fixed };  ///< docs/cli.md, --camera
 
 struct SimulationSettings {
-  double step = 1.0 / 60.0;           ///< s, fixed step h
+  double step = 1.0 / 60.0;                ///< s, fixed step h
   double maxVehicleSubstep = 1.0 / 240.0;  ///< s, upper bound of the vehicle substep h_v
   /// s, simulated time when the command line gives none; unless the scene sets it (or
   /// --duration does), a run lasts as long as its replay plus kReplaySettle (runDuration()).
   double duration = 20.0;
-  bool durationSet = false;           ///< the scene or --duration set duration
+  bool durationSet = false;  ///< the scene or --duration set duration
   Fidelity fidelity = Fidelity::Grid;
-  Preset preset = Preset::Grid;       ///< the preset the knobs the scene leaves out come from
+  Preset preset = Preset::Grid;  ///< the preset the knobs the scene leaves out come from
 };
 
 /// Which of the preset's knobs the scene set itself: a preset applied later (--fidelity) keeps them.
@@ -42,39 +42,40 @@ struct SceneKnobs {
 };
 
 struct TerrainSettings {
-  double sizeX = 40.0;                ///< m, extent along x
-  double sizeY = 20.0;                ///< m, extent along y
-  double cellSize = 0.1;              ///< m, dx
-  double originX = -10.0;             ///< m, x of the lower corner
-  double originY = -10.0;             ///< m, y of the lower corner
+  double sizeX = 40.0;     ///< m, extent along x
+  double sizeY = 20.0;     ///< m, extent along y
+  double cellSize = 0.1;   ///< m, dx
+  double originX = -10.0;  ///< m, x of the lower corner
+  double originY = -10.0;  ///< m, y of the lower corner
   SurfaceKind surface = SurfaceKind::Flat;
-  double baseHeight = 0.0;            ///< m, surface height at the origin (flat and sloped)
-  double slopeXDeg = 0.0;             ///< deg, sloped surface: rise along +x
-  double slopeYDeg = 0.0;             ///< deg, sloped surface: rise along +y
-  std::string heightmapPath;          ///< heightmap surface: 8- or 16-bit grey PNG, resolved against the scene file
-  double heightmapMin = 0.0;          ///< m, height of a black pixel
-  double heightmapMax = 2.0;          ///< m, height of a white pixel
-  std::string surfaceFilePath;        ///< file surface: ESRI ASCII grid or PNG16 + sidecar (src/SurfaceFile.h), resolved against the scene file
-  double bankX = 6.0;                 ///< m, bank surface: x of the bank's toe (flat at base_height before it)
-  double bankHeight = 1.5;            ///< m, bank surface: rise from the toe to the plateau on top
-  double bankAngleDeg = 30.0;         ///< deg, bank surface: face angle, below the repose angle so it stands
-  double soilDepth = 2.0;             ///< m, bedrock lies this far below the initial surface
-  double density = 1800.0;            ///< kg/m^3, initial bulk density of every column
+  double baseHeight = 0.0;    ///< m, surface height at the origin (flat and sloped)
+  double slopeXDeg = 0.0;     ///< deg, sloped surface: rise along +x
+  double slopeYDeg = 0.0;     ///< deg, sloped surface: rise along +y
+  std::string heightmapPath;  ///< heightmap surface: 8- or 16-bit grey PNG, resolved against the scene file
+  double heightmapMin = 0.0;  ///< m, height of a black pixel
+  double heightmapMax = 2.0;  ///< m, height of a white pixel
+  std::string
+      surfaceFilePath;  ///< file surface: ESRI ASCII grid or PNG16 + sidecar (src/SurfaceFile.h), resolved against the scene file
+  double bankX = 6.0;          ///< m, bank surface: x of the bank's toe (flat at base_height before it)
+  double bankHeight = 1.5;     ///< m, bank surface: rise from the toe to the plateau on top
+  double bankAngleDeg = 30.0;  ///< deg, bank surface: face angle, below the repose angle so it stands
+  double soilDepth = 2.0;      ///< m, bedrock lies this far below the initial surface
+  double density = 1800.0;     ///< kg/m^3, initial bulk density of every column
 };
 
 struct CameraSettings {
-  CameraMode mode = CameraMode::Follow;  ///< follow, side, blade and top move with the dozer
+  CameraMode mode = CameraMode::Follow;        ///< follow, side, blade and top move with the dozer
   Eigen::Vector3d position{-8.0, -12.0, 8.0};  ///< m, fixed camera position
   Eigen::Vector3d target{4.0, 0.0, 0.0};       ///< m, fixed camera target
-  double followDistance = 10.0;       ///< m, follow camera: horizontal distance from its look-at point
-  double followHeight = 4.5;          ///< m, follow camera: height above its look-at point
-  double fovDeg = 50.0;               ///< deg, vertical field of view
+  double followDistance = 10.0;  ///< m, follow camera: horizontal distance from its look-at point
+  double followHeight = 4.5;     ///< m, follow camera: height above its look-at point
+  double fovDeg = 50.0;          ///< deg, vertical field of view
 };
 
 struct OutputSettings {
-  int width = 1280;                   ///< px
-  int height = 720;                   ///< px
-  double fps = 30.0;                  ///< frames per simulated second
+  int width = 1280;   ///< px
+  int height = 720;   ///< px
+  double fps = 30.0;  ///< frames per simulated second
 };
 
 /// An initial block of particles (particle scenes): a region filled by a packing.
@@ -82,18 +83,18 @@ struct ParticleBlock {
   enum class Packing { Hcp, Cubic, Random };
   soil::BlockRegion region;
   Packing packing = Packing::Hcp;
-  double jitter = 0.05;               ///< -, lattice packings: site jitter as a share of the radius
-  std::uint64_t seed = 1;             ///< random packing and jitter seed
-  int line = 0;                       ///< line of the block's table in the scene, for messages
+  double jitter = 0.05;    ///< -, lattice packings: site jitter as a share of the radius
+  std::uint64_t seed = 1;  ///< random packing and jitter seed
+  int line = 0;            ///< line of the block's table in the scene, for messages
 };
 
 /// A bed of particles read from a file ([[particles.file]]: CSV x,y,z,r or a legacy VTK Soilbox
 /// wrote), moved by an offset.
 struct ParticleFile {
-  std::string path;                                   ///< resolved against the scene file
-  Eigen::Vector3d offset = Eigen::Vector3d::Zero();   ///< m, added to every centre
-  std::vector<Eigen::Vector3d> centres;               ///< m, as read (offset applied)
-  std::vector<double> radii;                          ///< m
+  std::string path;                                  ///< resolved against the scene file
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();  ///< m, added to every centre
+  std::vector<Eigen::Vector3d> centres;              ///< m, as read (offset applied)
+  std::vector<double> radii;                         ///< m
   int line = 0;
 };
 
@@ -101,7 +102,7 @@ struct ParticleFile {
 /// and the initial blocks and walls of particle scenes.
 struct ParticleSettings {
   soil::DemSettings dem;
-  soil::HybridSettings hybrid;        ///< its particleRadius is the radius of every particle
+  soil::HybridSettings hybrid;  ///< its particleRadius is the radius of every particle
   std::vector<ParticleBlock> blocks;
   std::vector<ParticleFile> files;
   std::vector<soil::Wall> walls;
@@ -114,16 +115,17 @@ struct ParticleSettings {
 /// One box of a scene tool, in the tool's frame (x the push direction, y along the cutting edge, z
 /// up the face; the box's cutting edge is its lower front edge, as soil/detail/Tool.h describes).
 struct SceneToolBox {
-  Eigen::Vector3d center = Eigen::Vector3d::Zero();           ///< m, in the tool's frame
-  Eigen::Vector3d size = Eigen::Vector3d(0.05, 2.0, 1.2);     ///< m, full extents along the box's axes
-  double pitchDeg = 0.0;  ///< deg, the box's own pitch about the tool's y axis (a fan of boxes: a curved blade)
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();        ///< m, in the tool's frame
+  Eigen::Vector3d size = Eigen::Vector3d(0.05, 2.0, 1.2);  ///< m, full extents along the box's axes
+  double pitchDeg =
+      0.0;  ///< deg, the box's own pitch about the tool's y axis (a fan of boxes: a curved blade)
   int line = 0;
 };
 
 /// Where a scene tool is at a time; between keyframes position and pitch are linear in time.
 struct ToolKeyframe {
-  double time = 0.0;                                    ///< s
-  Eigen::Vector3d position = Eigen::Vector3d::Zero();   ///< m, world, of the tool frame's origin
+  double time = 0.0;                                   ///< s
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< m, world, of the tool frame's origin
   double pitchDeg = 0.0;  ///< deg, about the tool's y axis; positive turns the face (+x) downwards
 };
 
@@ -140,8 +142,8 @@ struct SceneTool {
 
 /// A scene tool's pose and motion at a time.
 struct SceneToolState {
-  Eigen::Isometry3d frame = Eigen::Isometry3d::Identity();  ///< the tool frame in the world
-  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();       ///< m/s, of the frame's origin
+  Eigen::Isometry3d frame = Eigen::Isometry3d::Identity();    ///< the tool frame in the world
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();         ///< m/s, of the frame's origin
   Eigen::Vector3d angularVelocity = Eigen::Vector3d::Zero();  ///< rad/s, world
   double travel = 0.0;  ///< m, path length of the origin since the first keyframe
 };
@@ -151,7 +153,7 @@ struct SceneToolState {
 SceneToolState sceneToolState(const SceneTool& tool, double t);
 
 struct SceneConfig {
-  std::string sourcePath;             ///< scene file, or "<default>" for the built-in scene
+  std::string sourcePath;  ///< scene file, or "<default>" for the built-in scene
   std::string name = "default";
   SimulationSettings sim;
   SceneKnobs sceneKnobs;
@@ -159,8 +161,8 @@ struct SceneConfig {
   soil::SoilSettings soil;
   ParticleSettings particles;
   std::optional<vehicle::DozerSettings> dozer = vehicle::DozerSettings{};  ///< none: no vehicle
-  std::vector<SceneTool> tools;       ///< the scene's own kinematic tools ([[tools]])
-  std::string replayPath;             ///< replay named by the scene, resolved against it; may be empty
+  std::vector<SceneTool> tools;  ///< the scene's own kinematic tools ([[tools]])
+  std::string replayPath;        ///< replay named by the scene, resolved against it; may be empty
   CameraSettings camera;
   OutputSettings output;
 };

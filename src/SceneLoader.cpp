@@ -50,16 +50,26 @@ Range interval(double lo, bool loOpen, double hi, bool hiOpen, const char* unit)
 
 std::string typeName(const toml::node& n) {
   switch (n.type()) {
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a float";
-    case toml::node_type::boolean: return "a boolean";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::table: return "a table";
-    case toml::node_type::date: return "a date";
-    case toml::node_type::time: return "a time";
-    case toml::node_type::date_time: return "a date-time";
-    case toml::node_type::none: break;
+    case toml::node_type::string:
+      return "a string";
+    case toml::node_type::integer:
+      return "an integer";
+    case toml::node_type::floating_point:
+      return "a float";
+    case toml::node_type::boolean:
+      return "a boolean";
+    case toml::node_type::array:
+      return "an array";
+    case toml::node_type::table:
+      return "a table";
+    case toml::node_type::date:
+      return "a date";
+    case toml::node_type::time:
+      return "a time";
+    case toml::node_type::date_time:
+      return "a date-time";
+    case toml::node_type::none:
+      break;
   }
   return "nothing";
 }
@@ -128,9 +138,12 @@ class TableReader {
     const toml::node* n = find(key);
     if (!n) return;
     double v = 0.0;
-    if (const auto* i = n->as_integer()) v = static_cast<double>(i->get());
-    else if (const auto* f = n->as_floating_point()) v = f->get();
-    else failKey(key, "expected " + range.describe() + ", got " + typeName(*n));
+    if (const auto* i = n->as_integer())
+      v = static_cast<double>(i->get());
+    else if (const auto* f = n->as_floating_point())
+      v = f->get();
+    else
+      failKey(key, "expected " + range.describe() + ", got " + typeName(*n));
     if (!range.contains(v)) failKey(key, "expected " + range.describe() + ", got " + fmt(v));
     out = v;
   }
@@ -142,11 +155,12 @@ class TableReader {
   void integer(const char* key, int& out, int lo, int hi, const char* unit) {
     const toml::node* n = find(key);
     if (!n) return;
-    const std::string expected = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                                 "] (" + unit + ")";
+    const std::string expected =
+        "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "] (" + unit + ")";
     const auto* i = n->as_integer();
     if (!i) failKey(key, "expected " + expected + ", got " + typeName(*n));
-    if (i->get() < lo || i->get() > hi) failKey(key, "expected " + expected + ", got " + std::to_string(i->get()));
+    if (i->get() < lo || i->get() > hi)
+      failKey(key, "expected " + expected + ", got " + std::to_string(i->get()));
     out = static_cast<int>(i->get());
   }
 
@@ -171,7 +185,8 @@ class TableReader {
   template <class E>
   void choice(const char* key, E& out, std::initializer_list<std::pair<const char*, E>> options) {
     std::string expected = "one of";
-    for (const auto& o : options) expected += std::string(expected.size() > 6 ? ", \"" : " \"") + o.first + "\"";
+    for (const auto& o : options)
+      expected += std::string(expected.size() > 6 ? ", \"" : " \"") + o.first + "\"";
     const toml::node* n = find(key);
     if (!n) return;
     const auto* s = n->as_string();
@@ -188,8 +203,9 @@ class TableReader {
   void vector3(const char* key, Eigen::Vector3d& out, const Range& range, bool optionalZ = false) {
     const toml::node* n = find(key);
     if (!n) return;
-    const std::string expected = std::string(optionalZ ? "an array [x, y] or [x, y, z]" : "an array [x, y, z]") +
-                                 ", each element " + range.describe();
+    const std::string expected =
+        std::string(optionalZ ? "an array [x, y] or [x, y, z]" : "an array [x, y, z]") + ", each element " +
+        range.describe();
     const auto* a = n->as_array();
     if (!a) failKey(key, "expected " + expected + ", got " + typeName(*n));
     if (a->size() != 3 && !(optionalZ && a->size() == 2))
@@ -198,13 +214,16 @@ class TableReader {
     for (std::size_t k = 0; k < a->size(); ++k) {
       const toml::node& e = *a->get(k);
       double x = 0.0;
-      if (const auto* i = e.as_integer()) x = static_cast<double>(i->get());
-      else if (const auto* f = e.as_floating_point()) x = f->get();
-      else fail(sourceLine(e.source()), name(key) + ": expected " + expected + ", element " +
-                                                 std::to_string(k + 1) + " is " + typeName(e));
-      if (!range.contains(x))
+      if (const auto* i = e.as_integer())
+        x = static_cast<double>(i->get());
+      else if (const auto* f = e.as_floating_point())
+        x = f->get();
+      else
         fail(sourceLine(e.source()), name(key) + ": expected " + expected + ", element " +
-                                              std::to_string(k + 1) + " is " + fmt(x));
+                                         std::to_string(k + 1) + " is " + typeName(e));
+      if (!range.contains(x))
+        fail(sourceLine(e.source()),
+             name(key) + ": expected " + expected + ", element " + std::to_string(k + 1) + " is " + fmt(x));
       v[static_cast<int>(k)] = x;
     }
     out = v;
@@ -227,8 +246,7 @@ class TableReader {
     std::vector<TableReader> out;
     if (!n) return out;
     const toml::array* a = n->as_array();
-    if (!a || !a->is_array_of_tables())
-      failKey(key, "expected tables [[" + path + "]], got " + typeName(*n));
+    if (!a || !a->is_array_of_tables()) failKey(key, "expected tables [[" + path + "]], got " + typeName(*n));
     for (const toml::node& e : *a) out.emplace_back(ctx_, e.as_table(), path, sourceLine(e.source()));
     return out;
   }
@@ -285,16 +303,19 @@ class TableReader {
 std::string resolvePath(const std::string& sourceName, const std::string& value) {
   const fs::path p(value);
   if (p.is_absolute()) return p.lexically_normal().string();
-  const fs::path base = sourceName == kBuiltinSceneName ? fs::path(kBuiltinSceneDir)
-                                                        : fs::path(sourceName).parent_path();
+  const fs::path base =
+      sourceName == kBuiltinSceneName ? fs::path(kBuiltinSceneDir) : fs::path(sourceName).parent_path();
   return (base / p).lexically_normal().string();
 }
 
 void readSimulation(TableReader& r, SimulationSettings& s) {
   // The preset first: the knobs the scene leaves out come from it.
-  r.choice("fidelity", s.preset, {{"grid", Preset::Grid}, {"fast", Preset::Fast},
-                                  {"balanced", Preset::Balanced}, {"accurate", Preset::Accurate},
-                                  {"hybrid", Preset::Balanced}});
+  r.choice("fidelity", s.preset,
+           {{"grid", Preset::Grid},
+            {"fast", Preset::Fast},
+            {"balanced", Preset::Balanced},
+            {"accurate", Preset::Accurate},
+            {"hybrid", Preset::Balanced}});
   const PresetKnobs k = presetKnobs(s.preset);
   s.fidelity = k.fidelity;
   s.step = k.step;
@@ -317,12 +338,13 @@ std::string gridSizeProblem(const TerrainSettings& t) {
   const double cells = nx * ny;
   if (cells > static_cast<double>(kMaxGridCells)) {
     const double gib = cells * kGridBytesPerCell / (1024.0 * 1024.0 * 1024.0);
-    const double limitGib = static_cast<double>(kMaxGridCells) * kGridBytesPerCell / (1024.0 * 1024.0 * 1024.0);
+    const double limitGib =
+        static_cast<double>(kMaxGridCells) * kGridBytesPerCell / (1024.0 * 1024.0 * 1024.0);
     return "a terrain of " + fmt(t.sizeX) + " x " + fmt(t.sizeY) + " m at cell_size " + fmt(t.cellSize) +
            " m is a grid of " + fmt(nx) + " x " + fmt(ny) + " = " + fmt(cells) + " cells, about " +
            fmt(std::ceil(gib)) + " GiB at " + std::to_string(kGridBytesPerCell) +
-           " bytes per cell; expected at most " + std::to_string(kMaxGridCells) + " cells (" +
-           fmt(limitGib) + " GiB): use a larger cell_size or a smaller terrain";
+           " bytes per cell; expected at most " + std::to_string(kMaxGridCells) + " cells (" + fmt(limitGib) +
+           " GiB): use a larger cell_size or a smaller terrain";
   }
   return {};
 }
@@ -342,9 +364,12 @@ void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceNa
   r.number("cell_size", t.cellSize, positive("m"));
   r.number("origin_x", t.originX, finite("m"));
   r.number("origin_y", t.originY, finite("m"));
-  r.choice("surface", t.surface, {{"flat", SurfaceKind::Flat}, {"sloped", SurfaceKind::Sloped},
-                                  {"heightmap", SurfaceKind::Heightmap}, {"bank", SurfaceKind::Bank},
-                                  {"file", SurfaceKind::File}});
+  r.choice("surface", t.surface,
+           {{"flat", SurfaceKind::Flat},
+            {"sloped", SurfaceKind::Sloped},
+            {"heightmap", SurfaceKind::Heightmap},
+            {"bank", SurfaceKind::Bank},
+            {"file", SurfaceKind::File}});
   r.number("base_height", t.baseHeight, finite("m"));
   r.number("slope_x_deg", t.slopeXDeg, interval(-85.0, true, 85.0, true, "deg"));
   r.number("slope_y_deg", t.slopeYDeg, interval(-85.0, true, 85.0, true, "deg"));
@@ -369,20 +394,23 @@ void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceNa
                                  std::fabs(t.originY + t.sizeY)});
   const double maxReach = t.cellSize * kCoordinateCells;
   if (!(reach <= maxReach))
-    r.failKey(r.has("origin_x") ? "origin_x" : r.has("origin_y") ? "origin_y" : "size_x",
+    r.failKey(r.has("origin_x")   ? "origin_x"
+              : r.has("origin_y") ? "origin_y"
+                                  : "size_x",
               "the terrain reaches " + fmt(reach) + " m from the origin, where a double resolves only " +
                   fmt(reach * std::ldexp(1.0, -52)) + " m; expected coordinates within +-" + fmt(maxReach) +
                   " m at cell_size " + fmt(t.cellSize) + " m (a millionth of a cell resolved)");
   if (!(t.heightmapMax > t.heightmapMin))
     r.failKey(r.has("heightmap_max") ? "heightmap_max" : "heightmap_min",
-              "expected heightmap_max > heightmap_min, got " + fmt(t.heightmapMax) + " <= " +
-                  fmt(t.heightmapMin) + " m");
+              "expected heightmap_max > heightmap_min, got " + fmt(t.heightmapMax) +
+                  " <= " + fmt(t.heightmapMin) + " m");
   if (hasHeightmap) t.heightmapPath = resolvePath(sourceName, heightmap);
   if (hasSurfaceFile) t.surfaceFilePath = resolvePath(sourceName, surfaceFile);
   if (t.surface == SurfaceKind::File) {
     if (!hasSurfaceFile)
-      r.failKey("surface", "surface = \"file\" expects a 'surface_file' key in [terrain] naming an ESRI "
-                           "ASCII grid (.asc) or a PNG16 (.png with its .png.json sidecar)");
+      r.failKey("surface",
+                "surface = \"file\" expects a 'surface_file' key in [terrain] naming an ESRI "
+                "ASCII grid (.asc) or a PNG16 (.png with its .png.json sidecar)");
     try {
       loadSurfaceFile(t.surfaceFilePath, gridSpec(t));  // the file's grid must be the scene's
     } catch (const InputError& e) {
@@ -392,12 +420,14 @@ void readTerrain(TableReader& r, TerrainSettings& t, const std::string& sourceNa
   }
   if (t.surface != SurfaceKind::Heightmap) return;
   if (!hasHeightmap)
-    r.failKey("surface", "surface = \"heightmap\" expects a 'heightmap' key in [terrain] naming an 8- "
-                         "or 16-bit grey PNG");
+    r.failKey("surface",
+              "surface = \"heightmap\" expects a 'heightmap' key in [terrain] naming an 8- "
+              "or 16-bit grey PNG");
   std::error_code ec;
   if (!fs::is_regular_file(t.heightmapPath, ec))
-    r.failKey("heightmap", "file '" + t.heightmapPath + "' not found (expected an 8- or 16-bit grey "
-                           "PNG; relative paths are resolved against the scene file's folder)");
+    r.failKey("heightmap", "file '" + t.heightmapPath +
+                               "' not found (expected an 8- or 16-bit grey "
+                               "PNG; relative paths are resolved against the scene file's folder)");
   try {
     probeHeightmapFile(t.heightmapPath);
   } catch (const InputError& e) {
@@ -455,16 +485,17 @@ void readSoil(TableReader& r, soil::SoilSettings& s) {
 void readBlock(TableReader& r, ParticleBlock& b) {
   b.line = r.line();
   soil::BlockRegion& g = b.region;
-  r.choice("shape", g.shape, {{"box", soil::BlockRegion::Shape::Box},
-                              {"cylinder", soil::BlockRegion::Shape::Cylinder}});
+  r.choice("shape", g.shape,
+           {{"box", soil::BlockRegion::Shape::Box}, {"cylinder", soil::BlockRegion::Shape::Cylinder}});
   r.vector3("lower", g.lower, finite("m"));
   r.vector3("upper", g.upper, finite("m"));
   r.vector3("base", g.base, finite("m"));
   r.number("radius", g.radius, positive("m"));
   r.number("height", g.height, positive("m"));
-  r.choice("packing", b.packing, {{"hcp", ParticleBlock::Packing::Hcp},
-                                  {"cubic", ParticleBlock::Packing::Cubic},
-                                  {"random", ParticleBlock::Packing::Random}});
+  r.choice("packing", b.packing,
+           {{"hcp", ParticleBlock::Packing::Hcp},
+            {"cubic", ParticleBlock::Packing::Cubic},
+            {"random", ParticleBlock::Packing::Random}});
   r.number("jitter", b.jitter, interval(0.0, false, 1.0, true, "-"));
   int seed = 1;
   r.integer("seed", seed, 0, 2147483647, "-");
@@ -475,8 +506,10 @@ void readBlock(TableReader& r, ParticleBlock& b) {
 }
 
 void readWall(TableReader& r, soil::Wall& w) {
-  r.choice("kind", w.kind, {{"plane", soil::WallKind::Plane}, {"box", soil::WallKind::Box},
-                            {"cylinder", soil::WallKind::Cylinder}});
+  r.choice("kind", w.kind,
+           {{"plane", soil::WallKind::Plane},
+            {"box", soil::WallKind::Box},
+            {"cylinder", soil::WallKind::Cylinder}});
   r.vector3("center", w.center, finite("m"));
   Eigen::Vector3d direction = w.axis;
   r.vector3(w.kind == soil::WallKind::Plane ? "normal" : "axis", direction, finite("-"));
@@ -577,7 +610,6 @@ void readParticles(TableReader& r, const soil::SoilMaterial& soil, const std::st
   if (!problem.empty()) r.fail(r.line(), "[particles]: " + problem);
 }
 
-
 void readVehicle(TableReader& r, std::optional<vehicle::DozerSettings>& dozer) {
   bool enabled = true;
   vehicle::DozerSettings d;
@@ -618,8 +650,8 @@ void readVehicle(TableReader& r, std::optional<vehicle::DozerSettings>& dozer) {
   r.finish();
   if (d.trackGauge <= d.trackWidth)
     r.failKey(r.has("track_gauge") ? "track_gauge" : "track_width",
-              "expected track_gauge > track_width (the tracks may not overlap), got " +
-                  fmt(d.trackGauge) + " <= " + fmt(d.trackWidth) + " m");
+              "expected track_gauge > track_width (the tracks may not overlap), got " + fmt(d.trackGauge) +
+                  " <= " + fmt(d.trackWidth) + " m");
   if (d.bladeMinHeight >= d.bladeMaxHeight)
     r.failKey(r.has("blade_max_height") ? "blade_max_height" : "blade_min_height",
               "expected blade_min_height < blade_max_height, got " + fmt(d.bladeMinHeight) +
@@ -630,8 +662,10 @@ void readVehicle(TableReader& r, std::optional<vehicle::DozerSettings>& dozer) {
                                         fmt(d.comForwardOffset) + " m");
   const std::string problem = vehicle::validate(d);
   if (!problem.empty()) r.fail(r.line(), "[vehicle]: " + problem);
-  if (enabled) dozer = d;
-  else dozer.reset();
+  if (enabled)
+    dozer = d;
+  else
+    dozer.reset();
 }
 
 /// Empty when the dozer's plan-view footprint (tracks, chassis, blade) lies on the terrain, else why not.
@@ -641,7 +675,8 @@ std::string footprintProblem(const vehicle::DozerSettings& d, const TerrainSetti
   const double yMax = spec.y0 + spec.ny * spec.dx;
   const double rear = std::max(0.5 * d.trackLength, d.chassisHalfExtents.x());
   const double front = std::max(rear, d.bladeForwardOffset + 0.5 * d.bladeThickness);
-  const double half = std::max({0.5 * (d.trackGauge + d.trackWidth), d.chassisHalfExtents.y(), 0.5 * d.bladeWidth});
+  const double half =
+      std::max({0.5 * (d.trackGauge + d.trackWidth), d.chassisHalfExtents.y(), 0.5 * d.bladeWidth});
   const double c = std::cos(soil::degToRad(d.startHeadingDeg));
   const double s = std::sin(soil::degToRad(d.startHeadingDeg));
   const double corners[4][2] = {{front, half}, {front, -half}, {-rear, half}, {-rear, -half}};
@@ -651,8 +686,8 @@ std::string footprintProblem(const vehicle::DozerSettings& d, const TerrainSetti
     if (x >= spec.x0 && x <= xMax && y >= spec.y0 && y <= yMax) continue;
     return "the dozer at (" + fmt(d.startPosition.x()) + ", " + fmt(d.startPosition.y()) + ") m, heading " +
            fmt(d.startHeadingDeg) + " deg, reaches (" + fmt(x) + ", " + fmt(y) +
-           ") m, outside the terrain (x in [" + fmt(spec.x0) + ", " + fmt(xMax) + "], y in [" +
-           fmt(spec.y0) + ", " + fmt(yMax) + "] m); expected its tracks, chassis and blade on the terrain";
+           ") m, outside the terrain (x in [" + fmt(spec.x0) + ", " + fmt(xMax) + "], y in [" + fmt(spec.y0) +
+           ", " + fmt(yMax) + "] m); expected its tracks, chassis and blade on the terrain";
   }
   return {};
 }
@@ -663,7 +698,8 @@ void readTools(std::vector<TableReader>& readers, std::vector<SceneTool>& tools)
     SceneTool t;
     t.line = r.line();
     if (!r.text("name", t.name))
-      r.fail(r.line(), "[[tools]]: expected a 'name' (letters, digits and '_'; it names the metrics columns)");
+      r.fail(r.line(),
+             "[[tools]]: expected a 'name' (letters, digits and '_'; it names the metrics columns)");
     const bool wordy = !t.name.empty() && std::all_of(t.name.begin(), t.name.end(), [](char c) {
       return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
     });
@@ -707,8 +743,11 @@ void readTools(std::vector<TableReader>& readers, std::vector<SceneTool>& tools)
 
 void readCamera(TableReader& r, CameraSettings& c) {
   r.choice("mode", c.mode,
-           {{"follow", CameraMode::Follow}, {"side", CameraMode::Side}, {"blade", CameraMode::Blade},
-            {"top", CameraMode::Top}, {"fixed", CameraMode::Fixed}});
+           {{"follow", CameraMode::Follow},
+            {"side", CameraMode::Side},
+            {"blade", CameraMode::Blade},
+            {"top", CameraMode::Top},
+            {"fixed", CameraMode::Fixed}});
   r.vector3("position", c.position, finite("m"));
   r.vector3("target", c.target, finite("m"));
   r.number("follow_distance", c.followDistance, positive("m"));
@@ -774,8 +813,9 @@ SceneConfig readScene(const toml::table& root, const std::string& sourceName,
     sc.replayPath = resolvePath(sourceName, replay);
     std::error_code ec;
     if (sc.replayPath != kBuiltinPushReplayPath && !fs::is_regular_file(sc.replayPath, ec))
-      top.failKey("replay", "file '" + sc.replayPath + "' not found (expected a .keys replay file; "
-                            "relative paths are resolved against the scene file's folder)");
+      top.failKey("replay", "file '" + sc.replayPath +
+                                "' not found (expected a .keys replay file; "
+                                "relative paths are resolved against the scene file's folder)");
   }
   return sc;
 }
@@ -806,20 +846,28 @@ PresetKnobs presetKnobs(Preset p) {
   // Chosen from tools/tradeoff's sweep (docs/accuracy.md). grid and balanced are the knobs the
   // scenes had before the presets, so that "grid" and "hybrid" scenes run as they did.
   switch (p) {
-    case Preset::Grid: return {Fidelity::Grid, 1.0 / 60.0, 1.0 / 240.0, 10, 0.0, 0.1};
-    case Preset::Fast: return {Fidelity::Hybrid, 1.0 / 60.0, 1.0 / 120.0, 5, 0.0, 0.2};
-    case Preset::Balanced: return {Fidelity::Hybrid, 1.0 / 60.0, 1.0 / 240.0, 10, 0.0, 0.1};
-    case Preset::Accurate: return {Fidelity::Hybrid, 1.0 / 120.0, 1.0 / 480.0, 20, 0.0, 0.1};
+    case Preset::Grid:
+      return {Fidelity::Grid, 1.0 / 60.0, 1.0 / 240.0, 10, 0.0, 0.1};
+    case Preset::Fast:
+      return {Fidelity::Hybrid, 1.0 / 60.0, 1.0 / 120.0, 5, 0.0, 0.2};
+    case Preset::Balanced:
+      return {Fidelity::Hybrid, 1.0 / 60.0, 1.0 / 240.0, 10, 0.0, 0.1};
+    case Preset::Accurate:
+      return {Fidelity::Hybrid, 1.0 / 120.0, 1.0 / 480.0, 20, 0.0, 0.1};
   }
   return presetKnobs(Preset::Grid);
 }
 
 const char* presetName(Preset p) {
   switch (p) {
-    case Preset::Grid: return "grid";
-    case Preset::Fast: return "fast";
-    case Preset::Balanced: return "balanced";
-    case Preset::Accurate: return "accurate";
+    case Preset::Grid:
+      return "grid";
+    case Preset::Fast:
+      return "fast";
+    case Preset::Balanced:
+      return "balanced";
+    case Preset::Accurate:
+      return "accurate";
   }
   return "grid";
 }
@@ -843,7 +891,8 @@ void applyPreset(SceneConfig& sc, Preset p, const std::string& source) {
   if (!own.cellSize) sc.terrain.cellSize = k.cellSize;
   std::string problem = gridSizeProblem(sc.terrain);
   if (problem.empty() && sc.dozer) problem = footprintProblem(*sc.dozer, sc.terrain);
-  if (!problem.empty()) throw InputError(source, 0, std::string("preset '") + presetName(p) + "': " + problem);
+  if (!problem.empty())
+    throw InputError(source, 0, std::string("preset '") + presetName(p) + "': " + problem);
 }
 
 const char* defaultSceneText() { return embedded::kDefaultScene; }

@@ -38,11 +38,11 @@ const char* defaultSceneText();
 /// The knobs a preset sets, and its mode. particleRadius 0 means half the cell size.
 struct PresetKnobs {
   Fidelity fidelity;
-  double step;                ///< s, simulation.step
-  double maxVehicleSubstep;   ///< s, simulation.max_vehicle_substep
-  int iterations;             ///< PGS sweeps per step, particles.iterations
-  double particleRadius;      ///< m, particles.radius
-  double cellSize;            ///< m, terrain.cell_size
+  double step;               ///< s, simulation.step
+  double maxVehicleSubstep;  ///< s, simulation.max_vehicle_substep
+  int iterations;            ///< PGS sweeps per step, particles.iterations
+  double particleRadius;     ///< m, particles.radius
+  double cellSize;           ///< m, terrain.cell_size
 };
 PresetKnobs presetKnobs(Preset p);
 /// "grid", "fast", "balanced", "accurate".

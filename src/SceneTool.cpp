@@ -15,7 +15,8 @@ SceneToolState sceneToolState(const SceneTool& tool, double t) {
   auto frameAt = [&](const Eigen::Vector3d& p, double pitchDeg) {
     Eigen::Isometry3d f = Eigen::Isometry3d::Identity();
     // Pitch about the tool's y axis, right-handed: a positive pitch turns +x (the face) downwards.
-    f.linear() = (yaw * Eigen::AngleAxisd(soil::degToRad(pitchDeg), Eigen::Vector3d::UnitY())).toRotationMatrix();
+    f.linear() =
+        (yaw * Eigen::AngleAxisd(soil::degToRad(pitchDeg), Eigen::Vector3d::UnitY())).toRotationMatrix();
     f.translation() = p;
     return f;
   };

@@ -1,7 +1,7 @@
 #include "src/Simulation.h"
 
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <sstream>
 
 #include "soil/SoilWorld.h"
@@ -11,8 +11,7 @@
 namespace soilbox {
 
 namespace {
-std::string divergenceMessage(long step, double time, const std::string& stage,
-                              const std::string& what) {
+std::string divergenceMessage(long step, double time, const std::string& stage, const std::string& what) {
   std::ostringstream s;
   s << "simulation diverged at step " << step << " (t = " << time << " s) in stage '" << stage
     << "': " << what;
@@ -20,8 +19,7 @@ std::string divergenceMessage(long step, double time, const std::string& stage,
 }
 }  // namespace
 
-DivergenceError::DivergenceError(long step, double time, const std::string& stage,
-                                 const std::string& what)
+DivergenceError::DivergenceError(long step, double time, const std::string& stage, const std::string& what)
     : std::runtime_error(divergenceMessage(step, time, stage, what)), step_(step) {}
 
 namespace {
@@ -37,9 +35,12 @@ soil::SoilWorldSettings soilWorldSettings(const SceneConfig& scene) {
 
 soil::SoilWorld::Packing packingOf(ParticleBlock::Packing p) {
   switch (p) {
-    case ParticleBlock::Packing::Hcp: return soil::SoilWorld::Packing::Hcp;
-    case ParticleBlock::Packing::Cubic: return soil::SoilWorld::Packing::Cubic;
-    case ParticleBlock::Packing::Random: return soil::SoilWorld::Packing::Random;
+    case ParticleBlock::Packing::Hcp:
+      return soil::SoilWorld::Packing::Hcp;
+    case ParticleBlock::Packing::Cubic:
+      return soil::SoilWorld::Packing::Cubic;
+    case ParticleBlock::Packing::Random:
+      return soil::SoilWorld::Packing::Random;
   }
   return soil::SoilWorld::Packing::Hcp;
 }
@@ -116,12 +117,14 @@ void Simulation::addSceneTools(double t, soil::ToolSet& tools) const {
       named.name = tool.name;
       soil::ToolShape& shape = named.shape;
       Eigen::Isometry3d local = Eigen::Isometry3d::Identity();
-      local.linear() = Eigen::AngleAxisd(soil::degToRad(box.pitchDeg), Eigen::Vector3d::UnitY()).toRotationMatrix();
+      local.linear() =
+          Eigen::AngleAxisd(soil::degToRad(box.pitchDeg), Eigen::Vector3d::UnitY()).toRotationMatrix();
       local.translation() = box.center;
       shape.pose = st.frame * local;
       shape.halfExtents = 0.5 * box.size;
       shape.angularVelocity = st.angularVelocity;
-      shape.linearVelocity = st.velocity + st.angularVelocity.cross(shape.pose.translation() - st.frame.translation());
+      shape.linearVelocity =
+          st.velocity + st.angularVelocity.cross(shape.pose.translation() - st.frame.translation());
       shape.cuts = tool.cuts;
       tools.scene.push_back(named);
     }
@@ -164,7 +167,8 @@ void Simulation::applySoilLoads(const soil::ToolSet& tools, double h) {
   dozer_->setSoilLoads(loads);
   // The soil's force on the blade opposes its motion; the blade's work on the soil is -F.v dt.
   const soil::ToolShape& blade = *tools.blade;
-  bladeWork_ -= (loads.blade.force.dot(blade.linearVelocity) + loads.blade.torque.dot(blade.angularVelocity)) * h;
+  bladeWork_ -=
+      (loads.blade.force.dot(blade.linearVelocity) + loads.blade.torque.dot(blade.angularVelocity)) * h;
   bladeHorizontalForceSum_ += std::hypot(loads.blade.force.x(), loads.blade.force.y());
 }
 

@@ -7,7 +7,8 @@ namespace soilbox {
 namespace {
 
 volatile std::sig_atomic_t gStopSignal = 0;
-struct sigaction gPreviousInt {}, gPreviousTerm {};
+struct sigaction gPreviousInt {
+}, gPreviousTerm{};
 
 extern "C" void onStopSignal(int sig) {
   gStopSignal = sig;

@@ -72,7 +72,8 @@ Esri readEsriHeader(std::istream& in, const std::string& path) {
     if (found == std::end(kKeys))
       throw InputError(path, e.headerLines,
                        "expected an ESRI ASCII grid header key (ncols, nrows, xllcorner, yllcorner, "
-                       "cellsize, NODATA_value), got '" + key + "'");
+                       "cellsize, NODATA_value), got '" +
+                           key + "'");
     const int idx = static_cast<int>(found - std::begin(kKeys));
     seen[idx] = true;
     switch (idx) {
@@ -82,8 +83,12 @@ Esri readEsriHeader(std::istream& in, const std::string& path) {
           throw InputError(path, e.headerLines, "expected " + k + " to be a whole number from 2 to 1000000");
         (idx == 0 ? e.info.nx : e.info.ny) = static_cast<int>(value);
         break;
-      case 2: e.info.originX = value; break;
-      case 3: e.info.originY = value; break;
+      case 2:
+        e.info.originX = value;
+        break;
+      case 3:
+        e.info.originY = value;
+        break;
       default:
         if (!(value > 0.0)) throw InputError(path, e.headerLines, "expected cellsize > 0 m");
         e.info.cellSize = value;
@@ -92,7 +97,8 @@ Esri readEsriHeader(std::istream& in, const std::string& path) {
   }
   for (int k = 0; k < 5; ++k)
     if (!seen[k])
-      throw InputError(path, e.headerLines, std::string("expected the ESRI ASCII header key '") + kKeys[k] + "'");
+      throw InputError(path, e.headerLines,
+                       std::string("expected the ESRI ASCII header key '") + kKeys[k] + "'");
   return e;
 }
 
@@ -108,8 +114,9 @@ nlohmann::json readSidecar(const std::string& png) {
   const std::string path = png + ".json";
   std::ifstream in(path);
   if (!in)
-    throw InputError(path, 0, "expected the PNG16 surface's sidecar JSON beside it (the height range and "
-                              "the grid, written by --terrain-out FILE.png)");
+    throw InputError(path, 0,
+                     "expected the PNG16 surface's sidecar JSON beside it (the height range and "
+                     "the grid, written by --terrain-out FILE.png)");
   nlohmann::json j;
   try {
     in >> j;
@@ -195,10 +202,11 @@ SurfaceFileInfo probeSurfaceFile(const std::string& path) {
     info.originX = j["origin_x_m"].get<double>();
     info.originY = j["origin_y_m"].get<double>();
     if (png.bitDepth != 16 || png.width != info.nx || png.height != info.ny)
-      throw InputError(path, 0, "expected a 16-bit grey PNG of " + std::to_string(info.nx) + " x " +
-                                    std::to_string(info.ny) + " pixels (its sidecar's nx x ny), got " +
-                                    std::to_string(png.bitDepth) + "-bit " + std::to_string(png.width) +
-                                    " x " + std::to_string(png.height));
+      throw InputError(path, 0,
+                       "expected a 16-bit grey PNG of " + std::to_string(info.nx) + " x " +
+                           std::to_string(info.ny) + " pixels (its sidecar's nx x ny), got " +
+                           std::to_string(png.bitDepth) + "-bit " + std::to_string(png.width) + " x " +
+                           std::to_string(png.height));
     return info;
   }
   std::ifstream in = openText(path);
@@ -209,15 +217,15 @@ std::vector<double> loadSurfaceFile(const std::string& path, const soil::GridSpe
   const SurfaceFileInfo info = probeSurfaceFile(path);
   if (info.nx != spec.nx || info.ny != spec.ny || std::abs(info.cellSize - spec.dx) > 1e-9 * spec.dx ||
       std::abs(info.originX - spec.x0) > 1e-9 * spec.dx || std::abs(info.originY - spec.y0) > 1e-9 * spec.dx)
-    throw InputError(path, 0, "expected the scene's grid (" + std::to_string(spec.nx) + " x " +
-                                  std::to_string(spec.ny) + " cells of " + fmt(spec.dx) + " m from (" +
-                                  fmt(spec.x0) + ", " + fmt(spec.y0) + ") m), the file has " +
-                                  std::to_string(info.nx) + " x " + std::to_string(info.ny) + " of " +
-                                  fmt(info.cellSize) + " m from (" + fmt(info.originX) + ", " +
-                                  fmt(info.originY) + ") m: set [terrain] size_x = " +
-                                  fmt(info.nx * info.cellSize) + ", size_y = " + fmt(info.ny * info.cellSize) +
-                                  ", cell_size = " + fmt(info.cellSize) + ", origin_x = " + fmt(info.originX) +
-                                  ", origin_y = " + fmt(info.originY));
+    throw InputError(
+        path, 0,
+        "expected the scene's grid (" + std::to_string(spec.nx) + " x " + std::to_string(spec.ny) +
+            " cells of " + fmt(spec.dx) + " m from (" + fmt(spec.x0) + ", " + fmt(spec.y0) +
+            ") m), the file has " + std::to_string(info.nx) + " x " + std::to_string(info.ny) + " of " +
+            fmt(info.cellSize) + " m from (" + fmt(info.originX) + ", " + fmt(info.originY) +
+            ") m: set [terrain] size_x = " + fmt(info.nx * info.cellSize) +
+            ", size_y = " + fmt(info.ny * info.cellSize) + ", cell_size = " + fmt(info.cellSize) +
+            ", origin_x = " + fmt(info.originX) + ", origin_y = " + fmt(info.originY));
   std::vector<double> z(static_cast<std::size_t>(spec.nx) * spec.ny);
   if (isPng16Path(path)) {
     const nlohmann::json j = readSidecar(path);
@@ -234,19 +242,20 @@ std::vector<double> loadSurfaceFile(const std::string& path, const soil::GridSpe
   int lineNo = e.headerLines;
   for (int row = 0; row < spec.ny; ++row) {
     if (!std::getline(in, line))
-      throw InputError(path, lineNo + 1, "expected " + std::to_string(spec.ny) + " rows of heights, found " +
-                                             std::to_string(row));
+      throw InputError(
+          path, lineNo + 1,
+          "expected " + std::to_string(spec.ny) + " rows of heights, found " + std::to_string(row));
     ++lineNo;
     std::istringstream values(line);
     const int j = spec.ny - 1 - row;  // the first row is the +y edge
     for (int i = 0; i < spec.nx; ++i) {
       double h;
       if (!(values >> h) || !std::isfinite(h))
-        throw InputError(path, lineNo, "expected " + std::to_string(spec.nx) + " heights in m, found " +
-                                           std::to_string(i));
+        throw InputError(path, lineNo,
+                         "expected " + std::to_string(spec.nx) + " heights in m, found " + std::to_string(i));
       if (e.hasNodata && h == e.nodata)
-        throw InputError(path, lineNo, "expected a height in every cell, found NODATA in column " +
-                                           std::to_string(i + 1));
+        throw InputError(path, lineNo,
+                         "expected a height in every cell, found NODATA in column " + std::to_string(i + 1));
       z[static_cast<std::size_t>(j) * spec.nx + i] = h;
     }
     std::string extra;

@@ -23,7 +23,7 @@ namespace soilbox {
 /// The grid a surface file describes.
 struct SurfaceFileInfo {
   int nx = 0, ny = 0;
-  double cellSize = 0.0;            ///< m
+  double cellSize = 0.0;                ///< m
   double originX = 0.0, originY = 0.0;  ///< m, lower-left corner of the grid
 };
 

@@ -10,7 +10,6 @@ namespace soilbox {
 
 namespace {
 
-
 double tanDeg(double deg) { return std::tan(soil::degToRad(deg)); }
 
 }  // namespace
@@ -31,8 +30,8 @@ double analyticSurfaceHeight(const TerrainSettings& terrain, double x, double y)
       return terrain.baseHeight + tanDeg(terrain.slopeXDeg) * x + tanDeg(terrain.slopeYDeg) * y;
     case SurfaceKind::Bank: {
       // Flat up to the toe, a straight face at bankAngleDeg, a plateau bankHeight higher.
-      const double rise = std::clamp((x - terrain.bankX) * tanDeg(terrain.bankAngleDeg), 0.0,
-                                     terrain.bankHeight);
+      const double rise =
+          std::clamp((x - terrain.bankX) * tanDeg(terrain.bankAngleDeg), 0.0, terrain.bankHeight);
       return terrain.baseHeight + rise;
     }
     case SurfaceKind::Flat:

@@ -86,15 +86,16 @@ std::string particlesVtp(const soil::DemState& p, double time, std::int64_t newA
     connectivity[i] = static_cast<std::int64_t>(i);
     offsets[i] = static_cast<std::int64_t>(i + 1);
     const ParticleState s = static_cast<std::int64_t>(p.id[i]) > newAbove ? ParticleState::New
-                            : speed[i] >= settleSpeed ? ParticleState::Moving
-                                                      : ParticleState::Settling;
+                            : speed[i] >= settleSpeed                     ? ParticleState::Moving
+                                                                          : ParticleState::Settling;
     state[i] = static_cast<std::uint8_t>(s);
   }
   char piece[160];
-  std::snprintf(piece, sizeof piece,
-                "<Piece NumberOfPoints=\"%zu\" NumberOfVerts=\"%zu\" NumberOfLines=\"0\" NumberOfStrips=\"0\" "
-                "NumberOfPolys=\"0\">\n",
-                n, n);
+  std::snprintf(
+      piece, sizeof piece,
+      "<Piece NumberOfPoints=\"%zu\" NumberOfVerts=\"%zu\" NumberOfLines=\"0\" NumberOfStrips=\"0\" "
+      "NumberOfPolys=\"0\">\n",
+      n, n);
   std::string out = header("PolyData") + "<PolyData>\n" + timeField(time) + piece;
   out += "<PointData Scalars=\"radius\" Vectors=\"velocity\">\n";
   out += a.array("UInt32", "id", 1, p.id);
@@ -123,9 +124,10 @@ std::string terrainVti(const soil::HeightGrid& grid, const std::vector<double>& 
     }
   Appended a;
   char image[400];
-  std::snprintf(image, sizeof image,
-                "<ImageData WholeExtent=\"0 %d 0 %d 0 0\" Origin=\"%.17g %.17g 0\" Spacing=\"%.17g %.17g 1\">\n",
-                s.nx - 1, s.ny - 1, s.x0 + 0.5 * s.dx, s.y0 + 0.5 * s.dx, s.dx, s.dx);
+  std::snprintf(
+      image, sizeof image,
+      "<ImageData WholeExtent=\"0 %d 0 %d 0 0\" Origin=\"%.17g %.17g 0\" Spacing=\"%.17g %.17g 1\">\n",
+      s.nx - 1, s.ny - 1, s.x0 + 0.5 * s.dx, s.y0 + 0.5 * s.dx, s.dx, s.dx);
   char piece[100];
   std::snprintf(piece, sizeof piece, "<Piece Extent=\"0 %d 0 %d 0 0\">\n", s.nx - 1, s.ny - 1);
   std::string out = header("ImageData") + image + timeField(time) + piece;

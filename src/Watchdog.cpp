@@ -16,7 +16,9 @@ std::string format(const char* what, double value, const char* unit, const char*
   return s.str();
 }
 
-bool finite(const Eigen::Vector3d& v) { return std::isfinite(v.x()) && std::isfinite(v.y()) && std::isfinite(v.z()); }
+bool finite(const Eigen::Vector3d& v) {
+  return std::isfinite(v.x()) && std::isfinite(v.y()) && std::isfinite(v.z());
+}
 
 }  // namespace
 
@@ -28,7 +30,8 @@ std::optional<WatchdogBreach> checkVehicle(const vehicle::Dozer& dozer, const so
     return WatchdogBreach{"vehicle", "the chassis position or velocity went non-finite"};
   const double speed = d.velocity.norm();
   if (speed > b.maxVehicleSpeed)
-    return WatchdogBreach{"vehicle", format("the chassis speed", speed, "m/s", "exceeds the bound", b.maxVehicleSpeed)};
+    return WatchdogBreach{"vehicle",
+                          format("the chassis speed", speed, "m/s", "exceeds the bound", b.maxVehicleSpeed)};
   const soil::GridSpec& s = grid.spec();
   const double x1 = s.x0 + s.nx * s.dx, y1 = s.y0 + s.ny * s.dx;
   if (d.position.x() < s.x0 || d.position.x() > x1 || d.position.y() < s.y0 || d.position.y() > y1) {
@@ -74,7 +77,8 @@ std::optional<WatchdogBreach> checkLedger(const soil::MassLedger& ledger, double
                                           const WatchdogBounds& b) {
   const double drift = ledger.drift(gridMass);
   if (!std::isfinite(drift) || std::fabs(drift) > b.maxMassDrift)
-    return WatchdogBreach{"ledger", format("the relative mass drift", drift, "(-)", "exceeds the bound", b.maxMassDrift)};
+    return WatchdogBreach{
+        "ledger", format("the relative mass drift", drift, "(-)", "exceeds the bound", b.maxMassDrift)};
   return std::nullopt;
 }
 

@@ -5,12 +5,12 @@
 #include <algorithm>
 #include <charconv>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <optional>
-#include <cstdlib>
 #include <string>
-#include <vector>
 #include <thread>
+#include <vector>
 
 #include "src/InputError.h"
 #include "src/MemoryEstimate.h"
@@ -97,7 +97,8 @@ int main(int argc, char** argv) {
   run->add_option("scene", scenePath, "Scene TOML file");
   run->add_option("--replay", replayPath, "Keyboard replay (.keys), overrides the scene's");
   run->add_option("--duration", duration, "Simulated seconds, overrides the scene's");
-  run->add_option("--fidelity", fidelity, "Preset: grid, fast, balanced (= hybrid) or accurate; the scene's own knobs stay")
+  run->add_option("--fidelity", fidelity,
+                  "Preset: grid, fast, balanced (= hybrid) or accurate; the scene's own knobs stay")
       ->check(CLI::IsMember({"grid", "fast", "balanced", "accurate", "hybrid"}));
   run->add_option("--frames", options.framesDir, "Write PNG frames into this folder");
   run->add_option("--fps", fps, "Frames per simulated second (default 30)");
@@ -107,17 +108,20 @@ int main(int argc, char** argv) {
   run->add_option("--terrain-out", options.terrainOutPath,
                   "Write the final grid here: ESRI ASCII, or PNG16 + FILE.png.json for a .png name");
   run->add_option("--particles-out", options.particlesOutDir,
-                  "Write particle snapshots (legacy VTK, and XML .vtp indexed by particles.pvd) into this folder at the frame rate and at the end");
+                  "Write particle snapshots (legacy VTK, and XML .vtp indexed by particles.pvd) into this "
+                  "folder at the frame rate and at the end");
   std::vector<std::string> checkpointArgs;
   run->add_option("--checkpoint-at", checkpointArgs,
                   "T FILE: write the whole state to FILE when the simulated time reaches T s")
       ->expected(2);
   run->add_option("--resume", options.resumePath,
                   "Go on from a checkpoint written by the same scene, replay and options");
-  run->add_option("--terrain-series", options.terrainSeriesDir,
-                  "Write the height field (XML .vti, indexed by terrain.pvd) into this folder at the frame rate");
-  run->add_option("--video", options.videoPath,
-                  "Write the frames as a video (.mp4: H.264, .gif) through ffmpeg; PNGs only with --frames too");
+  run->add_option(
+      "--terrain-series", options.terrainSeriesDir,
+      "Write the height field (XML .vti, indexed by terrain.pvd) into this folder at the frame rate");
+  run->add_option(
+      "--video", options.videoPath,
+      "Write the frames as a video (.mp4: H.264, .gif) through ffmpeg; PNGs only with --frames too");
   std::string camera;
   run->add_option("--camera", camera, "Camera: follow (default), side, blade, top or fixed (the scene's)")
       ->check(CLI::IsMember({"follow", "side", "blade", "top", "fixed"}));
@@ -158,9 +162,11 @@ int main(int argc, char** argv) {
       options.progress = !quiet;
       options.antialias = !noAa;
       if (!camera.empty()) {
-        static const std::pair<const char*, CameraMode> kModes[] = {
-            {"follow", CameraMode::Follow}, {"side", CameraMode::Side}, {"blade", CameraMode::Blade},
-            {"top", CameraMode::Top}, {"fixed", CameraMode::Fixed}};
+        static const std::pair<const char*, CameraMode> kModes[] = {{"follow", CameraMode::Follow},
+                                                                    {"side", CameraMode::Side},
+                                                                    {"blade", CameraMode::Blade},
+                                                                    {"top", CameraMode::Top},
+                                                                    {"fixed", CameraMode::Fixed}};
         for (const auto& [name, mode] : kModes)
           if (camera == name) options.camera = mode;
       }
@@ -173,11 +179,12 @@ int main(int argc, char** argv) {
                      s["steps"].get<long>());
         return 130;
       }
-      std::printf("soilbox: %ld steps, %.3f s simulated in %.3f s (real-time factor %.2f), final "
-                  "terrain volume %.6f m^3, mass drift %.2e\n",
-                  s["steps"].get<long>(), s["sim_time_s"].get<double>(), s["wall_time_s"].get<double>(),
-                  s["real_time_factor"].get<double>(), s["final_terrain_volume_m3"].get<double>(),
-                  s["mass_drift_rel"].get<double>());
+      std::printf(
+          "soilbox: %ld steps, %.3f s simulated in %.3f s (real-time factor %.2f), final "
+          "terrain volume %.6f m^3, mass drift %.2e\n",
+          s["steps"].get<long>(), s["sim_time_s"].get<double>(), s["wall_time_s"].get<double>(),
+          s["real_time_factor"].get<double>(), s["final_terrain_volume_m3"].get<double>(),
+          s["mass_drift_rel"].get<double>());
       return 0;
     }
     if (*check) {

@@ -66,8 +66,8 @@ inline int exitCode(int status) { return WIFEXITED(status) ? WEXITSTATUS(status)
 /// Runs `soilbox args` with stdout and stderr discarded and returns its exit code (-1 if it did
 /// not exit normally). envPrefix goes before the binary (for example "env -u LP_NUM_THREADS").
 inline int runCli(const std::string& args, const std::string& envPrefix = "") {
-  const std::string cmd = envPrefix + (envPrefix.empty() ? "" : " ") + "'" + SOILBOX_BINARY + "' " +
-                          args + " >/dev/null 2>&1";
+  const std::string cmd =
+      envPrefix + (envPrefix.empty() ? "" : " ") + "'" + SOILBOX_BINARY + "' " + args + " >/dev/null 2>&1";
   return exitCode(std::system(cmd.c_str()));
 }
 
@@ -97,8 +97,8 @@ struct CliRun {
 /// Runs `soilbox args` and captures its stdout and stderr through files in dir.
 inline CliRun runCliCaptured(const std::string& args, const fs::path& dir) {
   const fs::path out = dir / "cli.stdout", err = dir / "cli.stderr";
-  const std::string cmd = std::string("'") + SOILBOX_BINARY + "' " + args + " >'" + out.string() +
-                          "' 2>'" + err.string() + "'";
+  const std::string cmd =
+      std::string("'") + SOILBOX_BINARY + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
   CliRun r;
   r.code = exitCode(std::system(cmd.c_str()));
   r.out = readText(out);

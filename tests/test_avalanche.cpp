@@ -26,9 +26,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kMaxSteps = 100000;
 
-double tanRepose(const SoilSettings& s) {
-  return std::tan(s.material.reposeAngleDeg * kPi / 180.0);
-}
+double tanRepose(const SoilSettings& s) { return std::tan(s.material.reposeAngleDeg * kPi / 180.0); }
 
 CellRect all(const HeightGrid& g) { return {0, 0, g.nx() - 1, g.ny() - 1}; }
 
@@ -250,6 +248,6 @@ TEST(Avalanche, ActiveRegionFollowsTheMotionAndEmpties) {
   // with the ring of neighbours around it the region stays far under 400 of the 40000 cells.
   EXPECT_LT(peak, 400);
   EXPECT_EQ(av.relax(g, ledger), 0);
-  std::printf("[figures] one disturbed cell on a 200 x 200 grid: %d steps, peak active %d cells\n",
-              steps, peak);
+  std::printf("[figures] one disturbed cell on a 200 x 200 grid: %d steps, peak active %d cells\n", steps,
+              peak);
 }

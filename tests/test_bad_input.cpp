@@ -32,12 +32,12 @@ const char* const kMissing = "<missing>";
 
 struct BadCase {
   std::string name;
-  std::string scene;     // scene.toml text, or kMissing: the path is given but no file written
-  std::string replay;    // empty: no --replay; kMissing: --replay names no file; else bad.keys text
-  Names names;           // the file the message must name
-  int line;              // the line it must name (0: a file-level problem)
-  std::string expected;  // what the message must say
-  std::string extraName = {};     // a file written beside the scene
+  std::string scene;           // scene.toml text, or kMissing: the path is given but no file written
+  std::string replay;          // empty: no --replay; kMissing: --replay names no file; else bad.keys text
+  Names names;                 // the file the message must name
+  int line;                    // the line it must name (0: a file-level problem)
+  std::string expected;        // what the message must say
+  std::string extraName = {};  // a file written beside the scene
   std::string extraContent = {};
 };
 
@@ -48,11 +48,13 @@ const std::vector<BadCase>& cases() {
       {"ParticleBlockInsideOut",
        "[vehicle]\nenabled = false\n[[particles.block]]\nlower = [0, 0, 0]\nupper = [1, -1, 1]\n", "",
        Names::Scene, 5, "'upper' in [particles.block]: expected every coordinate of 'upper' above 'lower'"},
-      {"UnknownWallKey", "[vehicle]\nenabled = false\n[[particles.wall]]\nkind = \"plane\"\nremove_after = 1.0\n",
-       "", Names::Scene, 5, "unknown key 'remove_after' in [particles.wall]; did you mean 'remove_at'?"},
+      {"UnknownWallKey",
+       "[vehicle]\nenabled = false\n[[particles.wall]]\nkind = \"plane\"\nremove_after = 1.0\n", "",
+       Names::Scene, 5, "unknown key 'remove_after' in [particles.wall]; did you mean 'remove_at'?"},
       {"ZeroIterations", "[particles]\niterations = 0\n", "", Names::Scene, 2,
        "'iterations' in [particles]: expected an integer in [1, 100000] (PGS sweeps per step), got 0"},
-      {"MalformedToml", "[terrain]\nsize_x = 4.0\ncell_size = = 0.1\n", "", Names::Scene, 3, "malformed TOML"},
+      {"MalformedToml", "[terrain]\nsize_x = 4.0\ncell_size = = 0.1\n", "", Names::Scene, 3,
+       "malformed TOML"},
       {"UnterminatedString", "name = \"oops\n", "", Names::Scene, 1, "malformed TOML"},
       {"UnknownKey", "[terrain]\ncell_sise = 0.1\n", "", Names::Scene, 2,
        "unknown key 'cell_sise' in [terrain]; did you mean 'cell_size'?"},
@@ -60,7 +62,8 @@ const std::vector<BadCase>& cases() {
        "unknown table [terain]; did you mean [terrain]?"},
       {"UnknownNestedKey", "[soil.bekker]\nn = 1.0\nkfi = 1e6\n", "", Names::Scene, 3,
        "unknown key 'kfi' in [soil.bekker]; did you mean 'kphi'?"},
-      {"NotATable", "terrain = 5\n", "", Names::Scene, 1, "'terrain' at the top level: expected a table [terrain], got an integer"},
+      {"NotATable", "terrain = 5\n", "", Names::Scene, 1,
+       "'terrain' at the top level: expected a table [terrain], got an integer"},
       {"ZeroCellSize", "[terrain]\ncell_size = 0.0\n", "", Names::Scene, 2,
        "'cell_size' in [terrain]: expected a positive finite number (m), got 0"},
       {"NegativeMass", "[vehicle]\nchassis_mass = -15000.0\n", "", Names::Scene, 2,
@@ -80,7 +83,8 @@ const std::vector<BadCase>& cases() {
       {"PoissonOutOfRange", "[soil.material]\npoisson_ratio = 0.5\n", "", Names::Scene, 2,
        "'poisson_ratio' in [soil.material]: expected a number in [0, 0.5) (-), got 0.5"},
       {"UnknownFidelity", "[simulation]\nfidelity = \"dem\"\n", "", Names::Scene, 2,
-       "'fidelity' in [simulation]: expected one of \"grid\", \"fast\", \"balanced\", \"accurate\", \"hybrid\", got \"dem\""},
+       "'fidelity' in [simulation]: expected one of \"grid\", \"fast\", \"balanced\", \"accurate\", "
+       "\"hybrid\", got \"dem\""},
       {"MaxBelowLooseDensity", "[soil.material]\nloose_density = 1800.0\nmax_density = 1500.0\n", "",
        Names::Scene, 3, "expected max_density >= loose_density, got 1500 < 1800 kg/m^3"},
       {"DensityAboveMax", "[terrain]\ndensity = 2500.0\n", "", Names::Scene, 2,
@@ -89,16 +93,18 @@ const std::vector<BadCase>& cases() {
        "expected an array [x, y, z], each element a positive finite number (m), got 2 elements"},
       {"HeightmapMissing", "[terrain]\nsurface = \"heightmap\"\nheightmap = \"nothere.png\"\n", "",
        Names::Scene, 3, "nothere.png' not found (expected an 8- or 16-bit grey PNG"},
-      {"HeightmapNotPng", "[terrain]\nsurface = \"heightmap\"\nheightmap = \"fake.png\"\n", "",
-       Names::Scene, 3, "fake.png: not a PNG file (it does not start with the PNG signature)",
-       "fake.png", "P2\n2 2\n255\n0 0 0 0\n"},
+      {"HeightmapNotPng", "[terrain]\nsurface = \"heightmap\"\nheightmap = \"fake.png\"\n", "", Names::Scene,
+       3, "fake.png: not a PNG file (it does not start with the PNG signature)", "fake.png",
+       "P2\n2 2\n255\n0 0 0 0\n"},
       {"HeightmapCorruptPng", "[terrain]\nsurface = \"heightmap\"\n\nheightmap = \"broken.png\"\n", "",
        Names::Scene, 4, "broken.png: unreadable PNG header", "broken.png",
        std::string("\x89PNG\r\n\x1a\n", 8) + "this is not a chunk"},
       {"HeightmapKeyAbsent", "[terrain]\nsurface = \"heightmap\"\n", "", Names::Scene, 2,
        "surface = \"heightmap\" expects a 'heightmap' key"},
-      {"GridTooLarge", "[terrain]\nsize_x = 20000.0\nsize_y = 20000.0\ncell_size = 0.1\n", "", Names::Scene, 4,
-       "200000 x 200000 = 4e+10 cells, about 2385 GiB at 64 bytes per cell; expected at most 134217728 cells (8 GiB)"},
+      {"GridTooLarge", "[terrain]\nsize_x = 20000.0\nsize_y = 20000.0\ncell_size = 0.1\n", "", Names::Scene,
+       4,
+       "200000 x 200000 = 4e+10 cells, about 2385 GiB at 64 bytes per cell; expected at most 134217728 cells "
+       "(8 GiB)"},
       {"VehicleOffTerrain", "[vehicle]\nposition = [29.0, 0.0]\n", "", Names::Scene, 2,
        "outside the terrain (x in [-10, 30], y in [-10, 10] m)"},
       {"SceneReplayMissing", "name = \"r\"\nreplay = \"gone.keys\"\n", "", Names::Scene, 2,
@@ -118,9 +124,12 @@ const std::vector<BadCase>& cases() {
        "expected a hold depth in m in [-1, 1] (+ below the ground) after HOLD, got '2'"},
       {"ReplayHoldMissingValue", kGoodScene, "0.5 HOLD\n", Names::Replay, 1,
        "expected '<time_s> <KEY> <down|up>' or '<time_s> <INPUT> <value>'"},
-      {"ReplayBadState", kGoodScene, "# c\n0.0 W pressed\n", Names::Replay, 2, "expected 'down' or 'up', got 'pressed'"},
-      {"ReplayNonFiniteTime", kGoodScene, "inf W down\n", Names::Replay, 1, "expected a finite time in seconds, got 'inf'"},
-      {"ReplayMissingField", kGoodScene, "\n1.0 W\n", Names::Replay, 2, "expected '<time_s> <KEY> <down|up>'"},
+      {"ReplayBadState", kGoodScene, "# c\n0.0 W pressed\n", Names::Replay, 2,
+       "expected 'down' or 'up', got 'pressed'"},
+      {"ReplayNonFiniteTime", kGoodScene, "inf W down\n", Names::Replay, 1,
+       "expected a finite time in seconds, got 'inf'"},
+      {"ReplayMissingField", kGoodScene, "\n1.0 W\n", Names::Replay, 2,
+       "expected '<time_s> <KEY> <down|up>'"},
       {"ReplayNegativeTime", kGoodScene, "-1.0 W down\n", Names::Replay, 1, "time must be >= 0"},
       {"ReplayFileMissing", kGoodScene, kMissing, Names::Replay, 0, "cannot open the replay file"},
   };
@@ -191,8 +200,8 @@ TEST_P(BadInput, CommandLineExitsTwoWithOneMessageAndNoOutput) {
   for (const std::string& args : commands) {
     SCOPED_TRACE(args);
     const fs::path errPath = f.dir / "stderr.txt";
-    const std::string cmd = std::string("'") + SOILBOX_BINARY + "' " + args + " > /dev/null 2> '" +
-                            errPath.string() + "'";
+    const std::string cmd =
+        std::string("'") + SOILBOX_BINARY + "' " + args + " > /dev/null 2> '" + errPath.string() + "'";
     const int status = std::system(cmd.c_str());
     ASSERT_TRUE(WIFEXITED(status)) << "did not exit normally";
     EXPECT_EQ(WEXITSTATUS(status), 2);

@@ -102,7 +102,7 @@ TEST(Checkpoint, DefaultPushGoldenHashes) {
   for (const auto& c : cases) {
     Simulation sim(pushScene(c.preset), pushReplay());
     runSteps(sim, 180);
-    EXPECT_EQ(sim.stateHash(), c.golden) << std::hex << "preset " << static_cast<int>(c.preset)
-                                         << ": 0x" << sim.stateHash();
+    EXPECT_EQ(sim.stateHash(), c.golden)
+        << std::hex << "preset " << static_cast<int>(c.preset) << ": 0x" << sim.stateHash();
   }
 }

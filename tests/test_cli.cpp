@@ -24,9 +24,8 @@ TEST(Cli, RunWritesEveryOutput) {
   const ScratchDir scratch;
   const fs::path& d = scratch.path();
   const std::string args = "run --duration 1 --fps 10 --size 160x90 --quiet --frames " +
-                           (d / "frames").string() + " --metrics " + (d / "m.csv").string() +
-                           " --summary " + (d / "s.json").string() + " --terrain-out " +
-                           (d / "t.asc").string();
+                           (d / "frames").string() + " --metrics " + (d / "m.csv").string() + " --summary " +
+                           (d / "s.json").string() + " --terrain-out " + (d / "t.asc").string();
   ASSERT_EQ(runCli(args), 0);
   // Frames at 0, 0.1, ..., 1.0 s.
   int frames = 0;
@@ -39,9 +38,9 @@ TEST(Cli, RunWritesEveryOutput) {
   for (std::string line; std::getline(m, line);) ++rows;
   EXPECT_EQ(rows, 61);
   const nlohmann::json s = readJson(d / "s.json");
-  for (const char* key : {"final_terrain_volume_m3", "initial_soil_mass_kg", "final_soil_mass_kg",
-                          "mass_drift_rel", "sim_time_s", "wall_time_s", "real_time_factor", "steps",
-                          "fidelity", "timing"})
+  for (const char* key :
+       {"final_terrain_volume_m3", "initial_soil_mass_kg", "final_soil_mass_kg", "mass_drift_rel",
+        "sim_time_s", "wall_time_s", "real_time_factor", "steps", "fidelity", "timing"})
     EXPECT_TRUE(s.contains(key)) << key;
   EXPECT_EQ(s["steps"].get<int>(), 60);
   EXPECT_EQ(s["fidelity"].get<std::string>(), "grid");
@@ -110,9 +109,10 @@ TEST(Cli, RegressPassesItsCasesAndCatchesAWrongGolden) {
 TEST(Cli, ParticleSceneWritesVtkSnapshots) {
   const ScratchDir scratch;
   const fs::path& d = scratch.path();
-  ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) + "/assets/scenes/column.toml --duration 1 "
-                   "--fps 4 --quiet --particles-out " + (d / "p").string() + " --summary " +
-                   (d / "s.json").string()),
+  ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) +
+                   "/assets/scenes/column.toml --duration 1 "
+                   "--fps 4 --quiet --particles-out " +
+                   (d / "p").string() + " --summary " + (d / "s.json").string()),
             0);
   const nlohmann::json s = readJson(d / "s.json");
   const int alive = s["particles"]["alive"].get<int>();
@@ -144,12 +144,13 @@ TEST(Cli, ParticleSceneWritesVtkSnapshots) {
 TEST(Cli, FidelityPresetKeepsTheScenesOwnKnobs) {
   const ScratchDir scratch;
   const fs::path& d = scratch.path();
-  const std::string base = "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\n"
-                           "origin_x = -2.0\norigin_y = -2.0\n";
+  const std::string base =
+      "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\n"
+      "origin_x = -2.0\norigin_y = -2.0\n";
   std::ofstream(d / "plain.toml") << base;
   std::ofstream(d / "own.toml") << base << "cell_size = 0.25\n[simulation]\nstep = 0.01\n";
-  ASSERT_EQ(runCli("run " + (d / "plain.toml").string() + " --fidelity fast --duration 0.5 --quiet --summary " +
-                   (d / "plain.json").string()),
+  ASSERT_EQ(runCli("run " + (d / "plain.toml").string() +
+                   " --fidelity fast --duration 0.5 --quiet --summary " + (d / "plain.json").string()),
             0);
   ASSERT_EQ(runCli("run " + (d / "own.toml").string() + " --fidelity fast --duration 0.5 --quiet --summary " +
                    (d / "own.json").string()),
@@ -202,8 +203,10 @@ TEST(Cli, ResumeRefusesAFileThatIsNoCheckpoint) {
   EXPECT_FALSE(fs::exists(d / "s.json"));
   // A checkpoint of another scene: the particle column has no dozer and another grid.
   const std::string ck = (d / "column.ckpt").string();
-  ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) + "/assets/scenes/column.toml --duration 0.1 "
-                   "--quiet --checkpoint-at 0.05 " + ck),
+  ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) +
+                   "/assets/scenes/column.toml --duration 0.1 "
+                   "--quiet --checkpoint-at 0.05 " +
+                   ck),
             0);
   EXPECT_EQ(runCli("run --duration 1 --quiet --resume " + ck), 2);
 }
@@ -215,8 +218,9 @@ TEST(Cli, RunLastsAsLongAsItsReplayPlusTheSettle) {
   const fs::path d = scratch.path();
   std::ofstream(d / "short.keys") << "0.0 W down\n1.5 W up\n";
   std::ofstream(d / "long.keys") << "0.0 S down\n0.5 S up\n24.0 SPACE down\n24.5 SPACE up\n";
-  const std::string base = "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\n"
-                           "origin_x = -2.0\norigin_y = -2.0\n";
+  const std::string base =
+      "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\n"
+      "origin_x = -2.0\norigin_y = -2.0\n";
   std::ofstream(d / "plain.toml") << base;
   std::ofstream(d / "own.toml") << base << "[simulation]\nduration = 2.0\n";
   auto simTime = [&](const std::string& args, const std::string& name) {
@@ -224,11 +228,15 @@ TEST(Cli, RunLastsAsLongAsItsReplayPlusTheSettle) {
     return readJson(d / name)["sim_time_s"].get<double>();
   };
   const double h = 1.0 / 60.0;
-  EXPECT_NEAR(simTime((d / "plain.toml").string() + " --replay " + (d / "short.keys").string(), "a.json"), 6.5, 0.5 * h);
-  EXPECT_NEAR(simTime((d / "plain.toml").string() + " --replay " + (d / "long.keys").string(), "b.json"), 29.5, 0.5 * h);
-  EXPECT_NEAR(simTime((d / "own.toml").string() + " --replay " + (d / "long.keys").string(), "c.json"), 2.0, 0.5 * h);
-  EXPECT_NEAR(simTime((d / "plain.toml").string() + " --replay " + (d / "long.keys").string() + " --duration 1",
-                      "e.json"),
-              1.0, 0.5 * h);
+  EXPECT_NEAR(simTime((d / "plain.toml").string() + " --replay " + (d / "short.keys").string(), "a.json"),
+              6.5, 0.5 * h);
+  EXPECT_NEAR(simTime((d / "plain.toml").string() + " --replay " + (d / "long.keys").string(), "b.json"),
+              29.5, 0.5 * h);
+  EXPECT_NEAR(simTime((d / "own.toml").string() + " --replay " + (d / "long.keys").string(), "c.json"), 2.0,
+              0.5 * h);
+  EXPECT_NEAR(
+      simTime((d / "plain.toml").string() + " --replay " + (d / "long.keys").string() + " --duration 1",
+              "e.json"),
+      1.0, 0.5 * h);
   EXPECT_NEAR(simTime((d / "plain.toml").string(), "f.json"), 20.0, 0.5 * h);  // no replay: 20 s
 }

@@ -53,12 +53,11 @@ TEST(DemBlocks, SimpleCubicCountIsExactAndJitterKeepsSpheresApart) {
   const BlockRegion box = BlockRegion::box(Vector3d(-0.25, 0.1, 0.0), Vector3d(0.25, 0.47, 0.61));
   const auto x = soil::latticeBlock(box, kR, Lattice::SimpleCubic, jitter, 11);
   // Sites at lower + s/2 + i s with their s/2 sphere inside: floor(L / s) per axis.
-  const int expected = static_cast<int>(std::floor(0.5 / s) * std::floor(0.37 / s) *
-                                        std::floor(0.61 / s));
+  const int expected = static_cast<int>(std::floor(0.5 / s) * std::floor(0.37 / s) * std::floor(0.61 / s));
   EXPECT_EQ(static_cast<int>(x.size()), expected);
   expectValid(x, box, kR);
-  std::printf("simple cubic, jitter %.1f: %zu spheres (4 x 3 x 5), solid fraction %.4f\n", jitter,
-              x.size(), solidFraction(x.size(), box, kR));
+  std::printf("simple cubic, jitter %.1f: %zu spheres (4 x 3 x 5), solid fraction %.4f\n", jitter, x.size(),
+              solidFraction(x.size(), box, kR));
 }
 
 TEST(DemBlocks, HexagonalClosePackingHasTwelveNeighboursAndTheExactCount) {
@@ -93,9 +92,10 @@ TEST(DemBlocks, HexagonalClosePackingHasTwelveNeighboursAndTheExactCount) {
     }
   }
   EXPECT_GT(interior, 10);
-  std::printf("HCP: %zu spheres (%d interior with 12 contacts), solid fraction %.4f "
-              "(bulk limit pi/sqrt(18) = 0.7405)\n", x.size(), interior,
-              solidFraction(x.size(), box, kR));
+  std::printf(
+      "HCP: %zu spheres (%d interior with 12 contacts), solid fraction %.4f "
+      "(bulk limit pi/sqrt(18) = 0.7405)\n",
+      x.size(), interior, solidFraction(x.size(), box, kR));
 }
 
 TEST(DemBlocks, CylinderLatticeStaysInsideTheCylinder) {

@@ -16,8 +16,8 @@ using Eigen::Vector3d;
 constexpr double kR = 0.05;
 
 // A jittered lattice of nx*ny*nz spheres from a fixed seed, spacing `gap` between surfaces.
-void addBlock(soil::DemWorld& world, const Vector3d& corner, int nx, int ny, int nz, double gap,
-              double speed, std::uint64_t seed) {
+void addBlock(soil::DemWorld& world, const Vector3d& corner, int nx, int ny, int nz, double gap, double speed,
+              std::uint64_t seed) {
   soil::SplitMix64 rng(seed);
   // One draw per statement: the evaluation order of constructor arguments is unspecified.
   auto draw = [&rng] {
@@ -58,8 +58,7 @@ TEST(DemConservation, FrictionlessGravityFreeCollisionsConserveMomentum) {
   int contacts = 0;
   for (int k = 0; k < 300; ++k) contacts += world.step(1e-3, nullptr).contacts;
   const double drift = (momentum(world) - p0).norm() / scale;
-  std::printf("momentum drift / sum |m v| after 300 steps, %d contact-steps: %.3e\n", contacts,
-              drift);
+  std::printf("momentum drift / sum |m v| after 300 steps, %d contact-steps: %.3e\n", contacts, drift);
   EXPECT_GT(contacts, 1000);
   EXPECT_LT(drift, 1e-14);
 }
@@ -74,37 +73,39 @@ double totalEnergy(const soil::DemWorld& w) {
 // the contact law never stored: that case is printed, and only its end balance is checked.
 TEST(DemConservation, EnergyNeverGrowsInAClosedBoxWithDamping) {
   for (int iterations : {300, 10})
-  for (double h : {1e-3, 1.0 / 60.0}) {
-    soil::DemSettings s;
-    s.iterations = iterations;
-    s.residualTolerance = iterations > 10 ? 1e-6 : 0.0;
-    soil::DemWorld world(s);
-    const Vector3d half(0.4, 0.4, 0.6);
-    world.addWall(soil::Wall::box(Vector3d(0.0, 0.0, 0.6), half, true));
-    addBlock(world, Vector3d(-0.3, -0.3, 0.1), 6, 6, 6, 0.01, 1.0, 11);
-    double e = totalEnergy(world);
-    const double e0 = e;
-    double worstGain = 0.0, highest = e0;
-    const int steps = static_cast<int>(std::lround((h < 0.01 ? 0.6 : 1.5) / h));
-    for (int k = 0; k < steps; ++k) {
-      world.step(h, nullptr);
-      const double next = totalEnergy(world);
-      worstGain = std::max(worstGain, next - e);
-      highest = std::max(highest, next);
-      e = next;
+    for (double h : {1e-3, 1.0 / 60.0}) {
+      soil::DemSettings s;
+      s.iterations = iterations;
+      s.residualTolerance = iterations > 10 ? 1e-6 : 0.0;
+      soil::DemWorld world(s);
+      const Vector3d half(0.4, 0.4, 0.6);
+      world.addWall(soil::Wall::box(Vector3d(0.0, 0.0, 0.6), half, true));
+      addBlock(world, Vector3d(-0.3, -0.3, 0.1), 6, 6, 6, 0.01, 1.0, 11);
+      double e = totalEnergy(world);
+      const double e0 = e;
+      double worstGain = 0.0, highest = e0;
+      const int steps = static_cast<int>(std::lround((h < 0.01 ? 0.6 : 1.5) / h));
+      for (int k = 0; k < steps; ++k) {
+        world.step(h, nullptr);
+        const double next = totalEnergy(world);
+        worstGain = std::max(worstGain, next - e);
+        highest = std::max(highest, next);
+        e = next;
+      }
+      std::printf(
+          "iterations %d, h = %.5g s: energy %.4f J -> %.4f J, worst one-step gain %.3e J, "
+          "highest %.4f J\n",
+          iterations, h, e0, e, worstGain, highest);
+      // Per step at fine h; over the run (never above the start) at h = 1/60, where a converged
+      // solve still shows one-step rises of 0.3% of E0 (reported in docs/dem.md).
+      if (iterations > 10 && h < 0.01) {
+        EXPECT_LE(worstGain, 1e-9 * std::abs(e0)) << "h = " << h;
+      }
+      if (iterations > 10 || h < 0.01) {
+        EXPECT_LE(highest, e0) << "h = " << h;
+      }
+      EXPECT_LT(e, e0);
     }
-    std::printf("iterations %d, h = %.5g s: energy %.4f J -> %.4f J, worst one-step gain %.3e J, "
-                "highest %.4f J\n", iterations, h, e0, e, worstGain, highest);
-    // Per step at fine h; over the run (never above the start) at h = 1/60, where a converged
-    // solve still shows one-step rises of 0.3% of E0 (reported in docs/dem.md).
-    if (iterations > 10 && h < 0.01) {
-      EXPECT_LE(worstGain, 1e-9 * std::abs(e0)) << "h = " << h;
-    }
-    if (iterations > 10 || h < 0.01) {
-      EXPECT_LE(highest, e0) << "h = " << h;
-    }
-    EXPECT_LT(e, e0);
-  }
 }
 
 std::uint64_t runScene(int steps) {
@@ -153,9 +154,10 @@ TEST(DemConservation, CylinderWallHoldsParticlesUntilItIsRemoved) {
   EXPECT_LT(held, 0.2);  // no centre through the wall
   for (int k = 0; k < 120; ++k) world.step(1.0 / 60.0, nullptr);
   const double spread = maxRadial();
-  std::printf("column in a 0.2 m cylinder: max radial %.4f m while held (wall overlap %.2f mm), "
-              "%.4f m after removal; deepest floor overlap %.2f mm\n", held,
-              (held + kR - 0.2) * 1e3, spread, (kR - minZ) * 1e3);
+  std::printf(
+      "column in a 0.2 m cylinder: max radial %.4f m while held (wall overlap %.2f mm), "
+      "%.4f m after removal; deepest floor overlap %.2f mm\n",
+      held, (held + kR - 0.2) * 1e3, spread, (kR - minZ) * 1e3);
   EXPECT_GT(spread, 0.25);
   EXPECT_GT(minZ, 0.0);  // nor through the floor
 }

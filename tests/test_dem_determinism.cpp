@@ -68,9 +68,9 @@ Scene makeScene() {
   soil::Wall door = soil::Wall::plane(Vector3d(half, 0.0, 0.0), -Vector3d::UnitX());
   door.removeTime = 0.75;
   s.world.addWall(door);
-  const auto block = soil::latticeBlock(
-      soil::BlockRegion::box(Vector3d(-half, -half, 0.05), Vector3d(half, half, 1.2)), kR,
-      soil::Lattice::HexagonalClosePacked, 0.1, 17);
+  const auto block =
+      soil::latticeBlock(soil::BlockRegion::box(Vector3d(-half, -half, 0.05), Vector3d(half, half, 1.2)), kR,
+                         soil::Lattice::HexagonalClosePacked, 0.1, 17);
   for (const Vector3d& x : block) s.world.addParticleOfDensity(x, kR);
   return s;
 }

@@ -104,8 +104,10 @@ TEST(DemOracles, ColumnOfTenHasHertzOverlapAtEveryContact) {
   for (int count : {1, 2, 5, 10}) {
     const double warm = settleColumn(count, true, false);
     const double cold = settleColumn(count, false, false);
-    std::printf("column of %2d: PGS sweeps per step at rest (residual < 1e-6 m/s): warm %.1f, "
-                "cold %.1f\n", count, warm, cold);
+    std::printf(
+        "column of %2d: PGS sweeps per step at rest (residual < 1e-6 m/s): warm %.1f, "
+        "cold %.1f\n",
+        count, warm, cold);
   }
 }
 
@@ -118,36 +120,36 @@ TEST(DemOracles, HertzImpactContactTimeAndPeakOverlap) {
   // With d > 0 the step adds a relaxation time tau = d h (restitution by the solver, docs/design.md);
   // those figures are printed, not checked.
   for (double d : {0.0, 2.0})
-  for (double stepsPerContact : {50.0, 100.0}) {
-    soil::DemSettings s = sand();
-    s.damping = d;
-    s.gravity = 0.0;
-    soil::DemWorld world(s);
-    world.addParticle(Vector3d(0.0, 0.0, 0.0), kR, m, Vector3d(0.5 * v, 0.0, 0.0));
-    world.addParticle(Vector3d(2.0 * kR + 0.0123 * v * tc, 0.0, 0.0), kR, m,
-                      Vector3d(-0.5 * v, 0.0, 0.0));
-    const double h = tc / stepsPerContact;
-    double maxOverlap = 0.0, tStart = -1.0, tEnd = -1.0, t = 0.0;
-    double prev = 2.0 * kR - (world.state().position[1] - world.state().position[0]).norm();
-    for (int step = 0; step < 4 * stepsPerContact; ++step) {
-      world.step(h, nullptr);
-      t += h;
-      const double overlap = 2.0 * kR - (world.state().position[1] - world.state().position[0]).norm();
-      maxOverlap = std::max(maxOverlap, overlap);
-      // Crossings of zero overlap, interpolated linearly within the step.
-      if (prev <= 0.0 && overlap > 0.0 && tStart < 0.0) tStart = t - h * overlap / (overlap - prev);
-      if (prev > 0.0 && overlap <= 0.0 && tEnd < 0.0) tEnd = t - h * overlap / (overlap - prev);
-      prev = overlap;
+    for (double stepsPerContact : {50.0, 100.0}) {
+      soil::DemSettings s = sand();
+      s.damping = d;
+      s.gravity = 0.0;
+      soil::DemWorld world(s);
+      world.addParticle(Vector3d(0.0, 0.0, 0.0), kR, m, Vector3d(0.5 * v, 0.0, 0.0));
+      world.addParticle(Vector3d(2.0 * kR + 0.0123 * v * tc, 0.0, 0.0), kR, m, Vector3d(-0.5 * v, 0.0, 0.0));
+      const double h = tc / stepsPerContact;
+      double maxOverlap = 0.0, tStart = -1.0, tEnd = -1.0, t = 0.0;
+      double prev = 2.0 * kR - (world.state().position[1] - world.state().position[0]).norm();
+      for (int step = 0; step < 4 * stepsPerContact; ++step) {
+        world.step(h, nullptr);
+        t += h;
+        const double overlap = 2.0 * kR - (world.state().position[1] - world.state().position[0]).norm();
+        maxOverlap = std::max(maxOverlap, overlap);
+        // Crossings of zero overlap, interpolated linearly within the step.
+        if (prev <= 0.0 && overlap > 0.0 && tStart < 0.0) tStart = t - h * overlap / (overlap - prev);
+        if (prev > 0.0 && overlap <= 0.0 && tEnd < 0.0) tEnd = t - h * overlap / (overlap - prev);
+        prev = overlap;
+      }
+      ASSERT_GT(tStart, 0.0);
+      ASSERT_GT(tEnd, tStart);
+      std::printf(
+          "d %.2f h = t_c/%.0f: contact time %.4f ms (Hertz %.4f), peak overlap %.4f mm (Hertz "
+          "%.4f)\n",
+          d, stepsPerContact, (tEnd - tStart) * 1e3, tc * 1e3, maxOverlap * 1e3, peak * 1e3);
+      if (d > 0.0) continue;
+      EXPECT_NEAR(tEnd - tStart, tc, 0.03 * tc);
+      EXPECT_NEAR(maxOverlap, peak, 0.03 * peak);
     }
-    ASSERT_GT(tStart, 0.0);
-    ASSERT_GT(tEnd, tStart);
-    std::printf("d %.2f h = t_c/%.0f: contact time %.4f ms (Hertz %.4f), peak overlap %.4f mm (Hertz "
-                "%.4f)\n", d, stepsPerContact, (tEnd - tStart) * 1e3, tc * 1e3, maxOverlap * 1e3,
-                peak * 1e3);
-    if (d > 0.0) continue;
-    EXPECT_NEAR(tEnd - tStart, tc, 0.03 * tc);
-    EXPECT_NEAR(maxOverlap, peak, 0.03 * peak);
-  }
 }
 
 TEST(DemOracles, SlidingSphereEndsRollingAtFiveSeventhsOfItsSpeed) {
@@ -163,8 +165,8 @@ TEST(DemOracles, SlidingSphereEndsRollingAtFiveSeventhsOfItsSpeed) {
     for (int k = 0; k < steps; ++k) world.step(h, &grid);
     const double v = world.state().velocity[0].x();
     const double w = world.state().angularVelocity[0].y();
-    std::printf("h = %.5g s: final speed %.5f v0 (5/7 = %.5f), spin w r / v = %.5f\n", h, v / v0,
-                5.0 / 7.0, w * kR / v);
+    std::printf("h = %.5g s: final speed %.5f v0 (5/7 = %.5f), spin w r / v = %.5f\n", h, v / v0, 5.0 / 7.0,
+                w * kR / v);
     EXPECT_NEAR(v, 5.0 / 7.0 * v0, 0.01 * 5.0 / 7.0 * v0) << "h = " << h;
   }
 }
@@ -187,8 +189,7 @@ TEST(DemOracles, RollingResistanceDeceleratesAtFiveSeventhsMuRG) {
     for (int k = 0; k < measure; ++k) world.step(h, &grid);
     const double v2 = world.state().velocity[0].x();
     const double decel = (v1 - v2) / (measure * h);
-    std::printf("h = %.5g s: rolling deceleration %.5f m/s^2 (5/7 mu_r g = %.5f)\n", h, decel,
-                expected);
+    std::printf("h = %.5g s: rolling deceleration %.5f m/s^2 (5/7 mu_r g = %.5f)\n", h, decel, expected);
     EXPECT_NEAR(decel, expected, 0.03 * expected) << "h = " << h;
   }
 }
@@ -213,8 +214,8 @@ TEST(DemOracles, InclineHoldsASphereIffRollingResistanceAllows) {
     const double moved = (world.state().position[0] - start).norm();
     // Rolling down: x = 1/2 (5/7) g (sin - mu_r cos) t^2.
     const double rollDistance = std::abs(0.5 * 5.0 / 7.0 * kG * (std::sin(t) - muR * std::cos(t)) * 4.0);
-    std::printf("slope %.3f deg (threshold %.3f): moved %.6f m in 2 s (rolling: %.4f m)\n",
-                slope, threshold, moved, rollDistance);
+    std::printf("slope %.3f deg (threshold %.3f): moved %.6f m in 2 s (rolling: %.4f m)\n", slope, threshold,
+                moved, rollDistance);
     if (factor < 1.0) {
       EXPECT_LT(moved, 1e-3);
     } else {
@@ -269,7 +270,8 @@ TEST(DemOracles, SphereOutsideARidgeIsNotTakenForInside) {
     const Vector3d n = (t[1] - t[0]).cross(t[2] - t[0]).normalized();
     const Vector3d p = peak + 0.04 * n;
     double d = 1e300;
-    for (const auto& u : triangles) d = std::min(d, (p - soil::closestOnTriangle(p, u[0], u[1], u[2])).norm());
+    for (const auto& u : triangles)
+      d = std::min(d, (p - soil::closestOnTriangle(p, u[0], u[1], u[2])).norm());
     soil::DemWorld world(sand());
     world.addParticle(p, kR, sphereMass(kR));
     const soil::DemStepStats st = world.step(1e-4, &grid);

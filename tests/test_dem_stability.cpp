@@ -12,8 +12,8 @@ using soilbox::demstability::Cell;
 void expectStable(const Cell& c) {
   const auto r = soilbox::demstability::runCell(c);
   std::printf("%s: %s, worst overlap/d %.4f, energy excursion %.3e\n",
-              soilbox::demstability::describe(c).c_str(), r.pass() ? "pass" : "FAIL",
-              r.worstOverlap, r.energyGain);
+              soilbox::demstability::describe(c).c_str(), r.pass() ? "pass" : "FAIL", r.worstOverlap,
+              r.energyGain);
   EXPECT_TRUE(r.finite);
   EXPECT_TRUE(r.noEnergyGain);
   EXPECT_TRUE(r.contained);

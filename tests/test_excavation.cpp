@@ -57,8 +57,8 @@ struct PushRun {
 // Pushes a tool of half width hy with its edge at depth `depth` below a surface at 1.0 m, from
 // x = 1.02 at 1 m/s, for `steps` steps; the start is off the cell boundaries so that no cell
 // centre ties with the footprint's edge.
-PushRun push(HeightGrid& g, MassLedger& ledger, const SoilSettings& s, double depth, double hy,
-             int steps, soil::Avalanche* avalanche = nullptr) {
+PushRun push(HeightGrid& g, MassLedger& ledger, const SoilSettings& s, double depth, double hy, int steps,
+             soil::Avalanche* avalanche = nullptr) {
   GridExcavator ex(s);
   PushRun r;
   for (int k = 0; k <= steps; ++k) {
@@ -121,8 +121,7 @@ TEST(Excavation, KinematicCutConservesMassAndLeavesChannelAtEdgeHeight) {
   std::printf(
       "[figures] drift %.3e, channel |z - z_edge| max %.3e m, berm growth / (rho d w) %.6f, "
       "berm %.2f kg vs bank cut %.2f kg, cut depth %.6f m, Fx %.1f N\n",
-      drift, worstChannel, growth, r.last.bermMass, bankCut, r.last.cutDepth,
-      r.last.load.force.x());
+      drift, worstChannel, growth, r.last.bermMass, bankCut, r.last.cutDepth, r.last.load.force.x());
 }
 
 TEST(Excavation, MassExactWithDenseBankLooseBermAndEdgeOutflow) {
@@ -146,8 +145,7 @@ TEST(Excavation, AFastToolSkipsNoCell) {
   HeightGrid g = flatGrid(80, 30, 1.0, 0.0, s.material.looseDensity);
   MassLedger ledger;
   GridExcavator ex(s);
-  for (int k = 0; k <= 8; ++k)
-    ex.step(box(1.02 + k * 0.5, 1.5, 0.8, 0.1, 0.5, 0.4, 30.0), g, ledger, kStep);
+  for (int k = 0; k <= 8; ++k) ex.step(box(1.02 + k * 0.5, 1.5, 0.8, 0.1, 0.5, 0.4, 30.0), g, ledger, kStep);
   double worst = 0.0;
   for (int j = 11; j < 20; ++j)
     for (int i = 12; i < 50; ++i) worst = std::max(worst, std::fabs(g.height(i, j) - 0.8));
@@ -227,10 +225,8 @@ TEST(Excavation, LoadScalesLinearlyBelowTheRegularisationSpeed) {
   const double x = 2.02 + 61 * kStep, eps = s.excavation.pushSpeedEps;
   HeightGrid g2 = g;
   GridExcavator ex2 = ex;
-  const double slow =
-      ex.step(box(x, 1.5, 0.8, 0.1, 0.5, 0.4, 0.5 * eps), g, ledger, kStep).load.force.x();
-  const double fast =
-      ex2.step(box(x, 1.5, 0.8, 0.1, 0.5, 0.4, 2.0 * eps), g2, ledger, kStep).load.force.x();
+  const double slow = ex.step(box(x, 1.5, 0.8, 0.1, 0.5, 0.4, 0.5 * eps), g, ledger, kStep).load.force.x();
+  const double fast = ex2.step(box(x, 1.5, 0.8, 0.1, 0.5, 0.4, 2.0 * eps), g2, ledger, kStep).load.force.x();
   EXPECT_LT(fast, 0.0);
   EXPECT_NEAR(slow / fast, 0.5, 1e-12);
 }
@@ -277,8 +273,8 @@ TEST(Excavation, SteadyLoadMatchesPassiveEarthPressurePlusBermFriction) {
     EXPECT_LE(rel(-r.last.load.force.x(), p * std::cos(delta) + berm), 1e-6);
     EXPECT_LE(std::fabs(r.last.load.force.z() - p * std::sin(delta)), 1e-6 * p);
     EXPECT_NEAR(r.last.load.force.y(), 0.0, 1e-9 * p);
-    std::printf("[figures] delta %.0f deg: Fx %.2f N (cut %.2f + berm %.2f), Fz %.2f N vs %.2f\n",
-                deltaDeg, r.last.load.force.x(), -p * std::cos(delta), -berm, r.last.load.force.z(),
+    std::printf("[figures] delta %.0f deg: Fx %.2f N (cut %.2f + berm %.2f), Fz %.2f N vs %.2f\n", deltaDeg,
+                r.last.load.force.x(), -p * std::cos(delta), -berm, r.last.load.force.z(),
                 p * std::sin(delta));
   }
 }
@@ -345,8 +341,8 @@ TEST(Excavation, YawedTiltedToolConservesMassAndRespectsBedrock) {
     const soil::ExcavationStep st = ex.step(t, g, ledger, kStep);
     av.relax(g, ledger);
     // Power of the load on the moving, turning tool: F . v + T . w.
-    worstPower = std::max(
-        worstPower, st.load.force.dot(t.linearVelocity) + st.load.torque.dot(t.angularVelocity));
+    worstPower =
+        std::max(worstPower, st.load.force.dot(t.linearVelocity) + st.load.torque.dot(t.angularVelocity));
   }
   double lowest = 1e9;
   for (int j = 0; j < g.ny(); ++j)
@@ -389,21 +385,20 @@ TEST(Excavation, WithAvalancheTheBermRidesAheadAndTheChannelCentreStays) {
   std::printf(
       "[figures] with avalanche: drift %.3e, loose ahead %.1f kg / behind %.1f kg, "
       "of %.1f kg cut; berm in push zone %.1f kg = %.2f of it, channel centre |dz| %.2e m\n",
-      drift, looseAhead, looseBehind, cutBank, r.last.bermMass, r.last.bermMass / cutBank,
-      worstCentre);
+      drift, looseAhead, looseBehind, cutBank, r.last.bermMass, r.last.bermMass / cutBank, worstCentre);
 }
 
 namespace {
 
 struct BermShape {
-  double crest = -1e300;     // m, highest surface ahead of the leading face across the blade
-  double top = 0.0;          // m, the blade's top edge
-  double steepest = 0.0;     // -, largest downhill slope along the push ahead of the face
-  double steepestSide = 0.0; // -, largest slope across the push ahead of the face
-  double spilledOver = 0.0;  // kg, loose soil on the channel behind the blade
-  double loose = 0.0;        // kg, bank soil cut (rho d w times the travel)
-  double berm = 0.0;         // kg, ExcavationStep::bermMass at the end
-  double drift = 0.0;        // -, relative mass drift
+  double crest = -1e300;      // m, highest surface ahead of the leading face across the blade
+  double top = 0.0;           // m, the blade's top edge
+  double steepest = 0.0;      // -, largest downhill slope along the push ahead of the face
+  double steepestSide = 0.0;  // -, largest slope across the push ahead of the face
+  double spilledOver = 0.0;   // kg, loose soil on the channel behind the blade
+  double loose = 0.0;         // kg, bank soil cut (rho d w times the travel)
+  double berm = 0.0;          // kg, ExcavationStep::bermMass at the end
+  double drift = 0.0;         // -, relative mass drift
 };
 
 // Pushes the default blade (3.3 m x 1.3 m, soil/detail/Tool.h) along +x at 1 m/s with its edge `depth`
@@ -416,8 +411,8 @@ BermShape pushDefaultBlade(double depth, double load, double halfHeight) {
   const double perMetre = s.material.looseDensity * depth * 2.0 * hy;
   const int steps = static_cast<int>(std::ceil(load / perMetre / kStep));
   const double x0 = 1.02, travel = steps * kStep;
-  HeightGrid g = flatGrid(static_cast<int>(std::ceil((x0 + travel + 4.0) / 0.1)), 90, 1.0, 0.0,
-                          s.material.looseDensity);
+  HeightGrid g =
+      flatGrid(static_cast<int>(std::ceil((x0 + travel + 4.0) / 0.1)), 90, 1.0, 0.0, s.material.looseDensity);
   MassLedger ledger;
   ledger.initialMass = g.totalMass();
   GridExcavator ex(s);
@@ -441,8 +436,7 @@ BermShape pushDefaultBlade(double depth, double load, double halfHeight) {
         b.crest = std::max(b.crest, g.height(i, j));
         b.steepest = std::max(b.steepest, (g.height(i, j) - g.height(i + 1, j)) / g.dx());
         if (j + 1 < g.ny())
-          b.steepestSide = std::max(
-              b.steepestSide, std::fabs(g.height(i, j) - g.height(i, j + 1)) / g.dx());
+          b.steepestSide = std::max(b.steepestSide, std::fabs(g.height(i, j) - g.height(i, j + 1)) / g.dx());
       }
       // The channel's middle just behind the blade, where soil falling over the top would land
       // and the windrows' slump (the avalanche's work) has not reached yet.
@@ -477,8 +471,7 @@ TEST(Excavation, BermStandsAtTheReposeAngleAheadOfTheBladeAndBelowItsTop) {
       "[figures] default blade, %.0f kg cut at %.2f m: crest %.3f m above the surface (top %.3f), "
       "steepest slope along %.4f / across %.4f vs tan(repose) %.4f, berm in push zone %.0f kg, "
       "drift %.3e\n",
-      b.loose, depth, b.crest - 1.0, b.top - 1.0, b.steepest, b.steepestSide, tanRepose, b.berm,
-      b.drift);
+      b.loose, depth, b.crest - 1.0, b.top - 1.0, b.steepest, b.steepestSide, tanRepose, b.berm, b.drift);
 }
 
 TEST(Excavation, ABermTallerThanTheBladeSpillsOverItsTop) {
@@ -489,6 +482,6 @@ TEST(Excavation, ABermTallerThanTheBladeSpillsOverItsTop) {
   EXPECT_LE(b.drift, 1e-12);
   EXPECT_LE(b.crest, b.top + 1e-9);
   EXPECT_GT(b.spilledOver, 0.0);
-  std::printf("[figures] low blade: crest %.4f m vs top %.4f m, %.0f kg spilled over, drift %.3e\n",
-              b.crest, b.top, b.spilledOver, b.drift);
+  std::printf("[figures] low blade: crest %.4f m vs top %.4f m, %.0f kg spilled over, drift %.3e\n", b.crest,
+              b.top, b.spilledOver, b.drift);
 }

@@ -137,11 +137,21 @@ TEST(HeightGrid, KeptTotalEqualsTheFullSumOverLongRandomSequences) {
     // Magnitudes from 1e-12 kg to 100 kg: avalanche crumbs beside whole cuts.
     const double kg = std::pow(10.0, -12.0 + 14.0 * u(rng));
     switch (op % 5) {
-      case 0: g.addMass(i, j, kg, 1000.0 + 1000.0 * u(rng)); break;
-      case 1: g.removeMass(i, j, kg); break;
-      case 2: g.squeezeOut(i, j, kg); break;
-      case 3: g.removeAbove(i, j, g.height(i, j) - 0.01 * u(rng)); break;
-      default: g.compact(i, j, g.density(i, j) * (1.0 + 0.01 * u(rng))); break;
+      case 0:
+        g.addMass(i, j, kg, 1000.0 + 1000.0 * u(rng));
+        break;
+      case 1:
+        g.removeMass(i, j, kg);
+        break;
+      case 2:
+        g.squeezeOut(i, j, kg);
+        break;
+      case 3:
+        g.removeAbove(i, j, g.height(i, j) - 0.01 * u(rng));
+        break;
+      default:
+        g.compact(i, j, g.density(i, j) * (1.0 + 0.01 * u(rng)));
+        break;
     }
     if (op % 97 == 0) {
       const double full = fullSum();

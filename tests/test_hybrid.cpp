@@ -67,8 +67,7 @@ double surfaceAt(const HeightGrid& g, double x, double y) {
   const double tx = fx - i, ty = fy - j;
   const double h00 = g.height(i, j), h10 = g.height(i + 1, j), h11 = g.height(i + 1, j + 1),
                h01 = g.height(i, j + 1);
-  return tx >= ty ? h00 + tx * (h10 - h00) + ty * (h11 - h10)
-                  : h00 + ty * (h01 - h00) + tx * (h11 - h01);
+  return tx >= ty ? h00 + tx * (h10 - h00) + ty * (h11 - h10) : h00 + ty * (h01 - h00) + tx * (h11 - h01);
 }
 
 // m, how deep a sphere's surface dips below the grid's surface, sampled over its lower hemisphere
@@ -82,8 +81,7 @@ double gridPenetration(const HeightGrid& g, const Eigen::Vector3d& c, double r) 
     for (int b = 0; b < nAz; ++b) {
       const double az = 2.0 * kPi * b / nAz;
       const Eigen::Vector3d q = c + r * Eigen::Vector3d(std::sin(polar) * std::cos(az),
-                                                        std::sin(polar) * std::sin(az),
-                                                        -std::cos(polar));
+                                                        std::sin(polar) * std::sin(az), -std::cos(polar));
       worst = std::max(worst, surfaceAt(g, q.x(), q.y()) - q.z());
     }
   }
@@ -91,19 +89,19 @@ double gridPenetration(const HeightGrid& g, const Eigen::Vector3d& c, double r) 
 }
 
 struct PushRun {
-  double worstDrift = 0.0;        // -, largest |ledger drift| after any stage of any step
-  double worstBooks = 0.0;        // kg, largest |ledger.particleMass - dem.totalMass()|
-  int spawnChecks = 0;            // spawned spheres checked
-  double worstToolClearance = 1e300;      // m, smallest sphere-surface to tool distance at spawn
-  double worstPairClearance = 1e300;      // m, smallest sphere-sphere surface gap at spawn
+  double worstDrift = 0.0;                   // -, largest |ledger drift| after any stage of any step
+  double worstBooks = 0.0;                   // kg, largest |ledger.particleMass - dem.totalMass()|
+  int spawnChecks = 0;                       // spawned spheres checked
+  double worstToolClearance = 1e300;         // m, smallest sphere-surface to tool distance at spawn
+  double worstPairClearance = 1e300;         // m, smallest sphere-sphere surface gap at spawn
   double worstGridClearanceAtSpawn = 1e300;  // m, smallest (- penetration) at spawn
-  double worstPenetration = -1e300;  // m, deepest grid penetration of a particle after settle
-  double worstToolDepth = -1e300;    // m, largest depth of a particle centre inside the tool
-  double lowestAboveBedrock = 1e300; // m, smallest (centre z - bedrock) after settle
+  double worstPenetration = -1e300;          // m, deepest grid penetration of a particle after settle
+  double worstToolDepth = -1e300;            // m, largest depth of a particle centre inside the tool
+  double lowestAboveBedrock = 1e300;         // m, smallest (centre z - bedrock) after settle
   int peakAlive = 0;
-  double fastest = 0.0;            // m/s, largest particle speed after any DEM step
-  double fastestTool = 0.0;        // m/s, largest tool speed of the run
-  double leftDomain = 0.0;         // kg, ledger at the end
+  double fastest = 0.0;      // m/s, largest particle speed after any DEM step
+  double fastestTool = 0.0;  // m/s, largest tool speed of the run
+  double leftDomain = 0.0;   // kg, ledger at the end
   int aliveAtEnd = -1;
   double particleMassAtEnd = 0.0;  // kg, ledger
   double allMergedAt = -1.0;       // s, time the last particle merged
@@ -118,8 +116,7 @@ struct PushRun {
 // face towards the ground) and depth (m) is how far its bottom face's centre starts below the
 // surface. The DEM steps every step; the avalanche relaxes after the merge,
 // as in the lead's step loop.
-PushRun runPush(const HybridSettings& hs, double duration, double pitch = 0.0,
-                double depth = 0.1) {
+PushRun runPush(const HybridSettings& hs, double duration, double pitch = 0.0, double depth = 0.1) {
   HeightGrid grid = flatGrid(60, 40);
   SoilSettings soil;
   HybridSoil hybrid(soil, hs, kDx);
@@ -140,9 +137,12 @@ PushRun runPush(const HybridSettings& hs, double duration, double pitch = 0.0,
   for (int k = 0; k < steps; ++k) {
     const double t = k * kStep;
     Eigen::Vector3d v = Eigen::Vector3d::Zero();
-    if (t < 2.5) v = {0.8, 0.0, 0.0};
-    else if (t < 4.0) v = {0.0, 0.0, 0.5};
-    else if (t < 5.5) v = {-1.0, 0.0, 0.0};
+    if (t < 2.5)
+      v = {0.8, 0.0, 0.0};
+    else if (t < 4.0)
+      v = {0.0, 0.0, 0.5};
+    else if (t < 5.5)
+      v = {-1.0, 0.0, 0.0};
     tool.linearVelocity = v;
     std::vector<ToolShape> tools{tool};
 
@@ -176,8 +176,7 @@ PushRun runPush(const HybridSettings& hs, double duration, double pitch = 0.0,
       const Eigen::Vector3d& p = s.position[i];
       run.worstPenetration = std::max(run.worstPenetration, gridPenetration(grid, p, s.radius[i]));
       run.worstToolDepth = std::max(run.worstToolDepth, -boxDistance(tool, p));
-      run.lowestAboveBedrock =
-          std::min(run.lowestAboveBedrock, p.z() - grid.bedrockHeightAt(p.x(), p.y()));
+      run.lowestAboveBedrock = std::min(run.lowestAboveBedrock, p.z() - grid.bedrockHeightAt(p.x(), p.y()));
     }
     if (settled.merged > 0 && dem.particleCount() == 0) run.allMergedAt = t + kStep;
     run.peakAlive = std::max(run.peakAlive, dem.particleCount());
@@ -224,16 +223,18 @@ TEST(HybridSoil, DefaultRadiusIsHalfACellAndMassFillsOneLatticeSite) {
 TEST(HybridSoil, PushSpawnsClearSpheresKeepsTheBooksAndMergesEverythingAfterwards) {
   const HybridSettings hs;
   const PushRun run = runPush(hs, 12.0);
-  std::printf("push: spawned %d (%.3f kg), merged %d (buried %d), removed %d, peak alive %d, "
-              "all merged at t = %.2f s\n",
-              run.totals.spawned, run.totals.spawnedMass, run.totals.merged, run.totals.buried,
-              run.totals.removed, run.peakAlive, run.allMergedAt);
-  std::printf("push: worst drift %.3e, worst particle books %.3e kg, spawn clearances: tool "
-              "%.4f m, pair %.4f m, grid %.4f m over %d spheres; deepest grid penetration after "
-              "settle %.4f m, deepest in tool %.4f m, lowest above bedrock %.3f m\n",
-              run.worstDrift, run.worstBooks, run.worstToolClearance, run.worstPairClearance,
-              run.worstGridClearanceAtSpawn, run.spawnChecks, run.worstPenetration,
-              run.worstToolDepth, run.lowestAboveBedrock);
+  std::printf(
+      "push: spawned %d (%.3f kg), merged %d (buried %d), removed %d, peak alive %d, "
+      "all merged at t = %.2f s\n",
+      run.totals.spawned, run.totals.spawnedMass, run.totals.merged, run.totals.buried, run.totals.removed,
+      run.peakAlive, run.allMergedAt);
+  std::printf(
+      "push: worst drift %.3e, worst particle books %.3e kg, spawn clearances: tool "
+      "%.4f m, pair %.4f m, grid %.4f m over %d spheres; deepest grid penetration after "
+      "settle %.4f m, deepest in tool %.4f m, lowest above bedrock %.3f m\n",
+      run.worstDrift, run.worstBooks, run.worstToolClearance, run.worstPairClearance,
+      run.worstGridClearanceAtSpawn, run.spawnChecks, run.worstPenetration, run.worstToolDepth,
+      run.lowestAboveBedrock);
   EXPECT_LE(run.worstDrift, 1e-9);
   EXPECT_LE(run.worstBooks, 1e-9 * run.initialMass);
   // The cut (1.2 m x 0.1 m x 2 m of travel at 1800 kg/m^3 = 432 kg, plus the margin) is spheres.
@@ -277,11 +278,12 @@ TEST(HybridSoil, KinematicPushFarFromTheEdgesThrowsNothingOffTheSite) {
     tool.pose.linear() = Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()).toRotationMatrix();
     const double height = 2.0 * (tool.pose.linear().row(2).cwiseAbs().dot(tool.halfExtents));
     const double bound = 3.0 * run.fastestTool + std::sqrt(2.0 * 9.81 * height);
-    std::printf("throw (pitch %.1f rad, depth %.1f m): fastest particle %.3f m/s against %.3f m/s "
-                "(tool %.2f m/s, H %.3f m), removed %d, left the domain %.3f kg, spawned %d, "
-                "jammed %d\n",
-                pitch, depth, run.fastest, bound, run.fastestTool, height, run.totals.removed,
-                run.leftDomain, run.totals.spawned, run.totals.jammed);
+    std::printf(
+        "throw (pitch %.1f rad, depth %.1f m): fastest particle %.3f m/s against %.3f m/s "
+        "(tool %.2f m/s, H %.3f m), removed %d, left the domain %.3f kg, spawned %d, "
+        "jammed %d\n",
+        pitch, depth, run.fastest, bound, run.fastestTool, height, run.totals.removed, run.leftDomain,
+        run.totals.spawned, run.totals.jammed);
     EXPECT_GT(run.totals.spawned, 0);
     EXPECT_EQ(run.totals.removed, 0);
     EXPECT_EQ(run.leftDomain, 0.0);
@@ -293,10 +295,11 @@ TEST(HybridSoil, CapBoundsTheLiveCountAndTheRestStaysGridMode) {
   HybridSettings hs;
   hs.particleCap = 40;
   const PushRun run = runPush(hs, 12.0);
-  std::printf("cap 40: peak alive %d, cap hits %d, grid-mode mass %.3f kg, spawned %d, merged "
-              "%d (buried %d), worst drift %.3e\n",
-              run.peakAlive, run.totals.capHits, run.totals.gridModeMass, run.totals.spawned,
-              run.totals.merged, run.totals.buried, run.worstDrift);
+  std::printf(
+      "cap 40: peak alive %d, cap hits %d, grid-mode mass %.3f kg, spawned %d, merged "
+      "%d (buried %d), worst drift %.3e\n",
+      run.peakAlive, run.totals.capHits, run.totals.gridModeMass, run.totals.spawned, run.totals.merged,
+      run.totals.buried, run.worstDrift);
   EXPECT_LE(run.peakAlive, 40);
   EXPECT_GT(run.totals.capHits, 0);
   EXPECT_GT(run.totals.gridModeMass, 0.0);
@@ -425,8 +428,7 @@ TEST(HybridSoil, ToolMarginAppliesOnlyToAMovingTool) {
     MassLedger ledger;
     const double r = hybrid.particleRadius();
     const double x = tool.pose.translation().x() - tool.halfExtents.x() - r - 0.001;
-    for (double y : {0.75, 1.05, 1.35})
-      dem.addParticle({x, y, kSurface + r}, r, hybrid.particleMass());
+    for (double y : {0.75, 1.05, 1.35}) dem.addParticle({x, y, kSurface + r}, r, hybrid.particleMass());
     ledger.particleMass = 3 * hybrid.particleMass();
     for (int k = 1; k <= 60; ++k) {
       const int merged = hybrid.settle({tool}, grid, dem, ledger, h).merged;
@@ -512,7 +514,7 @@ TEST(HybridSoil, StackMergesThroughItsSupportChain) {
   MassLedger ledger;
   const double r = hybrid.particleRadius(), m = hybrid.particleMass();
   dem.addParticle({1.05, 1.05, kSurface + r}, r, m, {0.1, 0.0, 0.0});  // lower, moving at first
-  dem.addParticle({1.05, 1.05, kSurface + 3.0 * r}, r, m);            // upper, at rest on it
+  dem.addParticle({1.05, 1.05, kSurface + 3.0 * r}, r, m);             // upper, at rest on it
   ledger.particleMass = 2 * m;
   const double heightBefore = grid.height(10, 10);
   for (int k = 0; k < 60; ++k) EXPECT_EQ(hybrid.settle({}, grid, dem, ledger, kStep).merged, 0);
@@ -659,8 +661,8 @@ TEST(HybridSoil, DemPileAngleAgreesWithTheAvalanchesReposeAngle) {
       cells.emplace_back(std::hypot(c.x() - cx, c.y() - cy), relaxed.height(i, j) - z0);
     }
   const double gridAngle = flankAngle(cells, kDx);
-  std::printf("repose: DEM pile %.2f deg (mu_r %.2f, %d steps), grid %.2f deg (%d relax steps)\n",
-              demAngle, ds.rollingResistance, steps, gridAngle, relaxSteps);
+  std::printf("repose: DEM pile %.2f deg (mu_r %.2f, %d steps), grid %.2f deg (%d relax steps)\n", demAngle,
+              ds.rollingResistance, steps, gridAngle, relaxSteps);
   EXPECT_LT(steps, 4000);
   EXPECT_LT(relaxSteps, 20000);
   EXPECT_NEAR(demAngle, gridAngle, 3.0);

@@ -27,9 +27,10 @@ SceneConfig hybridScene() {
 // dozer stalls against its berm at full slip, lifts at 9 s, brakes and backs off 12-15 s. Its
 // heavy load and the berm it leaves are what these tests need.
 Replay pushReplay() {
-  return Replay::parse("0.0 W down\n1.0 E down\n1.8 E up\n9.0 Q down\n9.6 Q up\n10.0 W up\n"
-                       "10.5 SPACE down\n11.5 SPACE up\n12.0 S down\n15.0 S up\n",
-                       "<stalling push>");
+  return Replay::parse(
+      "0.0 W down\n1.0 E down\n1.8 E up\n9.0 Q down\n9.6 Q up\n10.0 W up\n"
+      "10.5 SPACE down\n11.5 SPACE up\n12.0 S down\n15.0 S up\n",
+      "<stalling push>");
 }
 
 }  // namespace
@@ -62,11 +63,12 @@ TEST(HybridPush, LedgerHoldsAndEveryParticleMergesOnceParked) {
   const std::vector<std::uint32_t>& end = sim.dem()->state().id;
   int survivors = 0;
   for (std::uint32_t id : end) survivors += std::binary_search(atParking.begin(), atParking.end(), id);
-  std::printf("hybrid push: spawned %d, merged %d, lifted %d, removed %d, cap hits %d, peak alive %d, "
-              "worst drift %.2e, deepest particle bottom below the surface %.4f m, left the site "
-              "%.3f kg; alive at 10 s %zu, of them alive at 28 s %d; alive at 28 s %zu\n",
-              t.spawned, t.merged, t.lifted, t.removed, t.capHits, sim.peakParticles(), worst,
-              worstPenetration, sim.ledger().leftDomain, atParking.size(), survivors, end.size());
+  std::printf(
+      "hybrid push: spawned %d, merged %d, lifted %d, removed %d, cap hits %d, peak alive %d, "
+      "worst drift %.2e, deepest particle bottom below the surface %.4f m, left the site "
+      "%.3f kg; alive at 10 s %zu, of them alive at 28 s %d; alive at 28 s %zu\n",
+      t.spawned, t.merged, t.lifted, t.removed, t.capHits, sim.peakParticles(), worst, worstPenetration,
+      sim.ledger().leftDomain, atParking.size(), survivors, end.size());
   EXPECT_GT(t.spawned, 100) << "the push should turn cut soil into particles";
   EXPECT_GT(atParking.size(), 100u) << "the berm should still be particles when the push ends";
   EXPECT_EQ(survivors, 0) << "particles of the push still alive 18 s after it ended";
@@ -83,7 +85,10 @@ TEST(HybridPush, LedgerHoldsAndEveryParticleMergesOnceParked) {
 // 8-9 s with about 1,000 particles on the blade).
 TEST(HybridPush, DozerSlowsAndSlipsMoreAsTheBermGrows) {
   Simulation sim(hybridScene(), pushReplay());
-  struct Window { double speed = 0, slip = 0, alive = 0; int n = 0; };
+  struct Window {
+    double speed = 0, slip = 0, alive = 0;
+    int n = 0;
+  };
   Window early, late;
   const long n = std::lround(9.0 / sim.scene().sim.step);
   for (long k = 0; k < n; ++k) {
@@ -98,9 +103,10 @@ TEST(HybridPush, DozerSlowsAndSlipsMoreAsTheBermGrows) {
     ++w->n;
   }
   for (Window* w : {&early, &late}) w->speed /= w->n, w->slip /= w->n, w->alive /= w->n;
-  std::printf("coupling: 1-2 s speed %.3f m/s slip %.3f, %.0f particles; 8-9 s speed %.3f m/s slip "
-              "%.3f, %.0f particles\n", early.speed, early.slip, early.alive, late.speed, late.slip,
-              late.alive);
+  std::printf(
+      "coupling: 1-2 s speed %.3f m/s slip %.3f, %.0f particles; 8-9 s speed %.3f m/s slip "
+      "%.3f, %.0f particles\n",
+      early.speed, early.slip, early.alive, late.speed, late.slip, late.alive);
   EXPECT_GT(early.speed, 2.5);
   EXPECT_LT(late.speed, 0.5 * early.speed);
   EXPECT_GT(late.slip, early.slip + 0.3);
@@ -163,9 +169,10 @@ TEST(HybridPush, SteadyBladeForceGrowsWithDepthAndWidth) {
   const double shallow = steadyBladeForce(0.1, 1.5);
   const double deep = steadyBladeForce(0.2, 1.5);
   const double wide = steadyBladeForce(0.1, 3.0);
-  std::printf("steady horizontal blade force, 0.8 m/s: depth 0.1 m width 1.5 m %.0f N; depth 0.2 m "
-              "width 1.5 m %.0f N; depth 0.1 m width 3.0 m %.0f N\n",
-              shallow, deep, wide);
+  std::printf(
+      "steady horizontal blade force, 0.8 m/s: depth 0.1 m width 1.5 m %.0f N; depth 0.2 m "
+      "width 1.5 m %.0f N; depth 0.1 m width 3.0 m %.0f N\n",
+      shallow, deep, wide);
   EXPECT_GT(shallow, 0.0);
   EXPECT_GT(deep, 1.2 * shallow);
   EXPECT_GT(wide, 1.2 * shallow);

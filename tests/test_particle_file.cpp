@@ -23,10 +23,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-
 std::string sceneWithFile(const std::string& file) {
-  return "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\norigin_x = -2.0\norigin_y = -2.0\n"
-         "[[particles.file]]\npath = \"" + file + "\"\noffset = [0.0, 0.0, 0.5]\n";
+  return "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\norigin_x = -2.0\norigin_y = "
+         "-2.0\n"
+         "[[particles.file]]\npath = \"" +
+         file + "\"\noffset = [0.0, 0.0, 0.5]\n";
 }
 
 }  // namespace
@@ -88,7 +89,8 @@ TEST(ParticleFile, BadFilesAreRefusedWithTheirLine) {
       ADD_FAILURE() << "accepted";
     } catch (const InputError& e) {
       const std::string what = e.what();
-      EXPECT_NE(what.find(std::string(c.name) + ":" + std::to_string(c.line) + ":"), std::string::npos) << what;
+      EXPECT_NE(what.find(std::string(c.name) + ":" + std::to_string(c.line) + ":"), std::string::npos)
+          << what;
       EXPECT_NE(what.find(c.expect), std::string::npos) << what;
     }
   }

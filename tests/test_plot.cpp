@@ -4,13 +4,13 @@
 // matplotlib (tools/install-deps installs it).
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <set>
 #include <string>
-#include <unistd.h>
 
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-function"
@@ -31,7 +31,8 @@ int runShell(const std::string& cmd) {
 }
 
 fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / (("soilbox_test_plot_" + name) + std::string("_") + std::to_string(getpid()));
+  const fs::path d = fs::temp_directory_path() /
+                     (("soilbox_test_plot_" + name) + std::string("_") + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -39,7 +40,9 @@ fs::path freshDir(const std::string& name) {
 
 const std::string kPlot = std::string(SOILBOX_SOURCE_DIR) + "/tools/plot";
 
-bool haveMatplotlib() { return runShell("/usr/bin/python3 -c 'import matplotlib, numpy' >/dev/null 2>&1") == 0; }
+bool haveMatplotlib() {
+  return runShell("/usr/bin/python3 -c 'import matplotlib, numpy' >/dev/null 2>&1") == 0;
+}
 
 }  // namespace
 
@@ -70,8 +73,8 @@ TEST(Plot, RefusesAFileThatIsNotAMetricsCsv) {
   if (!haveMatplotlib()) GTEST_SKIP() << "python3-matplotlib not installed";
   const fs::path d = freshDir("bad");
   std::ofstream(d / "bad.csv") << "time_s,speed_mps\n0.1,2\n";
-  EXPECT_EQ(runShell(kPlot + " " + (d / "bad.csv").string() + " --out " + (d / "plots").string() +
-                     " 2> " + (d / "err.txt").string()),
+  EXPECT_EQ(runShell(kPlot + " " + (d / "bad.csv").string() + " --out " + (d / "plots").string() + " 2> " +
+                     (d / "err.txt").string()),
             2);
   std::ifstream f(d / "err.txt");
   const std::string err{std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
@@ -81,8 +84,8 @@ TEST(Plot, RefusesAFileThatIsNotAMetricsCsv) {
   std::ofstream(d / "cut.csv") << "time_s,speed_mps,slip_left,slip_right,blade_force_h_n,cut_mass_kg,"
                                   "berm_mass_kg,particles_alive,particles_spawned,particles_merged\n"
                                   "0.1,1,0,0,0,0,0,0,0,0\n0.2,1,0\n";
-  EXPECT_EQ(runShell(kPlot + " " + (d / "cut.csv").string() + " --out " + (d / "plots").string() +
-                     " 2> " + (d / "err.txt").string()),
+  EXPECT_EQ(runShell(kPlot + " " + (d / "cut.csv").string() + " --out " + (d / "plots").string() + " 2> " +
+                     (d / "err.txt").string()),
             2);
   std::ifstream g(d / "err.txt");
   const std::string err2{std::istreambuf_iterator<char>(g), std::istreambuf_iterator<char>()};

@@ -21,7 +21,9 @@ TEST(Progress, ShowsElapsedEtaAndRoundedFigures) {
   EXPECT_EQ(soilbox::progressLine(sim, 20.0, total, 5.0, false),
             "soilbox: t 0.5 / 20.0 s (2%), elapsed 0:05, ETA 3:15, 0.10x real time");
   const std::string v = soilbox::progressLine(sim, 20.0, total, 4000.0, true);
-  EXPECT_EQ(v.rfind("soilbox: t 0.5 / 20.0 s (2%), elapsed 1:06:40, ETA 43:20:00, 0.00x real time, blade ", 0), 0u) << v;
+  EXPECT_EQ(
+      v.rfind("soilbox: t 0.5 / 20.0 s (2%), elapsed 1:06:40, ETA 43:20:00, 0.00x real time, blade ", 0), 0u)
+      << v;
   EXPECT_NE(v.find(" kN, particles 0, mass drift "), std::string::npos) << v;
   EXPECT_NE(v.find(", speed "), std::string::npos) << v;
 }

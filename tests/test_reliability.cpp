@@ -56,8 +56,7 @@ void expectNoParts(const fs::path& dir) {
 int lines(const std::string& text) { return static_cast<int>(std::count(text.begin(), text.end(), '\n')); }
 
 // A small site the dozer fits on: x in [-5, 9], y in [-5, 5] m.
-const char* const kSmallSite =
-    "[terrain]\nsize_x = 14.0\nsize_y = 10.0\norigin_x = -5.0\norigin_y = -5.0\n";
+const char* const kSmallSite = "[terrain]\nsize_x = 14.0\nsize_y = 10.0\norigin_x = -5.0\norigin_y = -5.0\n";
 
 }  // namespace
 
@@ -134,8 +133,8 @@ TEST(CliOutputs, AFullDeviceEndsTheRunWithExitFiveNamingIt) {
   EXPECT_EQ(lines(alone.err), 1) << alone.err;
   for (const char* option : {"--metrics", "--terrain-out"}) {
     SCOPED_TRACE(option);
-    const CliRun r = runCliCaptured(std::string("run --duration 0.5 --quiet ") + option + " /dev/full --summary " +
-                                        (d / "s.json").string(),
+    const CliRun r = runCliCaptured(std::string("run --duration 0.5 --quiet ") + option +
+                                        " /dev/full --summary " + (d / "s.json").string(),
                                     d.path());
     EXPECT_EQ(r.code, 5) << r.err;
     EXPECT_NE(r.err.find("/dev/full"), std::string::npos) << r.err;
@@ -153,9 +152,9 @@ TEST(CliOutputs, BadLocationsAreRefusedBeforeTheFirstStep) {
   fs::create_directories(d / "dir");
   writeText(d / "file", "keep");
   const std::string cases[] = {
-      "--metrics " + (d / "dir").string(),                 // a folder as a file
-      "--summary " + (d / "file" / "s.json").string(),     // a file as a folder
-      "--frames " + (d / "file").string(),                 // a file as the frames folder
+      "--metrics " + (d / "dir").string(),              // a folder as a file
+      "--summary " + (d / "file" / "s.json").string(),  // a file as a folder
+      "--frames " + (d / "file").string(),              // a file as the frames folder
   };
   for (const std::string& c : cases) {
     SCOPED_TRACE(c);
@@ -173,7 +172,8 @@ TEST(CliOutputs, ASymlinkedSummaryIsWrittenThroughTheLink) {
   const ScratchDir d;
   writeText(d / "real.json", "{}");
   fs::create_symlink(d / "real.json", d / "s.json");
-  const CliRun r = runCliCaptured("run --duration 0.2 --quiet --summary " + (d / "s.json").string(), d.path());
+  const CliRun r =
+      runCliCaptured("run --duration 0.2 --quiet --summary " + (d / "s.json").string(), d.path());
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(isLink(d / "s.json"));
   EXPECT_EQ(test::readJson(d / "real.json")["ended"], "done");
@@ -185,8 +185,8 @@ TEST(CliOutputs, SigtermStopsTheRunWithWholeOutputs) {
   const ScratchDir d;
   const std::string metrics = (d / "m.csv").string(), summary = (d / "s.json").string(),
                     terrain = (d / "t.asc").string();
-  std::vector<std::string> args = {SOILBOX_BINARY, "run",     "--duration", "600",    "--quiet",
-                                   "--metrics",    metrics,   "--summary",  summary,  "--terrain-out",
+  std::vector<std::string> args = {SOILBOX_BINARY, "run",       "--duration", "600",   "--quiet",
+                                   "--metrics",    metrics,     "--summary",  summary, "--terrain-out",
                                    terrain,        "--threads", "1"};
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
@@ -307,9 +307,9 @@ TEST(Watchdog, ADozerDrivenOffTheSiteEndsTheRunWithExitThree) {
   const ScratchDir d;
   writeText(d / "site.toml", std::string(kSmallSite) + "[vehicle]\nposition = [0.0, 0.0]\n");
   writeText(d / "w.keys", "0.0 W down\n");
-  const CliRun r = runCliCaptured("run " + (d / "site.toml").string() + " --replay " + (d / "w.keys").string() +
-                                      " --duration 40 --quiet --metrics " + (d / "m.csv").string() +
-                                      " --summary " + (d / "s.json").string(),
+  const CliRun r = runCliCaptured("run " + (d / "site.toml").string() + " --replay " +
+                                      (d / "w.keys").string() + " --duration 40 --quiet --metrics " +
+                                      (d / "m.csv").string() + " --summary " + (d / "s.json").string(),
                                   d.path());
   EXPECT_EQ(r.code, 3) << r.err;
   EXPECT_NE(r.err.find("in stage 'vehicle': the dozer left the site"), std::string::npos) << r.err;
@@ -322,8 +322,8 @@ TEST(Watchdog, ADozerDrivenOffTheSiteEndsTheRunWithExitThree) {
   const std::string m = readText(d / "m.csv");
   EXPECT_EQ(lines(m), steps + 1);
   const double x = s["dozer"]["final_position_m"][0].get<double>();
-  EXPECT_GT(x, 9.0);   // just past the edge
-  EXPECT_LT(x, 9.5);   // and stopped there, not kilometres later
+  EXPECT_GT(x, 9.0);  // just past the edge
+  EXPECT_LT(x, 9.5);  // and stopped there, not kilometres later
   expectNoParts(d.path());
 }
 
@@ -386,9 +386,9 @@ TEST(Limits, CommandLineNumbersAreRangeChecked) {
 TEST(Limits, TheVehicleSubstepCapEndsTheRunWithExitThree) {
   const ScratchDir d;
   writeText(d / "stiff.toml", "[soil.bekker]\nelastic_stiffness = 1e26\n");
-  const CliRun r = runCliCaptured("run " + (d / "stiff.toml").string() + " --duration 1 --quiet --summary " +
-                                      (d / "s.json").string(),
-                                  d.path());
+  const CliRun r = runCliCaptured(
+      "run " + (d / "stiff.toml").string() + " --duration 1 --quiet --summary " + (d / "s.json").string(),
+      d.path());
   EXPECT_EQ(r.code, 3) << r.err;
   EXPECT_NE(r.err.find("in stage 'vehicle'"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("the cap is 10000"), std::string::npos) << r.err;
@@ -401,8 +401,8 @@ TEST(Limits, TheVehicleSubstepCapEndsTheRunWithExitThree) {
 TEST(Limits, FarAndNonFiniteCoordinatesConvertSafely) {
   soil::Broadphase broad;
   std::vector<std::pair<int, int>> pairs;
-  const std::vector<Eigen::Vector3d> position = {{0.0, 0.0, 0.0}, {0.15, 0.0, 0.0}, {1e300, -1e300, 1e300},
-                                                 {1e300, -1e300, 1e300 * 1.5}};
+  const std::vector<Eigen::Vector3d> position = {
+      {0.0, 0.0, 0.0}, {0.15, 0.0, 0.0}, {1e300, -1e300, 1e300}, {1e300, -1e300, 1e300 * 1.5}};
   broad.findPairs(position, {0.1, 0.1, 0.1, 0.1}, 0.0, pairs);
   // The near pair is found; the far ones are candidates at most (the narrowphase measures them).
   EXPECT_NE(std::find(pairs.begin(), pairs.end(), std::make_pair(0, 1)), pairs.end());
@@ -418,7 +418,8 @@ TEST(Limits, FarAndNonFiniteCoordinatesConvertSafely) {
 // made stb copy into a null buffer; a chunk longer than the file would overrun its read pointer.
 TEST(Defects, CorruptPngChunksAreRefusedBeforeStbReadsThem) {
   const std::vector<unsigned char> finding = [] {
-    const std::string t = test::readText(std::string(SOILBOX_SOURCE_DIR) + "/fuzz/corpus/heightmap/finding-chunk-length.png");
+    const std::string t =
+        test::readText(std::string(SOILBOX_SOURCE_DIR) + "/fuzz/corpus/heightmap/finding-chunk-length.png");
     return std::vector<unsigned char>(t.begin(), t.end());
   }();
   ASSERT_GT(finding.size(), 33u);
@@ -426,7 +427,8 @@ TEST(Defects, CorruptPngChunksAreRefusedBeforeStbReadsThem) {
     decodeHeightmap(finding, "finding.png");
     FAIL() << "no InputError";
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("the IDAT chunk at byte 33 is empty"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("the IDAT chunk at byte 33 is empty"), std::string::npos)
+        << e.what();
   }
   std::vector<unsigned char> longChunk(finding.begin(), finding.begin() + 33);
   const unsigned char tail[] = {0x7f, 0xff, 0xff, 0xff, 'I', 'D', 'A', 'T', 1, 2, 3};
@@ -463,7 +465,10 @@ TEST(Defects, RegressUpdateKeepsAnInlineTableCase) {
   const CliRun r = runCliCaptured("regress " + (d / "cases.toml").string() + " --update", d.path());
   ASSERT_EQ(r.code, 0) << r.err << r.out;
   const std::string updated = readText(d / "cases.toml");
-  EXPECT_EQ(updated.rfind("case = [ { name = \"inline\", scene = \"default\", duration = 0.1, expected_volume_m3 = ", 0), 0u)
+  EXPECT_EQ(
+      updated.rfind(
+          "case = [ { name = \"inline\", scene = \"default\", duration = 0.1, expected_volume_m3 = ", 0),
+      0u)
       << updated;
   EXPECT_NE(updated.find(", rel_tolerance = 1e-9 } ]  # kept\n"), std::string::npos) << updated;
   const std::vector<RegressCase> cases = loadRegressCases((d / "cases.toml").string());
@@ -478,8 +483,8 @@ TEST(Defects, JunitXmlHasNoRawControlCharacter) {
   writeText(d / "cases.toml",
             "[[case]]\nname = \"bell\\u0007and\\u001btab\\tquote\\\"\"\nscene = \"default\"\nduration = 0.1\n"
             "expected_volume_m3 = 1.0\n");
-  const CliRun r = runCliCaptured("regress " + (d / "cases.toml").string() + " --junit " + (d / "j.xml").string(),
-                                  d.path());
+  const CliRun r = runCliCaptured(
+      "regress " + (d / "cases.toml").string() + " --junit " + (d / "j.xml").string(), d.path());
   EXPECT_EQ(r.code, 4) << r.err;  // the volume is wrong: a failure with a message
   const std::string xml = readText(d / "j.xml");
   for (char c : xml)

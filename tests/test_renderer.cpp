@@ -122,8 +122,7 @@ TEST(Renderer, SphereSeenFromAboveHasItsColour) {
   const soil::HeightGrid grid = plateauGrid();
   Renderer r(kW, kH);
   r.render(grid, {testBox()}, {testSphere()}, lookDown(testSphere().center, 4.0));
-  EXPECT_LT((chroma(centre(r)) - chroma(testSphere().color)).norm(), kChromaTol)
-      << centre(r).transpose();
+  EXPECT_LT((chroma(centre(r)) - chroma(testSphere().color)).norm(), kChromaTol) << centre(r).transpose();
 }
 
 TEST(Renderer, ColourFollowsTheHeightAboveTheInitialSurface) {
@@ -136,7 +135,7 @@ TEST(Renderer, ColourFollowsTheHeightAboveTheInitialSurface) {
   Renderer r(kW, kH);
   r.render(grid, {testBox()}, {}, lookDown({4.25, 2.0, 1.0}, 4.0), o);  // plateau top, z = 1
   const Eigen::Vector3f high = centre(r);
-  r.render(grid, {testBox()}, {}, lookDown({0.6, 1.0, 0.0}, 4.0), o);   // low ground, z = 0
+  r.render(grid, {testBox()}, {}, lookDown({0.6, 1.0, 0.0}, 4.0), o);  // low ground, z = 0
   const Eigen::Vector3f low = centre(r);
   const Eigen::Vector3f fill = soilbox::terrainColor(1.0, 0.0, false, false);
   const Eigen::Vector3f untouched = soilbox::terrainColor(0.0, 0.0, false, false);
@@ -168,8 +167,10 @@ TEST(Renderer, UntouchedGroundKeepsItsColourWhileOtherGroundChanges) {
   const std::vector<std::uint8_t> before = r.rgb();
   for (int j = 5; j < 35; ++j)
     for (int i = 60; i < 95; ++i) {
-      if (i < 75) grid.removeAbove(i, j, -0.4);  // a 1 m pit
-      else grid.addMass(i, j, 1800.0 * 0.01 * 1.2, 1500.0);  // a berm of loose soil
+      if (i < 75)
+        grid.removeAbove(i, j, -0.4);  // a 1 m pit
+      else
+        grid.addMass(i, j, 1800.0 * 0.01 * 1.2, 1500.0);  // a berm of loose soil
     }
   r.render(grid, {}, {}, v, o);
   const std::vector<std::uint8_t> after = r.rgb();
@@ -181,7 +182,8 @@ TEST(Renderer, UntouchedGroundKeepsItsColourWhileOtherGroundChanges) {
   for (int y = 0; y < kH; ++y)
     for (int x = 0; x < kW; ++x) {
       const std::size_t p = (static_cast<std::size_t>(y) * kW + x) * 3;
-      const bool changed = before[p] != after[p] || before[p + 1] != after[p + 1] || before[p + 2] != after[p + 2];
+      const bool changed =
+          before[p] != after[p] || before[p + 1] != after[p + 1] || before[p + 2] != after[p + 2];
       (x < kW / 3 ? changedLeft : changedRight) += changed;
     }
   EXPECT_EQ(changedLeft, 0);
@@ -229,7 +231,8 @@ TEST(Renderer, SpheresCoverTheirProjectedArea) {
   const double r0 = 0.6;
   std::vector<RenderSphere> spheres;
   for (double dx : {-0.75, 0.75})
-    for (double dy : {-0.7, 0.7}) spheres.push_back({v.target + Eigen::Vector3d(1.6 * dx, dy, 0.7), r0, {0.1f, 0.3f, 0.95f}});
+    for (double dy : {-0.7, 0.7})
+      spheres.push_back({v.target + Eigen::Vector3d(1.6 * dx, dy, 0.7), r0, {0.1f, 0.3f, 0.95f}});
   Renderer r(kW, kH);
   soilbox::RenderOptions o;
   o.shadows = false;
@@ -256,7 +259,8 @@ TEST(Renderer, ReadoutDrawsOnlyInTheTopLeftCorner) {
   for (int y = 0; y < 240; ++y)
     for (int x = 0; x < 320; ++x) {
       const std::size_t p = (static_cast<std::size_t>(y) * 320 + x) * 3;
-      const bool changed = plain[p] != r.rgb()[p] || plain[p + 1] != r.rgb()[p + 1] || plain[p + 2] != r.rgb()[p + 2];
+      const bool changed =
+          plain[p] != r.rgb()[p] || plain[p + 1] != r.rgb()[p + 1] || plain[p + 2] != r.rgb()[p + 2];
       (x < 200 && y < 80 ? inside : outside) += changed;  // two lines of 14 px, 8 px pads
     }
   EXPECT_GT(inside, 500);
@@ -271,8 +275,8 @@ TEST(Renderer, EdgesAreAntiAliased) {
   b.pose.translation() = Eigen::Vector3d(1.5, 2.0, 3.0);
   v.eye = Eigen::Vector3d(1.5, -1.0, 0.6);
   v.target = b.pose.translation();  // looking 39 deg up: only the box and the sky in view
-  b.pose.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY()).toRotationMatrix() *
-                    b.pose.linear();  // slanted edges
+  b.pose.linear() =
+      Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY()).toRotationMatrix() * b.pose.linear();  // slanted edges
   Renderer r(kW, kH);
   soilbox::RenderOptions o;
   o.shadows = false;
@@ -378,8 +382,7 @@ TEST(Renderer, RutsDarkerDisturbedSoilLighterBedrockGrey) {
   ASSERT_NEAR(grid.height(80, 20), -0.9, 1e-12);
   r.render(grid, {}, {}, lookDown({8.05, 2.0, -0.9}, 3.0));
   const Eigen::Vector3f rock = centre(r);
-  EXPECT_LT((chroma(rock) - Eigen::Vector3f::Constant(1.0f / 3.0f)).norm(), kChromaTol)
-      << rock.transpose();
+  EXPECT_LT((chroma(rock) - Eigen::Vector3f::Constant(1.0f / 3.0f)).norm(), kChromaTol) << rock.transpose();
 }
 
 TEST(Renderer, SameInputSameBytes) {
@@ -399,8 +402,8 @@ TEST(Renderer, SameInputSameBytes) {
 
 TEST(Renderer, TileCacheRebuildsOnlyWhatChangedAndMatchesAFreshRenderer) {
   // 200 x 100 cells: 4 x 2 tiles of 64 quads (vertices 0..64, 64..128, 128..192, 192..199).
-  soil::HeightGrid grid = makeGrid(200, 100, 0.1, -1.0,
-                                   [](int i, int j) { return 0.05 * std::sin(0.2 * i + 0.1 * j); });
+  soil::HeightGrid grid =
+      makeGrid(200, 100, 0.1, -1.0, [](int i, int j) { return 0.05 * std::sin(0.2 * i + 0.1 * j); });
   CameraView v;
   v.eye = Eigen::Vector3d(-3.0, 5.0, 6.0);
   v.target = Eigen::Vector3d(10.0, 5.0, 0.0);
@@ -466,8 +469,8 @@ TEST(Renderer, WritesAReadablePng) {
   const unsigned char signature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
   EXPECT_TRUE(std::equal(signature, signature + 8, bytes.begin()));
   auto be32 = [&](std::size_t at) {
-    return (static_cast<std::uint32_t>(bytes[at]) << 24) | (bytes[at + 1] << 16) |
-           (bytes[at + 2] << 8) | bytes[at + 3];
+    return (static_cast<std::uint32_t>(bytes[at]) << 24) | (bytes[at + 1] << 16) | (bytes[at + 2] << 8) |
+           bytes[at + 3];
   };
   EXPECT_EQ(be32(8), 13u);  // IHDR length
   EXPECT_EQ(std::string(bytes.begin() + 12, bytes.begin() + 16), "IHDR");
@@ -530,14 +533,16 @@ TEST(CameraRig, FiltersFollowTheirClosedForm) {
   soilbox::RigTarget t;
   t.heading = 3.0;
   const CameraView v0 = rig.update(t, 0.1);  // the first call snaps
-  const Eigen::Vector3d look0 = soilbox::CameraRig::kBermLead * Eigen::Vector3d(std::cos(3.0), std::sin(3.0), 0.0);
+  const Eigen::Vector3d look0 =
+      soilbox::CameraRig::kBermLead * Eigen::Vector3d(std::cos(3.0), std::sin(3.0), 0.0);
   EXPECT_NEAR((v0.target - look0).norm(), 0.0, 1e-15);
   const double dt = 0.05;
   t.bladeCenter = t.bladeEdge = Eigen::Vector3d(1.0, 0.0, 0.0);
   t.heading = -3.0;
   const CameraView v1 = rig.update(t, dt);
   const Eigen::Vector3d look1 =
-      Eigen::Vector3d(1.0, 0.0, 0.0) + soilbox::CameraRig::kBermLead * Eigen::Vector3d(std::cos(-3.0), std::sin(-3.0), 0.0);
+      Eigen::Vector3d(1.0, 0.0, 0.0) +
+      soilbox::CameraRig::kBermLead * Eigen::Vector3d(std::cos(-3.0), std::sin(-3.0), 0.0);
   const double aPos = 1.0 - std::exp(-dt / soilbox::CameraRig::kPositionTau);
   EXPECT_NEAR((v1.target - (look0 + aPos * (look1 - look0))).norm(), 0.0, 1e-14);
   // The heading crossed +-pi: 3.0 -> -3.0 is a 0.283 rad turn the short way, not 6 rad back.

@@ -14,9 +14,8 @@ using namespace soilbox;
 namespace {
 
 bool same(const vehicle::KeyState& a, const vehicle::KeyState& b) {
-  return a.forward == b.forward && a.backward == b.backward && a.left == b.left &&
-         a.right == b.right && a.bladeUp == b.bladeUp && a.bladeDown == b.bladeDown &&
-         a.brake == b.brake;
+  return a.forward == b.forward && a.backward == b.backward && a.left == b.left && a.right == b.right &&
+         a.bladeUp == b.bladeUp && a.bladeDown == b.bladeDown && a.brake == b.brake;
 }
 
 }  // namespace
@@ -120,14 +119,16 @@ TEST(Replay, ErrorsNameTheFileAndLine) {
   } catch (const InputError& e) {
     EXPECT_EQ(e.file(), "dec.keys");
     EXPECT_EQ(e.line(), 3);
-    EXPECT_NE(std::string(e.what()).find("dec.keys:3: times must never decrease"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("dec.keys:3: times must never decrease"), std::string::npos)
+        << e.what();
   }
   try {
     Replay::load("/nonexistent/soilbox/none.keys");
     FAIL() << "missing file accepted";
   } catch (const InputError& e) {
     EXPECT_EQ(e.line(), 0);
-    EXPECT_NE(std::string(e.what()).find("/nonexistent/soilbox/none.keys: cannot open"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/soilbox/none.keys: cannot open"), std::string::npos)
+        << e.what();
   }
   try {
     Replay::load(std::filesystem::temp_directory_path().string());

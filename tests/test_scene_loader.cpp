@@ -252,7 +252,8 @@ TEST(SceneLoader, DefaultSceneRestatesTheStructDefaults) {
   // The same file loaded from disk resolves its replay to the asset on disk.
   const SceneConfig onDisk = loadScene(kScenesDir + "/default.toml");
   expectSameSettings(onDisk, s);
-  EXPECT_EQ(fs::path(onDisk.replayPath), fs::path(kSourceDir + "/assets/replays/push.keys").lexically_normal());
+  EXPECT_EQ(fs::path(onDisk.replayPath),
+            fs::path(kSourceDir + "/assets/replays/push.keys").lexically_normal());
 }
 
 TEST(SceneLoader, EveryKeyReachesItsField) {
@@ -261,109 +262,158 @@ TEST(SceneLoader, EveryKeyReachesItsField) {
     const char* value;
     std::function<bool(const SceneConfig&)> holds;
   };
-  const std::string pushKeys = (fs::path(kSourceDir) / "assets/replays/push.keys").lexically_normal().string();
+  const std::string pushKeys =
+      (fs::path(kSourceDir) / "assets/replays/push.keys").lexically_normal().string();
   const std::vector<Row> rows = {
       {"name", "\"quarry\"", [](const SceneConfig& s) { return s.name == "quarry"; }},
       {"replay", "\"../replays/push.keys\"", [&](const SceneConfig& s) { return s.replayPath == pushKeys; }},
       {"simulation.step", "0.01", [](const SceneConfig& s) { return s.sim.step == 0.01; }},
-      {"simulation.max_vehicle_substep", "0.002", [](const SceneConfig& s) { return s.sim.maxVehicleSubstep == 0.002; }},
+      {"simulation.max_vehicle_substep", "0.002",
+       [](const SceneConfig& s) { return s.sim.maxVehicleSubstep == 0.002; }},
       {"simulation.duration", "7", [](const SceneConfig& s) { return s.sim.duration == 7.0; }},
-      {"simulation.fidelity", "\"hybrid\"", [](const SceneConfig& s) { return s.sim.fidelity == Fidelity::Hybrid; }},
+      {"simulation.fidelity", "\"hybrid\"",
+       [](const SceneConfig& s) { return s.sim.fidelity == Fidelity::Hybrid; }},
       {"terrain.size_x", "30.0", [](const SceneConfig& s) { return s.terrain.sizeX == 30.0; }},
       {"terrain.size_y", "24.0", [](const SceneConfig& s) { return s.terrain.sizeY == 24.0; }},
       {"terrain.cell_size", "0.2", [](const SceneConfig& s) { return s.terrain.cellSize == 0.2; }},
       {"terrain.origin_x", "-12.0", [](const SceneConfig& s) { return s.terrain.originX == -12.0; }},
       {"terrain.origin_y", "-9.0", [](const SceneConfig& s) { return s.terrain.originY == -9.0; }},
-      {"terrain.surface", "\"bank\"", [](const SceneConfig& s) { return s.terrain.surface == SurfaceKind::Bank; }},
+      {"terrain.surface", "\"bank\"",
+       [](const SceneConfig& s) { return s.terrain.surface == SurfaceKind::Bank; }},
       {"terrain.base_height", "1.5", [](const SceneConfig& s) { return s.terrain.baseHeight == 1.5; }},
       {"terrain.slope_x_deg", "10.0", [](const SceneConfig& s) { return s.terrain.slopeXDeg == 10.0; }},
       {"terrain.slope_y_deg", "-5.0", [](const SceneConfig& s) { return s.terrain.slopeYDeg == -5.0; }},
-      {"terrain.heightmap", "\"maps/h.png\"", [](const SceneConfig& s) {
-         return fs::path(s.terrain.heightmapPath) == fs::path(kScenesDir) / "maps/h.png"; }},
+      {"terrain.heightmap", "\"maps/h.png\"",
+       [](const SceneConfig& s) {
+         return fs::path(s.terrain.heightmapPath) == fs::path(kScenesDir) / "maps/h.png";
+       }},
       {"terrain.heightmap_min", "-1.0", [](const SceneConfig& s) { return s.terrain.heightmapMin == -1.0; }},
-      {"terrain.surface_file", "\"prev/final.asc\"", [](const SceneConfig& s) {
-         return fs::path(s.terrain.surfaceFilePath) == fs::path(kScenesDir) / "prev/final.asc"; }},
+      {"terrain.surface_file", "\"prev/final.asc\"",
+       [](const SceneConfig& s) {
+         return fs::path(s.terrain.surfaceFilePath) == fs::path(kScenesDir) / "prev/final.asc";
+       }},
       {"terrain.heightmap_max", "3.0", [](const SceneConfig& s) { return s.terrain.heightmapMax == 3.0; }},
       {"terrain.bank_x", "4.0", [](const SceneConfig& s) { return s.terrain.bankX == 4.0; }},
       {"terrain.bank_height", "2.5", [](const SceneConfig& s) { return s.terrain.bankHeight == 2.5; }},
       {"terrain.bank_angle_deg", "45.0", [](const SceneConfig& s) { return s.terrain.bankAngleDeg == 45.0; }},
       {"terrain.soil_depth", "3.0", [](const SceneConfig& s) { return s.terrain.soilDepth == 3.0; }},
       {"terrain.density", "1900.0", [](const SceneConfig& s) { return s.terrain.density == 1900.0; }},
-      {"soil.avalanche_fraction", "0.1", [](const SceneConfig& s) { return s.soil.avalancheFraction == 0.1; }},
-      {"soil.material.loose_density", "1700.0", [](const SceneConfig& s) { return s.soil.material.looseDensity == 1700.0; }},
-      {"soil.material.max_density", "2200.0", [](const SceneConfig& s) { return s.soil.material.maxDensity == 2200.0; }},
-      {"soil.material.young_modulus", "5e7", [](const SceneConfig& s) { return s.soil.material.youngModulus == 5e7; }},
-      {"soil.material.poisson_ratio", "0.3", [](const SceneConfig& s) { return s.soil.material.poissonRatio == 0.3; }},
-      {"soil.material.friction", "0.7", [](const SceneConfig& s) { return s.soil.material.frictionCoefficient == 0.7; }},
-      {"soil.material.repose_angle_deg", "35.0", [](const SceneConfig& s) { return s.soil.material.reposeAngleDeg == 35.0; }},
+      {"soil.avalanche_fraction", "0.1",
+       [](const SceneConfig& s) { return s.soil.avalancheFraction == 0.1; }},
+      {"soil.material.loose_density", "1700.0",
+       [](const SceneConfig& s) { return s.soil.material.looseDensity == 1700.0; }},
+      {"soil.material.max_density", "2200.0",
+       [](const SceneConfig& s) { return s.soil.material.maxDensity == 2200.0; }},
+      {"soil.material.young_modulus", "5e7",
+       [](const SceneConfig& s) { return s.soil.material.youngModulus == 5e7; }},
+      {"soil.material.poisson_ratio", "0.3",
+       [](const SceneConfig& s) { return s.soil.material.poissonRatio == 0.3; }},
+      {"soil.material.friction", "0.7",
+       [](const SceneConfig& s) { return s.soil.material.frictionCoefficient == 0.7; }},
+      {"soil.material.repose_angle_deg", "35.0",
+       [](const SceneConfig& s) { return s.soil.material.reposeAngleDeg == 35.0; }},
       {"soil.bekker.n", "0.9", [](const SceneConfig& s) { return s.soil.bekker.n == 0.9; }},
       {"soil.bekker.kc", "2e3", [](const SceneConfig& s) { return s.soil.bekker.kc == 2e3; }},
       {"soil.bekker.kphi", "8e5", [](const SceneConfig& s) { return s.soil.bekker.kphi == 8e5; }},
       {"soil.bekker.cohesion", "500.0", [](const SceneConfig& s) { return s.soil.bekker.cohesion == 500.0; }},
-      {"soil.bekker.friction_angle_deg", "31.0", [](const SceneConfig& s) { return s.soil.bekker.frictionAngleDeg == 31.0; }},
-      {"soil.bekker.shear_modulus_k", "0.025", [](const SceneConfig& s) { return s.soil.bekker.shearModulusK == 0.025; }},
-      {"soil.bekker.elastic_stiffness", "2e8", [](const SceneConfig& s) { return s.soil.bekker.elasticStiffness == 2e8; }},
+      {"soil.bekker.friction_angle_deg", "31.0",
+       [](const SceneConfig& s) { return s.soil.bekker.frictionAngleDeg == 31.0; }},
+      {"soil.bekker.shear_modulus_k", "0.025",
+       [](const SceneConfig& s) { return s.soil.bekker.shearModulusK == 0.025; }},
+      {"soil.bekker.elastic_stiffness", "2e8",
+       [](const SceneConfig& s) { return s.soil.bekker.elasticStiffness == 2e8; }},
       {"soil.bekker.damping", "1e4", [](const SceneConfig& s) { return s.soil.bekker.damping == 1e4; }},
-      {"soil.excavation.margin_cells", "1.0", [](const SceneConfig& s) { return s.soil.excavation.marginCells == 1.0; }},
-      {"soil.excavation.tool_friction_angle_deg", "22.0", [](const SceneConfig& s) {
-         return s.soil.excavation.toolFrictionAngleDeg == 22.0; }},
-      {"soil.excavation.push_speed_eps", "0.1", [](const SceneConfig& s) { return s.soil.excavation.pushSpeedEps == 0.1; }},
-      {"particles.radius", "0.04", [](const SceneConfig& s) { return s.particles.hybrid.particleRadius == 0.04; }},
-      {"particles.density", "1700", [](const SceneConfig& s) { return s.particles.dem.particleDensity == 1700.0; }},
-      {"particles.young_modulus", "1e8", [](const SceneConfig& s) { return s.particles.dem.particle.youngModulus == 1e8; }},
-      {"particles.poisson_ratio", "0.3", [](const SceneConfig& s) { return s.particles.dem.particle.poissonRatio == 0.3; }},
-      {"particles.boundary_young_modulus", "2e8", [](const SceneConfig& s) { return s.particles.dem.boundary.youngModulus == 2e8; }},
-      {"particles.boundary_poisson_ratio", "0.25", [](const SceneConfig& s) { return s.particles.dem.boundary.poissonRatio == 0.25; }},
+      {"soil.excavation.margin_cells", "1.0",
+       [](const SceneConfig& s) { return s.soil.excavation.marginCells == 1.0; }},
+      {"soil.excavation.tool_friction_angle_deg", "22.0",
+       [](const SceneConfig& s) { return s.soil.excavation.toolFrictionAngleDeg == 22.0; }},
+      {"soil.excavation.push_speed_eps", "0.1",
+       [](const SceneConfig& s) { return s.soil.excavation.pushSpeedEps == 0.1; }},
+      {"particles.radius", "0.04",
+       [](const SceneConfig& s) { return s.particles.hybrid.particleRadius == 0.04; }},
+      {"particles.density", "1700",
+       [](const SceneConfig& s) { return s.particles.dem.particleDensity == 1700.0; }},
+      {"particles.young_modulus", "1e8",
+       [](const SceneConfig& s) { return s.particles.dem.particle.youngModulus == 1e8; }},
+      {"particles.poisson_ratio", "0.3",
+       [](const SceneConfig& s) { return s.particles.dem.particle.poissonRatio == 0.3; }},
+      {"particles.boundary_young_modulus", "2e8",
+       [](const SceneConfig& s) { return s.particles.dem.boundary.youngModulus == 2e8; }},
+      {"particles.boundary_poisson_ratio", "0.25",
+       [](const SceneConfig& s) { return s.particles.dem.boundary.poissonRatio == 0.25; }},
       {"particles.friction", "0.5", [](const SceneConfig& s) { return s.particles.dem.friction == 0.5; }},
-      {"particles.rolling_resistance", "0.3", [](const SceneConfig& s) { return s.particles.dem.rollingResistance == 0.3; }},
+      {"particles.rolling_resistance", "0.3",
+       [](const SceneConfig& s) { return s.particles.dem.rollingResistance == 0.3; }},
       {"particles.damping", "3", [](const SceneConfig& s) { return s.particles.dem.damping == 3.0; }},
       {"particles.iterations", "25", [](const SceneConfig& s) { return s.particles.dem.iterations == 25; }},
-      {"particles.residual_tolerance", "1e-4", [](const SceneConfig& s) { return s.particles.dem.residualTolerance == 1e-4; }},
+      {"particles.residual_tolerance", "1e-4",
+       [](const SceneConfig& s) { return s.particles.dem.residualTolerance == 1e-4; }},
       {"particles.warm_start", "false", [](const SceneConfig& s) { return !s.particles.dem.warmStart; }},
       {"particles.skin", "2e-3", [](const SceneConfig& s) { return s.particles.dem.skin == 2e-3; }},
       {"particles.cap", "500", [](const SceneConfig& s) { return s.particles.hybrid.particleCap == 500; }},
-      {"particles.settle_speed", "0.02", [](const SceneConfig& s) { return s.particles.hybrid.settleSpeed == 0.02; }},
-      {"particles.settle_time", "1.5", [](const SceneConfig& s) { return s.particles.hybrid.settleTime == 1.5; }},
-      {"particles.tool_margin", "0.3", [](const SceneConfig& s) { return s.particles.hybrid.toolMargin == 0.3; }},
-      {"soil.excavation.cascade_reach_blade_heights", "3", [](const SceneConfig& s) { return s.soil.excavation.cascadeReachBladeHeights == 3.0; }},
+      {"particles.settle_speed", "0.02",
+       [](const SceneConfig& s) { return s.particles.hybrid.settleSpeed == 0.02; }},
+      {"particles.settle_time", "1.5",
+       [](const SceneConfig& s) { return s.particles.hybrid.settleTime == 1.5; }},
+      {"particles.tool_margin", "0.3",
+       [](const SceneConfig& s) { return s.particles.hybrid.toolMargin == 0.3; }},
+      {"soil.excavation.cascade_reach_blade_heights", "3",
+       [](const SceneConfig& s) { return s.soil.excavation.cascadeReachBladeHeights == 3.0; }},
       {"vehicle.enabled", "false", [](const SceneConfig& s) { return !s.dozer.has_value(); }},
-      {"vehicle.chassis_mass", "14000.0", [](const SceneConfig& s) { return s.dozer->chassisMass == 14000.0; }},
+      {"vehicle.chassis_mass", "14000.0",
+       [](const SceneConfig& s) { return s.dozer->chassisMass == 14000.0; }},
       {"vehicle.track_mass", "1700.0", [](const SceneConfig& s) { return s.dozer->trackMass == 1700.0; }},
       {"vehicle.blade_mass", "1300.0", [](const SceneConfig& s) { return s.dozer->bladeMass == 1300.0; }},
-      {"vehicle.chassis_size", "[3.0, 1.6, 1.2]", [](const SceneConfig& s) {
-         return s.dozer->chassisHalfExtents == Eigen::Vector3d(1.5, 0.8, 0.6); }},
+      {"vehicle.chassis_size", "[3.0, 1.6, 1.2]",
+       [](const SceneConfig& s) { return s.dozer->chassisHalfExtents == Eigen::Vector3d(1.5, 0.8, 0.6); }},
       {"vehicle.chassis_height", "1.2", [](const SceneConfig& s) { return s.dozer->chassisHeight == 1.2; }},
-      {"vehicle.com_forward_offset", "0.2", [](const SceneConfig& s) { return s.dozer->comForwardOffset == 0.2; }},
+      {"vehicle.com_forward_offset", "0.2",
+       [](const SceneConfig& s) { return s.dozer->comForwardOffset == 0.2; }},
       {"vehicle.track_length", "2.5", [](const SceneConfig& s) { return s.dozer->trackLength == 2.5; }},
       {"vehicle.track_width", "0.6", [](const SceneConfig& s) { return s.dozer->trackWidth == 0.6; }},
       {"vehicle.track_height", "0.8", [](const SceneConfig& s) { return s.dozer->trackHeight == 0.8; }},
       {"vehicle.track_gauge", "2.0", [](const SceneConfig& s) { return s.dozer->trackGauge == 2.0; }},
       {"vehicle.blade_width", "3.0", [](const SceneConfig& s) { return s.dozer->bladeWidth == 3.0; }},
       {"vehicle.blade_height", "1.1", [](const SceneConfig& s) { return s.dozer->bladeHeight == 1.1; }},
-      {"vehicle.blade_thickness", "0.25", [](const SceneConfig& s) { return s.dozer->bladeThickness == 0.25; }},
-      {"vehicle.blade_forward_offset", "2.4", [](const SceneConfig& s) { return s.dozer->bladeForwardOffset == 2.4; }},
-      {"vehicle.arm_pivot_forward_offset", "0.2", [](const SceneConfig& s) { return s.dozer->armPivotForwardOffset == 0.2; }},
-      {"vehicle.arm_pivot_height", "0.5", [](const SceneConfig& s) { return s.dozer->armPivotHeight == 0.5; }},
-      {"vehicle.blade_min_height", "-0.5", [](const SceneConfig& s) { return s.dozer->bladeMinHeight == -0.5; }},
-      {"vehicle.blade_max_height", "1.2", [](const SceneConfig& s) { return s.dozer->bladeMaxHeight == 1.2; }},
-      {"vehicle.blade_lift_speed", "0.3", [](const SceneConfig& s) { return s.dozer->bladeLiftSpeed == 0.3; }},
-      {"vehicle.blade_lift_accel", "2.0", [](const SceneConfig& s) { return s.dozer->bladeLiftAccel == 2.0; }},
-      {"vehicle.blade_lift_max_torque", "5e5", [](const SceneConfig& s) { return s.dozer->bladeLiftMaxTorque == 5e5; }},
+      {"vehicle.blade_thickness", "0.25",
+       [](const SceneConfig& s) { return s.dozer->bladeThickness == 0.25; }},
+      {"vehicle.blade_forward_offset", "2.4",
+       [](const SceneConfig& s) { return s.dozer->bladeForwardOffset == 2.4; }},
+      {"vehicle.arm_pivot_forward_offset", "0.2",
+       [](const SceneConfig& s) { return s.dozer->armPivotForwardOffset == 0.2; }},
+      {"vehicle.arm_pivot_height", "0.5",
+       [](const SceneConfig& s) { return s.dozer->armPivotHeight == 0.5; }},
+      {"vehicle.blade_min_height", "-0.5",
+       [](const SceneConfig& s) { return s.dozer->bladeMinHeight == -0.5; }},
+      {"vehicle.blade_max_height", "1.2",
+       [](const SceneConfig& s) { return s.dozer->bladeMaxHeight == 1.2; }},
+      {"vehicle.blade_lift_speed", "0.3",
+       [](const SceneConfig& s) { return s.dozer->bladeLiftSpeed == 0.3; }},
+      {"vehicle.blade_lift_accel", "2.0",
+       [](const SceneConfig& s) { return s.dozer->bladeLiftAccel == 2.0; }},
+      {"vehicle.blade_lift_max_torque", "5e5",
+       [](const SceneConfig& s) { return s.dozer->bladeLiftMaxTorque == 5e5; }},
       {"vehicle.max_speed", "2.5", [](const SceneConfig& s) { return s.dozer->maxBeltSpeed == 2.5; }},
-      {"vehicle.max_reverse_speed", "3.0", [](const SceneConfig& s) { return s.dozer->maxReverseSpeed == 3.0; }},
+      {"vehicle.max_reverse_speed", "3.0",
+       [](const SceneConfig& s) { return s.dozer->maxReverseSpeed == 3.0; }},
       {"vehicle.engine_power", "150e3", [](const SceneConfig& s) { return s.dozer->enginePower == 150e3; }},
-      {"vehicle.max_tractive_force", "180e3", [](const SceneConfig& s) { return s.dozer->maxTractiveForce == 180e3; }},
-      {"vehicle.belt_inertia_mass", "1200.0", [](const SceneConfig& s) { return s.dozer->beltInertiaMass == 1200.0; }},
+      {"vehicle.max_tractive_force", "180e3",
+       [](const SceneConfig& s) { return s.dozer->maxTractiveForce == 180e3; }},
+      {"vehicle.belt_inertia_mass", "1200.0",
+       [](const SceneConfig& s) { return s.dozer->beltInertiaMass == 1200.0; }},
       {"vehicle.throttle_rate", "0.5", [](const SceneConfig& s) { return s.dozer->throttleRate == 0.5; }},
       {"vehicle.steer_rate", "1.5", [](const SceneConfig& s) { return s.dozer->steerRate == 1.5; }},
       {"vehicle.steer_ratio", "0.8", [](const SceneConfig& s) { return s.dozer->steerRatio == 0.8; }},
-      {"vehicle.position", "[1.0, 2.0]", [](const SceneConfig& s) {
-         return s.dozer->startPosition == Eigen::Vector3d(1.0, 2.0, 0.0); }},
+      {"vehicle.position", "[1.0, 2.0]",
+       [](const SceneConfig& s) { return s.dozer->startPosition == Eigen::Vector3d(1.0, 2.0, 0.0); }},
       {"vehicle.heading_deg", "90.0", [](const SceneConfig& s) { return s.dozer->startHeadingDeg == 90.0; }},
       {"camera.mode", "\"fixed\"", [](const SceneConfig& s) { return s.camera.mode == CameraMode::Fixed; }},
-      {"camera.position", "[1.0, 2.0, 3.0]", [](const SceneConfig& s) { return s.camera.position == Eigen::Vector3d(1, 2, 3); }},
-      {"camera.target", "[4.0, 5.0, 6.0]", [](const SceneConfig& s) { return s.camera.target == Eigen::Vector3d(4, 5, 6); }},
-      {"camera.follow_distance", "10.0", [](const SceneConfig& s) { return s.camera.followDistance == 10.0; }},
+      {"camera.position", "[1.0, 2.0, 3.0]",
+       [](const SceneConfig& s) { return s.camera.position == Eigen::Vector3d(1, 2, 3); }},
+      {"camera.target", "[4.0, 5.0, 6.0]",
+       [](const SceneConfig& s) { return s.camera.target == Eigen::Vector3d(4, 5, 6); }},
+      {"camera.follow_distance", "10.0",
+       [](const SceneConfig& s) { return s.camera.followDistance == 10.0; }},
       {"camera.follow_height", "5.0", [](const SceneConfig& s) { return s.camera.followHeight == 5.0; }},
       {"camera.fov_deg", "60.0", [](const SceneConfig& s) { return s.camera.fovDeg == 60.0; }},
       {"output.width", "640", [](const SceneConfig& s) { return s.output.width == 640; }},
@@ -495,8 +545,10 @@ TEST(TerrainBuilder, BankIsFlatThenAFaceThenAPlateau) {
   for (int i = 0; i < g.nx(); ++i) {
     const double x = g.cellCenter(i, 5).x();
     const double z = g.height(i, 5);
-    if (x <= toe) EXPECT_NEAR(z, 0.0, 1e-12) << x;
-    else if (x >= top) EXPECT_NEAR(z, 1.5, 1e-12) << x;
+    if (x <= toe)
+      EXPECT_NEAR(z, 0.0, 1e-12) << x;
+    else if (x >= top)
+      EXPECT_NEAR(z, 1.5, 1e-12) << x;
     else {
       EXPECT_NEAR(z, (x - toe) * t30, 1e-12) << x;
       ++onFace;
@@ -531,7 +583,8 @@ TEST(Heightmap, RefusesColourAndNonPng) {
     decodeHeightmap(std::vector<unsigned char>(jpeg.begin(), jpeg.end()), "photo.png");
     FAIL() << "a JPEG was accepted";
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("photo.png: not a PNG file (it is a JPEG)"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("photo.png: not a PNG file (it is a JPEG)"), std::string::npos)
+        << e.what();
   }
 }
 
@@ -623,7 +676,8 @@ TEST(SceneLoader, PathsResolveAgainstTheSceneFolder) {
 }
 
 TEST(SceneLoader, IntegersAreAcceptedWhereNumbersAreExpected) {
-  const SceneConfig s = parseScene("[terrain]\nsize_x = 12\nsize_y = 8\n[vehicle]\nenabled = false\n", "ints.toml");
+  const SceneConfig s =
+      parseScene("[terrain]\nsize_x = 12\nsize_y = 8\n[vehicle]\nenabled = false\n", "ints.toml");
   EXPECT_EQ(s.terrain.sizeX, 12.0);
   EXPECT_EQ(s.terrain.sizeY, 8.0);
 }
@@ -720,7 +774,8 @@ TEST(SceneLoader, ExplicitKnobsWinOverThePresetInAnyOrder) {
   const std::string knobs = "[terrain]\ncell_size = 0.25\n[particles]\niterations = 7\n";
   const std::string fast = "[simulation]\nfidelity = \"fast\"\n";
   const std::string stepKey = "step = 0.01\n";
-  for (const std::string& text : {fast + stepKey + knobs, knobs + "[simulation]\n" + stepKey + "fidelity = \"fast\"\n"}) {
+  for (const std::string& text :
+       {fast + stepKey + knobs, knobs + "[simulation]\n" + stepKey + "fidelity = \"fast\"\n"}) {
     SCOPED_TRACE(text);
     SceneConfig s = parseScene(text, "own.toml");
     const PresetKnobs f = presetKnobs(Preset::Fast);
@@ -747,13 +802,15 @@ TEST(SceneLoader, ExplicitKnobsWinOverThePresetInAnyOrder) {
 // error naming the option.
 TEST(SceneLoader, PresetThatBreaksTheGridIsAnInputError) {
   // 0.26 m across: 3 cells at 0.1 m, 1 at fast's 0.2 m.
-  SceneConfig s = parseScene("[terrain]\nsize_x = 0.26\nsize_y = 0.26\n[vehicle]\nenabled = false\n", "tiny.toml");
+  SceneConfig s =
+      parseScene("[terrain]\nsize_x = 0.26\nsize_y = 0.26\n[vehicle]\nenabled = false\n", "tiny.toml");
   try {
     applyPreset(s, Preset::Fast);
     FAIL() << "a 1 x 1 grid was accepted";
   } catch (const InputError& e) {
     EXPECT_EQ(e.file(), "--fidelity");
-    EXPECT_NE(std::string(e.what()).find("preset 'fast': a terrain of 0.26 x 0.26 m at cell_size 0.2 m has 1 x 1 cells"),
+    EXPECT_NE(std::string(e.what()).find(
+                  "preset 'fast': a terrain of 0.26 x 0.26 m at cell_size 0.2 m has 1 x 1 cells"),
               std::string::npos)
         << e.what();
   }
@@ -761,8 +818,8 @@ TEST(SceneLoader, PresetThatBreaksTheGridIsAnInputError) {
 
 // One material: the spheres are made of the scene's soil unless [particles] says otherwise.
 TEST(SceneLoader, ParticlesTakeTheSoilMaterialUnlessTheySetTheirOwn) {
-  const SceneConfig s = parseScene(
-      "[soil.material]\nfriction = 0.6\nyoung_modulus = 5e7\npoisson_ratio = 0.25\n", "soil.toml");
+  const SceneConfig s =
+      parseScene("[soil.material]\nfriction = 0.6\nyoung_modulus = 5e7\npoisson_ratio = 0.25\n", "soil.toml");
   EXPECT_EQ(s.particles.dem.friction, 0.6);
   EXPECT_EQ(s.particles.dem.particle.youngModulus, 5e7);
   EXPECT_EQ(s.particles.dem.particle.poissonRatio, 0.25);

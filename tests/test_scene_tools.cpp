@@ -29,9 +29,9 @@ std::string binScene(double edgeDepth, double speed) {
   return "name = \"bin\"\n[simulation]\nduration = 3.0\n[terrain]\nsize_x = 10.0\nsize_y = 5.0\n"
          "origin_x = -2.0\norigin_y = -2.5\nsoil_depth = 1.0\n[soil.bekker]\ncohesion = 0.0\n"
          "[vehicle]\nenabled = false\n[[tools]]\nname = \"plate\"\n[[tools.box]]\nsize = [0.05, 2.0, 1.2]\n"
-         "[[tools.keyframe]]\nt = 0.0\nposition = [0.0, 0.0, " + std::to_string(centreZ) +
-         "]\n[[tools.keyframe]]\nt = 10.0\nposition = [" + std::to_string(10.0 * speed) + ", 0.0, " +
-         std::to_string(centreZ) + "]\n";
+         "[[tools.keyframe]]\nt = 0.0\nposition = [0.0, 0.0, " +
+         std::to_string(centreZ) + "]\n[[tools.keyframe]]\nt = 10.0\nposition = [" +
+         std::to_string(10.0 * speed) + ", 0.0, " + std::to_string(centreZ) + "]\n";
 }
 
 }  // namespace
@@ -66,19 +66,26 @@ TEST(SceneTools, LoaderRefusesBadTools) {
     std::string text;
     std::string expect;
   } cases[] = {
-      {"[[tools]]\n[[tools.box]]\nsize = [1, 1, 1]\n[[tools.keyframe]]\nt = 0\nposition = [0, 0, 0]\n", "'name'"},
+      {"[[tools]]\n[[tools.box]]\nsize = [1, 1, 1]\n[[tools.keyframe]]\nt = 0\nposition = [0, 0, 0]\n",
+       "'name'"},
       {"[[tools]]\nname = \"a b\"\n", "letters, digits"},
       {"[[tools]]\nname = \"a\"\n[[tools.keyframe]]\nt = 0\nposition = [0, 0, 0]\n", "[[tools.box]]"},
       {"[[tools]]\nname = \"a\"\n[[tools.box]]\nsize = [1, 1, 1]\n", "[[tools.keyframe]]"},
-      {"[[tools]]\nname = \"a\"\n[[tools.box]]\nsize = [1, 1, 1]\n[[tools.keyframe]]\nt = 1\nposition = [0, 0, 0]\n"
-       "[[tools.keyframe]]\nt = 1\nposition = [1, 0, 0]\n", "increasing"},
-      {"[[tools]]\nname = \"a\"\n[[tools.box]]\nsize = [1, 0, 1]\n[[tools.keyframe]]\nt = 0\nposition = [0, 0, 0]\n",
+      {"[[tools]]\nname = \"a\"\n[[tools.box]]\nsize = [1, 1, 1]\n[[tools.keyframe]]\nt = 1\nposition = [0, "
+       "0, 0]\n"
+       "[[tools.keyframe]]\nt = 1\nposition = [1, 0, 0]\n",
+       "increasing"},
+      {"[[tools]]\nname = \"a\"\n[[tools.box]]\nsize = [1, 0, 1]\n[[tools.keyframe]]\nt = 0\nposition = [0, "
+       "0, 0]\n",
        "positive"},
-      {"[[tools]]\nname = \"a\"\n[[tools.box]]\nsize = [1, 1, 1]\n[[tools.keyframe]]\nt = 0\nposition = [0, 0, 0]\n"
-       "[[tools]]\nname = \"a\"\n[[tools.box]]\nsize = [1, 1, 1]\n[[tools.keyframe]]\nt = 0\nposition = [0, 0, 0]\n",
+      {"[[tools]]\nname = \"a\"\n[[tools.box]]\nsize = [1, 1, 1]\n[[tools.keyframe]]\nt = 0\nposition = [0, "
+       "0, 0]\n"
+       "[[tools]]\nname = \"a\"\n[[tools.box]]\nsize = [1, 1, 1]\n[[tools.keyframe]]\nt = 0\nposition = [0, "
+       "0, 0]\n",
        "no other tool"},
       {"[[tools]]\nname = \"a\"\nspeed = 3\n[[tools.box]]\nsize = [1, 1, 1]\n[[tools.keyframe]]\nt = 0\n"
-       "position = [0, 0, 0]\n", "speed"},
+       "position = [0, 0, 0]\n",
+       "speed"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.text);

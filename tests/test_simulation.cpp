@@ -28,8 +28,8 @@ double trackClearanceAboveBedrock(const vehicle::Dozer& dozer, const soil::Heigh
     if (b.part != vehicle::BodyBox::Part::Track) continue;
     for (int sx : {-1, 1})
       for (int sy : {-1, 1}) {
-        const Eigen::Vector3d c = b.pose * Eigen::Vector3d(sx * b.halfExtents.x(), sy * b.halfExtents.y(),
-                                                           -b.halfExtents.z());
+        const Eigen::Vector3d c =
+            b.pose * Eigen::Vector3d(sx * b.halfExtents.x(), sy * b.halfExtents.y(), -b.halfExtents.z());
         clearance = std::min(clearance, c.z() - grid.bedrockHeightAt(c.x(), c.y()));
       }
   }
@@ -106,8 +106,8 @@ TEST(Simulation, FullThrottleIntoASteepBankStaysStable) {
       ASSERT_LE(std::fabs(sim.lastStep().massDrift), 1e-9);
     }
     const double x = sim.dozer()->telemetry().position.x();
-    std::printf("%-8.5f %9.3f %10.2e %12.4f %12.4f %12.4f\n", h, x, sim.lastStep().massDrift,
-                vzMaxA - vzMinA, vzMaxB - vzMinB, clearance);
+    std::printf("%-8.5f %9.3f %10.2e %12.4f %12.4f %12.4f\n", h, x, sim.lastStep().massDrift, vzMaxA - vzMinA,
+                vzMaxB - vzMinB, clearance);
     EXPECT_GT(clearance, -0.02) << "the dozer sank through bedrock at h = " << h;
     EXPECT_LE(vzMaxB - vzMinB, 2.0 * (vzMaxA - vzMinA) + 1e-3) << "growing oscillation at h = " << h;
     EXPECT_GT(x, 3.0) << "the dozer should have driven up to the bank's toe at h = " << h;
@@ -142,8 +142,8 @@ TEST(Simulation, UnusedStagesCostNothingInTheSummary) {
 // depends on the site's extent (docs/scaling.md measures what that buys).
 TEST(Simulation, TheDozersWorkDoesNotDependOnTheSiteSize) {
   const auto site = [](double size) {
-    const std::string text = "[terrain]\nsize_x = " + std::to_string(size) + "\nsize_y = " +
-                             std::to_string(size) + "\norigin_x = -10.0\norigin_y = -15.0\n";
+    const std::string text = "[terrain]\nsize_x = " + std::to_string(size) +
+                             "\nsize_y = " + std::to_string(size) + "\norigin_x = -10.0\norigin_y = -15.0\n";
     return parseScene(text, "site.toml");
   };
   Simulation small(site(30.0), pushReplay());
@@ -179,12 +179,13 @@ TEST(Simulation, DozerBacksOutOfTheCutItStalledIn) {
   const vehicle::DozerTelemetry before = sim.dozer()->telemetry();
   runFor(sim, 3.0);
   const vehicle::DozerTelemetry after = sim.dozer()->telemetry();
-  std::printf("[trap] stalled at x %.2f m, z %.3f m (chassis %.2f m below its start), slip %.3f %.3f; reverse 3 s: x %.2f -> "
-              "%.2f m, z %.3f m, speed %.2f m/s, slip %.3f %.3f, sinkage %.3f m\n",
-              stalled.position.x(), stalled.position.z(), 1.193 - stalled.position.z(),
-              stalled.tracks[0].slip, stalled.tracks[1].slip, before.position.x(), after.position.x(),
-              after.position.z(), after.forwardSpeed, after.tracks[0].slip, after.tracks[1].slip,
-              after.tracks[0].meanSinkage);
+  std::printf(
+      "[trap] stalled at x %.2f m, z %.3f m (chassis %.2f m below its start), slip %.3f %.3f; reverse 3 s: x "
+      "%.2f -> "
+      "%.2f m, z %.3f m, speed %.2f m/s, slip %.3f %.3f, sinkage %.3f m\n",
+      stalled.position.x(), stalled.position.z(), 1.193 - stalled.position.z(), stalled.tracks[0].slip,
+      stalled.tracks[1].slip, before.position.x(), after.position.x(), after.position.z(), after.forwardSpeed,
+      after.tracks[0].slip, after.tracks[1].slip, after.tracks[0].meanSinkage);
   EXPECT_GT(stalled.tracks[0].slip, 0.9) << "the push should stall at full slip";
   EXPECT_LT(after.position.x(), before.position.x() - 3.0) << "reverse should back it out of its cut";
   EXPECT_LT(after.tracks[0].meanSinkage, 0.2);

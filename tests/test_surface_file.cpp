@@ -5,6 +5,7 @@
 // 2, naming the keys to set).
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -13,7 +14,6 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -21,8 +21,7 @@ namespace fs = std::filesystem;
 namespace {
 
 int runCli(const std::string& args, const std::string& err = "/dev/null") {
-  const int status =
-      std::system((std::string(SOILBOX_BINARY) + " " + args + " >/dev/null 2>" + err).c_str());
+  const int status = std::system((std::string(SOILBOX_BINARY) + " " + args + " >/dev/null 2>" + err).c_str());
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
@@ -45,7 +44,8 @@ std::vector<double> esriHeights(const fs::path& p) {
 void writeScene(const fs::path& path, const std::string& surfaceFile, const std::string& extra = "") {
   std::string s = readAll(fs::path(SOILBOX_SOURCE_DIR) / "assets/scenes/default.toml");
   const std::string flat = "surface = \"flat\"";
-  s.replace(s.find(flat), flat.size(), "surface = \"file\"\nsurface_file = \"" + surfaceFile + "\"\n" + extra);
+  s.replace(s.find(flat), flat.size(),
+            "surface = \"file\"\nsurface_file = \"" + surfaceFile + "\"\n" + extra);
   const std::string replay = "replay = \"../replays/push.keys\"";
   s.replace(s.find(replay), replay.size(),
             "replay = \"" + std::string(SOILBOX_SOURCE_DIR) + "/assets/replays/push.keys\"");
@@ -55,7 +55,8 @@ void writeScene(const fs::path& path, const std::string& surfaceFile, const std:
 }  // namespace
 
 TEST(SurfaceFile, FinalTerrainIsTheNextRunsStart) {
-  const fs::path d = fs::temp_directory_path() / ("soilbox_test_surface_file" + std::string("_") + std::to_string(getpid()));
+  const fs::path d =
+      fs::temp_directory_path() / ("soilbox_test_surface_file" + std::string("_") + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   // The blade cuts from about 1.5 s: at 3 s the terrain has a cut, ruts and a berm.
@@ -90,7 +91,8 @@ TEST(SurfaceFile, FinalTerrainIsTheNextRunsStart) {
 }
 
 TEST(SurfaceFile, AFileOfAnotherGridIsRefused) {
-  const fs::path d = fs::temp_directory_path() / ("soilbox_test_surface_file_bad" + std::string("_") + std::to_string(getpid()));
+  const fs::path d = fs::temp_directory_path() /
+                     ("soilbox_test_surface_file_bad" + std::string("_") + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   std::ofstream(d / "small.asc") << "ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 0.5\n"

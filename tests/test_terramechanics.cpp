@@ -75,10 +75,11 @@ TEST(Terramechanics, StaticSinkageMatchesBekker) {
     const double err = (measured - expected) / expected;
     const double dropped = restingSinkage(c, 1.0 / 240.0, 0.0, 5.0);
     const double dropErr = (dropped / expected - dropFactor) / dropFactor;
-    std::printf("[sinkage] %-28s p = %6.1f kPa  Bekker %.5f m  measured %.5f m  error %+.3f%%;"
-                " released at once %.5f m = %.4f x static (energy balance %.4f, error %+.3f%%)\n",
-                c.name, pressure / 1e3, expected, measured, 100.0 * err, dropped, dropped / expected,
-                dropFactor, 100.0 * dropErr);
+    std::printf(
+        "[sinkage] %-28s p = %6.1f kPa  Bekker %.5f m  measured %.5f m  error %+.3f%%;"
+        " released at once %.5f m = %.4f x static (energy balance %.4f, error %+.3f%%)\n",
+        c.name, pressure / 1e3, expected, measured, 100.0 * err, dropped, dropped / expected, dropFactor,
+        100.0 * dropErr);
     EXPECT_LT(std::fabs(err), 0.02) << c.name;
     EXPECT_LT(std::fabs(dropErr), 0.02) << c.name;
   }
@@ -115,8 +116,8 @@ TEST(Terramechanics, ThrustAtHeldSlipMatchesWong) {
     }
     const double expected = soil::wongThrust(bekker, length, width, normal, slip);
     const double err = (thrust - expected) / expected;
-    std::printf("[thrust] i = %.2f  W = %7.0f N  Wong %8.1f N  measured %8.1f N  error %+.3f%%\n",
-                slip, normal, expected, thrust, 100.0 * err);
+    std::printf("[thrust] i = %.2f  W = %7.0f N  Wong %8.1f N  measured %8.1f N  error %+.3f%%\n", slip,
+                normal, expected, thrust, 100.0 * err);
     EXPECT_NEAR(normal, load, 0.01 * load) << "uniform pressure at Bekker's sinkage";
     EXPECT_NEAR(slipSeen, slip, 1e-12);
     EXPECT_LT(std::fabs(err), 0.05) << "slip " << slip;
@@ -132,7 +133,9 @@ TEST(Terramechanics, ThrustAtHeldSlipMatchesWong) {
 TEST(Terramechanics, CompactionResistanceMatchesBekkerAtTwoLoadsAndTwoSoils) {
   const SoilMaterial material;
   const double length = 2.7, width = 0.56, beltSpeed = 2.0, slip = 0.05, h = 1.0 / 240.0;
-  struct Point { double load, kphiScale; };
+  struct Point {
+    double load, kphiScale;
+  };
   for (const Point& pt : {Point{98100.0, 1.0}, Point{49050.0, 1.0}, Point{98100.0, 0.3}}) {
     BekkerParams bekker;
     bekker.kphi *= pt.kphiScale;
@@ -156,8 +159,10 @@ TEST(Terramechanics, CompactionResistanceMatchesBekkerAtTwoLoadsAndTwoSoils) {
     const double n1 = bekker.n + 1.0;
     const double expected = width * (bekker.kc / width + bekker.kphi) * std::pow(sinkage, n1) / n1;
     const double err = (resistance - expected) / expected;
-    std::printf("[R_c] W = %6.0f N, kphi x %.1f: static sinkage %.4f m, Bekker R_c %7.1f N, measured %7.1f N, "
-                "error %+.2f%%\n", pt.load, pt.kphiScale, sinkage, expected, resistance, 100.0 * err);
+    std::printf(
+        "[R_c] W = %6.0f N, kphi x %.1f: static sinkage %.4f m, Bekker R_c %7.1f N, measured %7.1f N, "
+        "error %+.2f%%\n",
+        pt.load, pt.kphiScale, sinkage, expected, resistance, 100.0 * err);
     EXPECT_LT(std::fabs(err), 0.03) << pt.load << " " << pt.kphiScale;
   }
 }
@@ -194,9 +199,10 @@ TEST(Terramechanics, MassExactAndNothingBelowBedrock) {
       for (int i = 0; i < grid.nx(); ++i)
         worstBelowBedrock = std::max(worstBelowBedrock, grid.bedrock(i, j) - grid.height(i, j));
   }
-  std::printf("[mass] left the domain %.3f kg of %.1f kg, worst relative drift %.3e, "
-              "worst depth below bedrock %.3e m\n",
-              ledger.leftDomain, initial, worstDrift, worstBelowBedrock);
+  std::printf(
+      "[mass] left the domain %.3f kg of %.1f kg, worst relative drift %.3e, "
+      "worst depth below bedrock %.3e m\n",
+      ledger.leftDomain, initial, worstDrift, worstBelowBedrock);
   EXPECT_TRUE(finite);
   EXPECT_GT(ledger.leftDomain, 0.0) << "the test should push mass off the grid";
   EXPECT_LE(worstDrift, 1e-12);
@@ -222,8 +228,7 @@ TEST(Terramechanics, BedrockCarriesTheLoadAsARigidFloor) {
     z += h * v;
   }
   const double deflection = mass * kGravity / (bekker.elasticStiffness * 2.7 * 0.56);
-  std::printf("[bedrock] rests %.6f m below bedrock, penalty deflection %.6f m\n", -0.05 - z,
-              deflection);
+  std::printf("[bedrock] rests %.6f m below bedrock, penalty deflection %.6f m\n", -0.05 - z, deflection);
   // The floor takes the weight: the track goes no deeper into it than the penalty's static
   // deflection, and the soil between plate and rock is squeezed out, so no film carries a share
   // of the load that would hold the track short of that deflection (a film kept there carried
@@ -268,8 +273,8 @@ TEST(Terramechanics, SlipIsWongsSlipAndSkidWithinTheUnitRange) {
       }
     }
   EXPECT_EQ(soil::trackSlip(0.0, 0.0), 0.0);
-  EXPECT_EQ(soil::trackSlip(2.9, 0.0), 1.0);   // spinning in place
-  EXPECT_EQ(soil::trackSlip(0.0, -1.0), -1.0); // locked belt sliding back
+  EXPECT_EQ(soil::trackSlip(2.9, 0.0), 1.0);              // spinning in place
+  EXPECT_EQ(soil::trackSlip(0.0, -1.0), -1.0);            // locked belt sliding back
   EXPECT_NEAR(soil::trackSlip(-2.0, -1.5), 0.25, 1e-12);  // reversing reads as forward
   // Near rest it fades to 0 with the speeds: no jump at a still belt.
   EXPECT_NEAR(soil::trackSlip(1e-3, -2e-3), -3e-3 / 0.05, 1e-12);  // signed along the ground

@@ -26,7 +26,9 @@ namespace fs = std::filesystem;
 namespace {
 
 // The summary minus what depends on the wall clock.
-nlohmann::json physicsOnly(const fs::path& p) { return soilbox::test::physicsOnly(soilbox::test::readJson(p)); }
+nlohmann::json physicsOnly(const fs::path& p) {
+  return soilbox::test::physicsOnly(soilbox::test::readJson(p));
+}
 
 // Without LP_NUM_THREADS in the environment the thread count sets llvmpipe's threads.
 int runCli(const std::string& args) { return soilbox::test::runCli(args, "env -u LP_NUM_THREADS"); }
@@ -79,9 +81,8 @@ TEST(Threads, DefaultHybridPushIsIdenticalWithOneAndTwoThreads) {
   const std::string common = "run --fidelity hybrid --duration 4 --fps 10 --size 192x108 --quiet";
   for (const char* n : {"1", "2"}) {
     const fs::path run = d / n;
-    ASSERT_EQ(runCli(common + " --threads " + n + " --frames " + (run / "frames").string() +
-                     " --summary " + (run / "s.json").string() + " --metrics " +
-                     (run / "m.csv").string()),
+    ASSERT_EQ(runCli(common + " --threads " + n + " --frames " + (run / "frames").string() + " --summary " +
+                     (run / "s.json").string() + " --metrics " + (run / "m.csv").string()),
               0);
   }
   const nlohmann::json one = physicsOnly(d / "1" / "s.json"), two = physicsOnly(d / "2" / "s.json");
@@ -117,8 +118,8 @@ TEST(FrameWriter, WorkersWriteTheBytesOfTheInlinePath) {
     for (int k = 0; k < 6; ++k) {
       soilbox::FrameScene& s = writer.next();
       s.terrain.capture(waveGrid(0.3 * k));
-      s.boxes = {{Eigen::Isometry3d(Eigen::Translation3d(4.0, 3.0, 0.5)), {0.5, 0.4, 0.3},
-                  {0.9f, 0.6f, 0.1f}}};
+      s.boxes = {
+          {Eigen::Isometry3d(Eigen::Translation3d(4.0, 3.0, 0.5)), {0.5, 0.4, 0.3}, {0.9f, 0.6f, 0.1f}}};
       s.spheres = {{Eigen::Vector3d(5.0, 3.5, 0.4), 0.2, {0.7f, 0.6f, 0.4f}}};
       s.view.eye = Eigen::Vector3d(-2.0 + 0.2 * k, -1.0, 4.0);
       s.view.target = Eigen::Vector3d(4.5, 3.5, 0.0);

@@ -100,10 +100,11 @@ TEST(Dozer, FullThrottleReachesBeltSpeedOnHardGround) {
     }
   }
   const vehicle::DozerTelemetry t = d.dozer.telemetry();
-  std::printf("[speed] after 6 s of W: ground %.4f m/s (commanded %.2f), belts %.4f / %.4f m/s, "
-              "slip %.4f, sinkage %.5f m, substeps %d\n",
-              speed, s.maxBeltSpeed, t.tracks[0].beltSpeed, t.tracks[1].beltSpeed, slip,
-              t.tracks[0].meanSinkage, t.substeps);
+  std::printf(
+      "[speed] after 6 s of W: ground %.4f m/s (commanded %.2f), belts %.4f / %.4f m/s, "
+      "slip %.4f, sinkage %.5f m, substeps %d\n",
+      speed, s.maxBeltSpeed, t.tracks[0].beltSpeed, t.tracks[1].beltSpeed, slip, t.tracks[0].meanSinkage,
+      t.substeps);
   EXPECT_NEAR(speed, s.maxBeltSpeed, 0.05 * s.maxBeltSpeed);
   EXPECT_NEAR(t.heading, 0.0, 0.01) << "straight ahead";
 }
@@ -139,10 +140,11 @@ TEST(Dozer, SteeringLeftTurnsCounterClockwiseAndRightClockwise) {
                        bk.cohesion * 2.0 * s.trackLength * s.trackWidth / weight;
     const double steeds = muT * weight * s.trackLength / 4.0;
     const double kinematic = (t.tracks[1].beltSpeed - t.tracks[0].beltSpeed) / s.trackGauge;
-    std::printf("[steer] %-2s yaw rate %+.4f rad/s (kinematic %+.4f, ratio %.3f), heading %+.3f rad "
-                "after 3 s, belts %+.3f / %+.3f m/s, thrust moment %+.0f N m (Steeds %.0f, ratio %.3f)\n",
-                c.held, yawRate, kinematic, yawRate / kinematic, t.heading, t.tracks[0].beltSpeed,
-                t.tracks[1].beltSpeed, moment, steeds, std::fabs(moment) / steeds);
+    std::printf(
+        "[steer] %-2s yaw rate %+.4f rad/s (kinematic %+.4f, ratio %.3f), heading %+.3f rad "
+        "after 3 s, belts %+.3f / %+.3f m/s, thrust moment %+.0f N m (Steeds %.0f, ratio %.3f)\n",
+        c.held, yawRate, kinematic, yawRate / kinematic, t.heading, t.tracks[0].beltSpeed,
+        t.tracks[1].beltSpeed, moment, steeds, std::fabs(moment) / steeds);
     EXPECT_GT(c.sign * yawRate, 0.05) << c.held;
   }
 }
@@ -171,10 +173,10 @@ TEST(Dozer, BladeFollowsLiftCommandAndStopsAtItsLimits) {
     prev = e;
   }
   const double bottom = d.dozer.telemetry().bladeEdgeRelative;
-  std::printf("[blade] start %.4f m; Q: top %.4f m (limit %.2f), peak speed %.4f m/s; E: bottom "
-              "%.4f m (limit %.2f), peak speed %.4f m/s (setting %.2f)\n",
-              start, top, s.bladeMaxHeight, peakSpeed, bottom, s.bladeMinHeight, peakDown,
-              s.bladeLiftSpeed);
+  std::printf(
+      "[blade] start %.4f m; Q: top %.4f m (limit %.2f), peak speed %.4f m/s; E: bottom "
+      "%.4f m (limit %.2f), peak speed %.4f m/s (setting %.2f)\n",
+      start, top, s.bladeMaxHeight, peakSpeed, bottom, s.bladeMinHeight, peakDown, s.bladeLiftSpeed);
   EXPECT_NEAR(top, s.bladeMaxHeight, 0.01);
   EXPECT_LT(highest, s.bladeMaxHeight + 0.01);
   EXPECT_NEAR(bottom, s.bladeMinHeight, 0.01);
@@ -235,8 +237,8 @@ MatrixResult runMatrixRow(const MatrixRow& row, double duration) {
     for (const vehicle::BodyBox& b : d.dozer.bodyBoxes()) {
       if (b.part != vehicle::BodyBox::Part::Track) continue;
       const Eigen::Vector3d bottom = b.pose * Eigen::Vector3d(0.0, 0.0, -b.halfExtents.z());
-      out.trackBelowBedrock = std::max(
-          out.trackBelowBedrock, d.grid.bedrockHeightAt(bottom.x(), bottom.y()) - bottom.z());
+      out.trackBelowBedrock =
+          std::max(out.trackBelowBedrock, d.grid.bedrockHeightAt(bottom.x(), bottom.y()) - bottom.z());
     }
     out.speed = t.forwardSpeed;
     out.sinkage = 0.5 * (t.tracks[0].meanSinkage + t.tracks[1].meanSinkage);
@@ -265,14 +267,13 @@ TEST(Dozer, StabilityMatrix) {
   rows.push_back({"15 deg slope, h 1/60", 1.0, 1.0 / 60.0, 15.0});
   rows.push_back({"15 deg slope, h 1/30", 1.0, 1.0 / 30.0, 15.0});
   const double duration = 3.0;
-  std::printf("\n%-24s %4s %7s %11s %11s %9s %9s %10s %9s %10s\n", "case", "sub", "finite",
-              "vz p2p 1st", "vz p2p last", "speed", "sinkage", "soil<bed", "trk<bed", "mass drift");
+  std::printf("\n%-24s %4s %7s %11s %11s %9s %9s %10s %9s %10s\n", "case", "sub", "finite", "vz p2p 1st",
+              "vz p2p last", "speed", "sinkage", "soil<bed", "trk<bed", "mass drift");
   for (const MatrixRow& row : rows) {
     const MatrixResult r = runMatrixRow(row, duration);
-    std::printf("%-24s %4d %7s %9.5f   %9.5f   %7.3f   %7.4f   %8.1e   %7.1e   %8.1e\n",
-                row.name.c_str(), r.substeps, r.finite ? "yes" : "NO", r.firstAmplitude,
-                r.lastAmplitude, r.speed, r.sinkage, r.worstBelowBedrock, r.trackBelowBedrock,
-                r.drift);
+    std::printf("%-24s %4d %7s %9.5f   %9.5f   %7.3f   %7.4f   %8.1e   %7.1e   %8.1e\n", row.name.c_str(),
+                r.substeps, r.finite ? "yes" : "NO", r.firstAmplitude, r.lastAmplitude, r.speed, r.sinkage,
+                r.worstBelowBedrock, r.trackBelowBedrock, r.drift);
     EXPECT_TRUE(r.finite) << row.name;
     // No growing oscillation: the heave in the last second is no larger than during the start.
     // Not on the soft soils x0.03 and x0.1 above bedrock: the dozer sinks 0.15-0.45 m, the rut's
@@ -347,7 +348,8 @@ TEST(Dozer, SpeedOscillationAtConstantBeltSpeedDies) {
   const Series r = driveStraight(1.0, 0.0, 2.0, 6.0, h);
   const std::size_t second = static_cast<std::size_t>(std::lround(1.0 / h));
   // The belts reach 2.9 m/s at about 1.1 s; the first window starts there.
-  const double first = peakToPeak(r.speed, static_cast<std::size_t>(1.2 / h), static_cast<std::size_t>(2.2 / h));
+  const double first =
+      peakToPeak(r.speed, static_cast<std::size_t>(1.2 / h), static_cast<std::size_t>(2.2 / h));
   const double last = peakToPeak(r.speed, r.speed.size() - second, r.speed.size());
   const double speed = mean(r.speed, r.speed.size() - second, r.speed.size());
   std::printf("[ring] ground speed p2p %.4f m/s in 1.2-2.2 s, %.4f m/s in the last second (mean %.4f m/s)\n",
@@ -365,8 +367,8 @@ TEST(Dozer, ClimbsFifteenDegreesAtSmallSlip) {
   const std::size_t n = slope.speed.size(), half = static_cast<std::size_t>(std::lround(0.5 / h));
   const double slip = mean(slope.slip, n - half, n), speed = mean(slope.speed, n - half, n);
   const double sink = mean(slope.sinkage, n - half, n), sinkFlat = mean(flat.sinkage, n - half, n);
-  std::printf("[slope] 15 deg: speed %.3f m/s, slip %.4f, sinkage %.4f m (flat %.4f m, ratio %.3f)\n",
-              speed, slip, sink, sinkFlat, sink / sinkFlat);
+  std::printf("[slope] 15 deg: speed %.3f m/s, slip %.4f, sinkage %.4f m (flat %.4f m, ratio %.3f)\n", speed,
+              slip, sink, sinkFlat, sink / sinkFlat);
   EXPECT_LT(slip, 0.2);
   EXPECT_GT(sink / sinkFlat, 0.67);
   EXPECT_LT(sink / sinkFlat, 1.5);
@@ -389,9 +391,10 @@ TEST(Dozer, CompactionResistanceOnSoftSoilIsBekkers) {
   const DozerSettings s;
   const double b = s.trackWidth, k = soil.bekker.kc / b + soil.bekker.kphi;
   const double bekker = 2.0 * b * k * std::pow(r.rut, soil.bekker.n + 1.0) / (soil.bekker.n + 1.0);
-  std::printf("[resist] soft soil: mean sinkage %.4f m, rut %.4f m, thrust at constant speed %.0f N, "
-              "Bekker R_c %.0f N (ratio %.3f), speed %.3f m/s\n",
-              z, r.rut, thrust, bekker, thrust / bekker, mean(r.speed, n - second, n));
+  std::printf(
+      "[resist] soft soil: mean sinkage %.4f m, rut %.4f m, thrust at constant speed %.0f N, "
+      "Bekker R_c %.0f N (ratio %.3f), speed %.3f m/s\n",
+      z, r.rut, thrust, bekker, thrust / bekker, mean(r.speed, n - second, n));
   EXPECT_NEAR(thrust / bekker, 1.0, 0.15);
 }
 
@@ -430,8 +433,8 @@ TEST(Dozer, HullToolsMoveWithTheirBodiesAndTheirLoadsActOnThem) {
     return thrust;
   };
   const double free = steadyThrust(0.0), loaded = steadyThrust(40000.0);
-  std::printf("[hull] steady thrust %.1f N free, %.1f N with 40 kN on the chassis: +%.1f N\n", free,
-              loaded, loaded - free);
+  std::printf("[hull] steady thrust %.1f N free, %.1f N with 40 kN on the chassis: +%.1f N\n", free, loaded,
+              loaded - free);
   EXPECT_NEAR(loaded - free, 40000.0, 0.005 * 40000.0);
 }
 
@@ -465,15 +468,16 @@ TEST(Dozer, BeltsStopAndTheMachineRestsWhenTheKeysAreReleased) {
       beltRun += 0.5 * (std::fabs(t.tracks[0].beltSpeed) + std::fabs(t.tracks[1].beltSpeed)) * h;
       if (n == 59) released = t.position;
       if (n >= 60)
-        for (const vehicle::TrackTelemetry& tr : t.tracks) worstBelt = std::max(worstBelt, std::fabs(tr.beltSpeed));
+        for (const vehicle::TrackTelemetry& tr : t.tracks)
+          worstBelt = std::max(worstBelt, std::fabs(tr.beltSpeed));
     }
     const vehicle::DozerTelemetry rest = d.dozer.telemetry();
     const double moved = (rest.position - spun.position).head<2>().norm();
     const double after = (rest.position - released).head<2>().norm();
-    std::printf("[release %s] slip %.3f %.3f at release; belts after 1 s <= %.2e m/s; moved %.4f m while "
-                "the belts ran down %.4f m (%.4f m in the last 3 s), speed %.2e m/s\n",
-                key, spun.tracks[0].slip, spun.tracks[1].slip, worstBelt, moved, beltRun, after,
-                rest.forwardSpeed);
+    std::printf(
+        "[release %s] slip %.3f %.3f at release; belts after 1 s <= %.2e m/s; moved %.4f m while "
+        "the belts ran down %.4f m (%.4f m in the last 3 s), speed %.2e m/s\n",
+        key, spun.tracks[0].slip, spun.tracks[1].slip, worstBelt, moved, beltRun, after, rest.forwardSpeed);
     EXPECT_GT(std::fabs(spun.tracks[0].slip), 0.9) << key;
     EXPECT_LT(worstBelt, 1e-3) << key;
     // The machine goes no further than its belts ran while the drive was cut, plus a few K.
@@ -519,10 +523,11 @@ TEST(Dozer, DepthHoldKeepsTheEdgeAtItsDepthOnFlatGroundAndOnASlope) {
         meanErr += err;
         ++samples;
       }
-      std::printf("[hold] slope %+.0f deg, depth %.2f m: over %.1f m, edge error mean %+.4f m, worst %.4f m "
-                  "(%d steps), speed %.2f m/s\n",
-                  slopeDeg, depth, travelled - 3.0, meanErr / std::max(samples, 1), worst, samples,
-                  d.dozer.telemetry().forwardSpeed);
+      std::printf(
+          "[hold] slope %+.0f deg, depth %.2f m: over %.1f m, edge error mean %+.4f m, worst %.4f m "
+          "(%d steps), speed %.2f m/s\n",
+          slopeDeg, depth, travelled - 3.0, meanErr / std::max(samples, 1), worst, samples,
+          d.dozer.telemetry().forwardSpeed);
       EXPECT_GE(travelled, 13.0) << slopeDeg << " " << depth;
       EXPECT_LT(worst, 0.02) << slopeDeg << " " << depth;
     }
@@ -550,13 +555,15 @@ TEST(Dozer, BacksOutOfAPitItDugAtFullSlip) {
   double slipSum = 0.0;
   for (int n = 0; n < 240; ++n) {
     d.step(keys("S"), h);
-    if (n >= 180) slipSum += 0.5 * (d.dozer.telemetry().tracks[0].slip + d.dozer.telemetry().tracks[1].slip) / 60.0;
+    if (n >= 180)
+      slipSum += 0.5 * (d.dozer.telemetry().tracks[0].slip + d.dozer.telemetry().tracks[1].slip) / 60.0;
   }
   const vehicle::DozerTelemetry out = d.dozer.telemetry();
-  std::printf("[slip pit] after 6 s at slip %.3f: sinkage %.3f m, at x %.3f; 4 s of reverse: x %.3f, "
-              "speed %.2f m/s, slip %.3f in the last second\n",
-              dug.tracks[0].slip, dug.tracks[0].meanSinkage, dug.position.x(), out.position.x(),
-              out.forwardSpeed, slipSum);
+  std::printf(
+      "[slip pit] after 6 s at slip %.3f: sinkage %.3f m, at x %.3f; 4 s of reverse: x %.3f, "
+      "speed %.2f m/s, slip %.3f in the last second\n",
+      dug.tracks[0].slip, dug.tracks[0].meanSinkage, dug.position.x(), out.position.x(), out.forwardSpeed,
+      slipSum);
   EXPECT_GT(dug.tracks[0].slip, 0.9);
   EXPECT_LT(out.position.x(), dug.position.x() - 6.0);
   EXPECT_LT(slipSum, 0.2);
@@ -570,9 +577,13 @@ TEST(Dozer, BacksOutOfAPitItDugAtFullSlip) {
 TEST(Dozer, TractionBudgetSumsToZero) {
   const DozerSettings s;
   const double h = 1.0 / 60.0;
-  struct Case { const char* name; double slopeDeg; bool cut, wall; };
-  for (const Case& c : {Case{"push", 0.0, true, false}, Case{"stall", 0.0, false, true},
-                        Case{"climb", 15.0, false, false}}) {
+  struct Case {
+    const char* name;
+    double slopeDeg;
+    bool cut, wall;
+  };
+  for (const Case& c :
+       {Case{"push", 0.0, true, false}, Case{"stall", 0.0, false, true}, Case{"climb", 15.0, false, false}}) {
     Drive d(s, soil::SoilSettings{}, makeGrid(-6.0, 30.0, -5.0, 10.0, c.slopeDeg, 2.0));
     soil::GridExcavator excavator(soil::SoilSettings{});
     vehicle::OperatorInput in;
@@ -592,9 +603,9 @@ TEST(Dozer, TractionBudgetSumsToZero) {
       d.dozer.advance(h, kMaxSubstep, d.controls, d.grid, d.ledger);
       if (c.cut) d.dozer.setBladeLoad(excavator.step(d.dozer.bladeTool(), d.grid, d.ledger, h).load);
       const vehicle::TractionBudget b = d.dozer.telemetry().budget;
-      const double largest = std::max({std::fabs(b.thrust), std::fabs(b.compaction), std::fabs(b.bulldozing),
-                                       std::fabs(b.grade), std::fabs(b.blade), std::fabs(b.hull),
-                                       std::fabs(b.inertia)});
+      const double largest =
+          std::max({std::fabs(b.thrust), std::fabs(b.compaction), std::fabs(b.bulldozing), std::fabs(b.grade),
+                    std::fabs(b.blade), std::fabs(b.hull), std::fabs(b.inertia)});
       worst = std::max(worst, std::fabs(b.residual()) / largest);
       largestSeen = std::max(largestSeen, largest);
       if (n >= steps - 60) {
@@ -607,10 +618,11 @@ TEST(Dozer, TractionBudgetSumsToZero) {
         mean.inertia += b.inertia / 60;
       }
     }
-    std::printf("[budget %s] last second (kN): thrust %.1f compaction %.1f bulldozing %.1f grade %.1f "
-                "blade %.1f hull %.1f inertia %.1f; worst |sum| / largest term %.2e\n",
-                c.name, mean.thrust / 1e3, mean.compaction / 1e3, mean.bulldozing / 1e3, mean.grade / 1e3,
-                mean.blade / 1e3, mean.hull / 1e3, mean.inertia / 1e3, worst);
+    std::printf(
+        "[budget %s] last second (kN): thrust %.1f compaction %.1f bulldozing %.1f grade %.1f "
+        "blade %.1f hull %.1f inertia %.1f; worst |sum| / largest term %.2e\n",
+        c.name, mean.thrust / 1e3, mean.compaction / 1e3, mean.bulldozing / 1e3, mean.grade / 1e3,
+        mean.blade / 1e3, mean.hull / 1e3, mean.inertia / 1e3, worst);
     EXPECT_LT(worst, 0.02) << c.name;
     EXPECT_GT(largestSeen, 1e4) << c.name;
   }

@@ -5,13 +5,13 @@
 // with exit code 2, when ffmpeg is missing. The ffprobe tests skip where ffmpeg is not installed.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <nlohmann/json.hpp>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
 #include "soil/detail/HeightGrid.h"
@@ -28,7 +28,8 @@ int runShell(const std::string& cmd) {
 }
 
 fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / (("soilbox_test_video_" + name) + std::string("_") + std::to_string(getpid()));
+  const fs::path d = fs::temp_directory_path() /
+                     (("soilbox_test_video_" + name) + std::string("_") + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -50,9 +51,10 @@ int countPngs(const fs::path& d) {
 // ffprobe's decoded frame count, width and height of the first video stream.
 nlohmann::json probe(const fs::path& video) {
   const fs::path out = video.string() + ".probe.json";
-  const std::string cmd = "ffprobe -v error -count_frames -select_streams v:0 -show_entries "
-                          "stream=nb_read_frames,width,height,codec_name -of json '" +
-                          video.string() + "' > '" + out.string() + "'";
+  const std::string cmd =
+      "ffprobe -v error -count_frames -select_streams v:0 -show_entries "
+      "stream=nb_read_frames,width,height,codec_name -of json '" +
+      video.string() + "' > '" + out.string() + "'";
   if (runShell(cmd) != 0) return {};
   std::ifstream f(out);
   return nlohmann::json::parse(f)["streams"][0];
@@ -85,7 +87,8 @@ TEST(VideoPipe, GetsEveryFrameInOrderAtAnyThreadCount) {
       for (int k = 0; k < kFrames; ++k) {
         soilbox::FrameScene& s = writer.next();
         s.terrain.capture(waveGrid(0.4 * k));
-        s.boxes = {{Eigen::Isometry3d(Eigen::Translation3d(2.0 + 0.4 * k, 3.0, 0.5)), {0.5, 0.4, 0.3},
+        s.boxes = {{Eigen::Isometry3d(Eigen::Translation3d(2.0 + 0.4 * k, 3.0, 0.5)),
+                    {0.5, 0.4, 0.3},
                     {0.9f, 0.6f, 0.1f}}};
         s.view.eye = Eigen::Vector3d(-2.0, -1.0, 4.0);
         s.view.target = Eigen::Vector3d(4.0, 3.0, 0.0);
@@ -103,9 +106,9 @@ TEST(VideoPipe, GetsEveryFrameInOrderAtAnyThreadCount) {
     const std::vector<char> raw = readBytes(video);
     ASSERT_EQ(raw.size(), static_cast<std::size_t>(kFrames) * kW * kH * 3) << threads;
     for (int k = 0; k < kFrames; ++k)
-      EXPECT_TRUE(std::equal(expected[k].begin(), expected[k].end(),
-                             reinterpret_cast<const std::uint8_t*>(raw.data()) +
-                                 static_cast<std::size_t>(k) * kW * kH * 3))
+      EXPECT_TRUE(std::equal(
+          expected[k].begin(), expected[k].end(),
+          reinterpret_cast<const std::uint8_t*>(raw.data()) + static_cast<std::size_t>(k) * kW * kH * 3))
           << "frame " << k << " with " << threads << " threads";
     EXPECT_FALSE(fs::exists(video.string() + ".partial"));
   }
@@ -117,8 +120,10 @@ TEST(VideoPipe, GetsEveryFrameInOrderAtAnyThreadCount) {
 TEST(Video, RunWritesAnMp4ThatDecodesToEveryFrame) {
   if (!have("ffmpeg") || !have("ffprobe")) GTEST_SKIP() << "ffmpeg/ffprobe not installed";
   const fs::path d = freshDir("mp4");
-  ASSERT_EQ(runShell(std::string(SOILBOX_BINARY) + " run --duration 1 --fps 10 --size 320x180 --quiet "
-                     "--readout --video " + (d / "v.mp4").string() + " >/dev/null 2>&1"),
+  ASSERT_EQ(runShell(std::string(SOILBOX_BINARY) +
+                     " run --duration 1 --fps 10 --size 320x180 --quiet "
+                     "--readout --video " +
+                     (d / "v.mp4").string() + " >/dev/null 2>&1"),
             0);
   const nlohmann::json s = probe(d / "v.mp4");
   ASSERT_FALSE(s.is_null());
@@ -134,9 +139,10 @@ TEST(Video, RunWritesAnMp4ThatDecodesToEveryFrame) {
 TEST(Video, RunWritesAGifAndFramesTogether) {
   if (!have("ffmpeg") || !have("ffprobe")) GTEST_SKIP() << "ffmpeg/ffprobe not installed";
   const fs::path d = freshDir("gif");
-  ASSERT_EQ(runShell(std::string(SOILBOX_BINARY) + " run --duration 0.5 --fps 10 --size 160x90 --quiet "
-                     "--threads 2 --frames " + (d / "f").string() + " --video " +
-                     (d / "v.gif").string() + " >/dev/null 2>&1"),
+  ASSERT_EQ(runShell(std::string(SOILBOX_BINARY) +
+                     " run --duration 0.5 --fps 10 --size 160x90 --quiet "
+                     "--threads 2 --frames " +
+                     (d / "f").string() + " --video " + (d / "v.gif").string() + " >/dev/null 2>&1"),
             0);
   const nlohmann::json s = probe(d / "v.gif");
   ASSERT_FALSE(s.is_null());

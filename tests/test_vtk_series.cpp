@@ -5,6 +5,7 @@
 // state field marks the initial particles new and nothing new later in a scene that spawns none.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -14,7 +15,6 @@
 #include <iterator>
 #include <sstream>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -38,7 +38,8 @@ std::vector<T> appendedArray(const std::string& xml, const std::string& name) {
   if (at == std::string::npos) return {};
   const std::size_t off = xml.find("offset=\"", at);
   const std::size_t offset = std::stoull(xml.substr(off + 8));
-  const std::size_t base = xml.find("<AppendedData encoding=\"raw\">\n_") + std::strlen("<AppendedData encoding=\"raw\">\n_");
+  const std::size_t base =
+      xml.find("<AppendedData encoding=\"raw\">\n_") + std::strlen("<AppendedData encoding=\"raw\">\n_");
   std::uint64_t bytes = 0;
   std::memcpy(&bytes, xml.data() + base + offset, sizeof bytes);
   std::vector<T> out(bytes / sizeof(T));
@@ -59,11 +60,14 @@ std::vector<std::pair<double, std::string>> pvdEntries(const fs::path& p) {
 }  // namespace
 
 TEST(VtkSeries, ParticlesAndTerrainAreIndexedAndDecodeToTheRun) {
-  const fs::path d = fs::temp_directory_path() / ("soilbox_test_vtk_series" + std::string("_") + std::to_string(getpid()));
+  const fs::path d =
+      fs::temp_directory_path() / ("soilbox_test_vtk_series" + std::string("_") + std::to_string(getpid()));
   fs::remove_all(d);
-  ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) + "/assets/scenes/column.toml --duration 1 --fps 4 "
-                   "--quiet --particles-out " + (d / "p").string() + " --terrain-series " + (d / "t").string() +
-                   " --terrain-out " + (d / "final.asc").string()),
+  ASSERT_EQ(runCli("run " + std::string(SOILBOX_SOURCE_DIR) +
+                   "/assets/scenes/column.toml --duration 1 --fps 4 "
+                   "--quiet --particles-out " +
+                   (d / "p").string() + " --terrain-series " + (d / "t").string() + " --terrain-out " +
+                   (d / "final.asc").string()),
             0);
   for (const char* series : {"p/particles.pvd", "t/terrain.pvd"}) {
     const auto entries = pvdEntries(d / series);
@@ -102,8 +106,10 @@ TEST(VtkSeries, ParticlesAndTerrainAreIndexedAndDecodeToTheRun) {
     for (std::size_t i = 0; i < n; ++i) {
       EXPECT_DOUBLE_EQ(radius[i], 0.05);
       // The column's spheres exist from the start: new in the first snapshot only.
-      if (k == 0) EXPECT_EQ(state[i], 0);
-      else EXPECT_TRUE(state[i] == 1 || state[i] == 2);
+      if (k == 0)
+        EXPECT_EQ(state[i], 0);
+      else
+        EXPECT_TRUE(state[i] == 1 || state[i] == 2);
     }
     if (k == 4) {  // the column has collapsed: some move, the pile's base is settling
       int moving = 0;

@@ -52,9 +52,7 @@ double approach(double value, double target, double step) {
 // needs (constraints, then bodies, then the world).
 class VehicleWorld {
  public:
-  VehicleWorld()
-      : dispatcher_(&config_),
-        world_(&dispatcher_, &broadphase_, &solver_, &config_) {
+  VehicleWorld() : dispatcher_(&config_), world_(&dispatcher_, &broadphase_, &solver_, &config_) {
     world_.setGravity(btVector3(0.0, 0.0, -soil::kGravity));
     world_.getSolverInfo().m_numIterations = kSolverIterations;
   }
@@ -150,8 +148,8 @@ Dozer::Dozer(const DozerSettings& s, const soil::SoilSettings& soil, const soil:
   // then yields the soil to the rut it would rest in, instead of a drop that overshoots.
   const double pressure = share * soil::kGravity / (s.trackLength * s.trackWidth);
   const double depth = surface(c0) - grid.bedrockHeightAt(c0.x(), c0.y());
-  const double sinkage = std::min(soil::bekkerSinkage(soil.bekker, s.trackWidth, pressure),
-                                  std::max(0.0, depth));
+  const double sinkage =
+      std::min(soil::bekkerSinkage(soil.bekker, s.trackWidth, pressure), std::max(0.0, depth));
   frame.translation() = Eigen::Vector3d(c0.x(), c0.y(), surface(c0) - sinkage);
   auto at = [&frame](double x, double y, double z) {
     Eigen::Isometry3d t = frame;
@@ -180,8 +178,7 @@ Dozer::Dozer(const DozerSettings& s, const soil::SoilSettings& soil, const soil:
   // kStartEdgeHeight (clamped into the travel range); a positive angle lifts it.
   const double startEdge = std::clamp(kStartEdgeHeight, s.bladeMinHeight, s.bladeMaxHeight);
   const Eigen::Vector3d bladeHalf(0.5 * s.bladeThickness, 0.5 * s.bladeWidth, 0.5 * s.bladeHeight);
-  w.blade = w.addBox(s.bladeMass, bladeHalf,
-                     at(s.bladeForwardOffset, 0.0, startEdge + 0.5 * s.bladeHeight));
+  w.blade = w.addBox(s.bladeMass, bladeHalf, at(s.bladeForwardOffset, 0.0, startEdge + 0.5 * s.bladeHeight));
   const double edgeX = s.bladeForwardOffset + 0.5 * s.bladeThickness - s.armPivotForwardOffset;
   const double edgeZ = startEdge - s.armPivotHeight;
   edgeRadius_ = std::hypot(edgeX, edgeZ);
@@ -235,7 +232,8 @@ void Dozer::setBladeLoad(const soil::ToolLoad& load) { bladeLoad_ = load; }
 
 void Dozer::advance(double h, double maxSubstep, const Controls& c, soil::HeightGrid& grid,
                     soil::MassLedger& ledger) {
-  if (!(h > 0.0) || !(maxSubstep > 0.0)) throw std::invalid_argument("Dozer::advance: h and maxSubstep must be > 0");
+  if (!(h > 0.0) || !(maxSubstep > 0.0))
+    throw std::invalid_argument("Dozer::advance: h and maxSubstep must be > 0");
   const double limit = std::min(maxSubstep, stableSubstep());
   // Range-checked before the conversion: a tiny mass or a huge stiffness asks for more substeps
   // than any run can take (and more than an int holds).
@@ -257,7 +255,8 @@ void Dozer::advance(double h, double maxSubstep, const Controls& c, soil::Height
 double Dozer::holdLiftCommand(double depth, const soil::HeightGrid& grid) const {
   const DozerSettings& s = settings_;
   const soil::ToolShape blade = bladeTool();
-  const Eigen::Vector3d edge = blade.pose * Eigen::Vector3d(blade.halfExtents.x(), 0.0, -blade.halfExtents.z());
+  const Eigen::Vector3d edge =
+      blade.pose * Eigen::Vector3d(blade.halfExtents.x(), 0.0, -blade.halfExtents.z());
   const Eigen::Vector3d vEdge = blade.velocityAt(edge);
   Eigen::Vector3d ahead = chassisBox(*world_).linear().col(0);
   ahead.z() = 0.0;
@@ -390,7 +389,8 @@ std::vector<soil::ToolShape> Dozer::hullTools() const {
 }
 
 void Dozer::setHullLoads(const std::vector<soil::ToolLoad>& loads) {
-  for (std::size_t k = 0; k < hullLoads_.size(); ++k) hullLoads_[k] = k < loads.size() ? loads[k] : soil::ToolLoad{};
+  for (std::size_t k = 0; k < hullLoads_.size(); ++k)
+    hullLoads_[k] = k < loads.size() ? loads[k] : soil::ToolLoad{};
 }
 
 DozerTelemetry Dozer::telemetry() const {
@@ -399,8 +399,8 @@ DozerTelemetry Dozer::telemetry() const {
   const Eigen::Isometry3d chassis = chassisBox(w);
   t.position = chassis.translation();
   t.velocity = toEigen(w.chassis->getLinearVelocity()) +
-               toEigen(w.chassis->getAngularVelocity()).cross(chassis.translation() -
-                                                              toEigen(w.chassis->getCenterOfMassPosition()));
+               toEigen(w.chassis->getAngularVelocity())
+                   .cross(chassis.translation() - toEigen(w.chassis->getCenterOfMassPosition()));
   const Eigen::Vector3d ex = chassis.linear().col(0);
   t.heading = std::atan2(ex.y(), ex.x());
   t.forwardSpeed = t.velocity.dot(ex);
@@ -437,10 +437,11 @@ std::vector<BodyBox> Dozer::bodyBoxes() const {
     const Eigen::Vector3d to(-blade.halfExtents.x(), side, -0.5 * blade.halfExtents.z());
     const Eigen::Vector3d along = to - from;
     Eigen::Isometry3d local = Eigen::Isometry3d::Identity();
-    local.linear() = Eigen::AngleAxisd(std::atan2(-along.z(), along.x()), Eigen::Vector3d::UnitY())
-                         .toRotationMatrix();
+    local.linear() =
+        Eigen::AngleAxisd(std::atan2(-along.z(), along.x()), Eigen::Vector3d::UnitY()).toRotationMatrix();
     local.translation() = 0.5 * (from + to);
-    boxes.push_back({blade.pose * local, Eigen::Vector3d(0.5 * along.norm(), kArmHalfSection, kArmHalfSection),
+    boxes.push_back({blade.pose * local,
+                     Eigen::Vector3d(0.5 * along.norm(), kArmHalfSection, kArmHalfSection),
                      BodyBox::Part::Arm});
   }
   return boxes;

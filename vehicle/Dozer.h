@@ -49,27 +49,27 @@ struct TrackTelemetry {
 /// advance's substeps: every external force on the four bodies, and the rate of change of their
 /// momentum. Newton's second law makes them sum to zero, inertia included (see the test).
 struct TractionBudget {
-  double thrust = 0.0;       ///< the tracks' soil shear (Janosi-Hanamoto), + forward
-  double compaction = 0.0;   ///< the tracks' compaction resistance (Bekker R_c), <= 0 when driving
-  double bulldozing = 0.0;   ///< the tracks' normal pressure's part: rut walls, banks, slopes
-  double grade = 0.0;        ///< gravity, - m g sin(pitch): < 0 climbing
-  double blade = 0.0;        ///< the soil's load on the blade
-  double hull = 0.0;         ///< particle loads on the chassis and track frames (hybrid)
-  double inertia = 0.0;      ///< - d(momentum)/dt: the sum of the six above minus this is zero
+  double thrust = 0.0;      ///< the tracks' soil shear (Janosi-Hanamoto), + forward
+  double compaction = 0.0;  ///< the tracks' compaction resistance (Bekker R_c), <= 0 when driving
+  double bulldozing = 0.0;  ///< the tracks' normal pressure's part: rut walls, banks, slopes
+  double grade = 0.0;       ///< gravity, - m g sin(pitch): < 0 climbing
+  double blade = 0.0;       ///< the soil's load on the blade
+  double hull = 0.0;        ///< particle loads on the chassis and track frames (hybrid)
+  double inertia = 0.0;     ///< - d(momentum)/dt: the sum of the six above minus this is zero
   double residual() const { return thrust + compaction + bulldozing + grade + blade + hull + inertia; }
 };
 
 struct DozerTelemetry {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< m, chassis centre
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();  ///< m/s, chassis centre, world
-  double heading = 0.0;       ///< rad, of the chassis x axis about world z, 0 = +x
-  double forwardSpeed = 0.0;  ///< m/s, chassis velocity along its x axis
-  double yawRate = 0.0;       ///< rad/s, world z component of the chassis angular velocity
+  double heading = 0.0;                                ///< rad, of the chassis x axis about world z, 0 = +x
+  double forwardSpeed = 0.0;                           ///< m/s, chassis velocity along its x axis
+  double yawRate = 0.0;                  ///< rad/s, world z component of the chassis angular velocity
   std::array<TrackTelemetry, 2> tracks;  ///< [0] left, [1] right
-  double bladeEdgeHeight = 0.0;    ///< m, world z of the cutting edge's midpoint
-  double bladeEdgeRelative = 0.0;  ///< m, cutting edge above the track bottom (dozer frame)
-  int substeps = 0;                ///< substeps used in the last advance
-  TractionBudget budget;           ///< N, along the heading, averaged over the last advance
+  double bladeEdgeHeight = 0.0;          ///< m, world z of the cutting edge's midpoint
+  double bladeEdgeRelative = 0.0;        ///< m, cutting edge above the track bottom (dozer frame)
+  int substeps = 0;                      ///< substeps used in the last advance
+  TractionBudget budget;                 ///< N, along the heading, averaged over the last advance
 };
 
 class VehicleWorld;
@@ -138,15 +138,15 @@ class Dozer {
   std::vector<soil::TrackSoilContact> contacts_;  // [2] left, right
   std::array<double, 2> beltSpeed_{0.0, 0.0};     // m/s
   std::array<soil::TrackContactResult, 2> lastContact_{};
-  double liftSpeed_ = 0.0;   // m/s, cutting-edge speed the hydraulics currently deliver
-  TractionBudget budget_;  // accumulated over the current advance's substeps
+  double liftSpeed_ = 0.0;  // m/s, cutting-edge speed the hydraulics currently deliver
+  TractionBudget budget_;   // accumulated over the current advance's substeps
   int lastSubsteps_ = 0;
   soil::ToolLoad bladeLoad_;
   std::array<soil::ToolLoad, 3> hullLoads_{};  // chassis, left track, right track
   // Blade hinge geometry in the dozer frame: cutting edge relative to the pivot at hinge angle 0
   // is (edgeRadius_ cos(edgePhase_), edgeRadius_ sin(edgePhase_)) in (x, z).
-  double edgeRadius_ = 0.0;  // m
-  double edgePhase_ = 0.0;   // rad
+  double edgeRadius_ = 0.0;                 // m
+  double edgePhase_ = 0.0;                  // rad
   double angleMin_ = 0.0, angleMax_ = 0.0;  // rad, hinge travel limits
 };
 

@@ -135,8 +135,7 @@ int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is close
       const double hn = grid.height(in, jn);
       const double excess = hc - hn - tanRepose * len;
       const double avail = hc - std::max(hn, floorC);
-      if (!(excess > kAvalancheSettleSlope * len) || !(avail > kAvalancheSettleSlope * len))
-        continue;
+      if (!(excess > kAvalancheSettleSlope * len) || !(avail > kAvalancheSettleSlope * len)) continue;
       const int n = grid.index(in, jn);
       int& toLinks = inLinks(in, jn);
       candidates.push_back(
@@ -166,9 +165,8 @@ int Avalanche::relax(HeightGrid& grid, MassLedger& /*ledger: the border is close
   for (const Candidate& cd : candidates) *cd.toLinks = 0;
 
   // Each receiver's incoming total, summed in sorted order.
-  std::sort(links_.begin(), links_.end(), [](const Link& x, const Link& y) {
-    return x.to != y.to ? x.to < y.to : x.mass < y.mass;
-  });
+  std::sort(links_.begin(), links_.end(),
+            [](const Link& x, const Link& y) { return x.to != y.to ? x.to < y.to : x.mass < y.mass; });
   std::vector<std::pair<int, double>> inTotals;
   for (std::size_t l = 0; l < links_.size();) {
     scratch.clear();

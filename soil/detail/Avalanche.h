@@ -92,7 +92,7 @@ class Avalanche {
   int nx_ = 0, tilesX_ = 0;                   // the grid's nx, tiles along x
   unsigned lastTileIndex_ = ~0u;              // the tile tileAt() returned last, and where
   Tile* lastTile_ = nullptr;
-  std::vector<Link> links_;                   // scratch, grouped by donor
+  std::vector<Link> links_;  // scratch, grouped by donor
 };
 
 }  // namespace soil

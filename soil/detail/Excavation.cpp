@@ -21,12 +21,9 @@ constexpr double kMaxRake = degToRad(110.0);
 // grid; empty when iMin > iMax (also for a non-finite box, which then cuts nothing).
 CellRect centresIn(const HeightGrid& grid, double xMin, double xMax, double yMin, double yMax) {
   const GridSpec& s = grid.spec();
-  auto index = [](double f, int n) {
-    return static_cast<int>(std::clamp(f, -1.0, static_cast<double>(n)));
-  };
+  auto index = [](double f, int n) { return static_cast<int>(std::clamp(f, -1.0, static_cast<double>(n))); };
   CellRect r;
-  if (!(std::isfinite(xMin) && std::isfinite(xMax) && std::isfinite(yMin) && std::isfinite(yMax)))
-    return r;
+  if (!(std::isfinite(xMin) && std::isfinite(xMax) && std::isfinite(yMin) && std::isfinite(yMax))) return r;
   r.iMin = std::max(0, index(std::ceil((xMin - s.x0) / s.dx - 0.5), s.nx));
   r.iMax = std::min(s.nx - 1, index(std::floor((xMax - s.x0) / s.dx - 0.5), s.nx));
   r.jMin = std::max(0, index(std::ceil((yMin - s.y0) / s.dx - 0.5), s.ny));
@@ -48,8 +45,7 @@ XBounds widenedX(const ToolShape& tool, double margin, double h) {
 
 bool bottomAt(const ToolShape& tool, const XBounds& xb, double x, double y, double& zBottom) {
   const Eigen::Matrix3d& rot = tool.pose.linear();
-  const Eigen::Vector3d a =
-      rot.transpose() * (Eigen::Vector3d(x, y, 0.0) - tool.pose.translation());
+  const Eigen::Vector3d a = rot.transpose() * (Eigen::Vector3d(x, y, 0.0) - tool.pose.translation());
   const Eigen::Vector3d b = rot.row(2).transpose();  // world up in local coordinates
   const Eigen::Vector3d lo(xb.back, -tool.halfExtents.y(), -tool.halfExtents.z());
   const Eigen::Vector3d hi(xb.front, tool.halfExtents.y(), tool.halfExtents.z());
@@ -147,8 +143,7 @@ Eigen::Vector3d passive(const Eigen::Vector3d& f, const Eigen::Vector3d& v) {
 
 }  // namespace
 
-DeformationZone findDeformationZone(const ToolShape& tool, const HeightGrid& grid, double margin,
-                                    double h) {
+DeformationZone findDeformationZone(const ToolShape& tool, const HeightGrid& grid, double margin, double h) {
   return zoneOf(tool, grid, widenedX(tool, margin, h));
 }
 
@@ -278,13 +273,11 @@ void GridExcavator::depositAhead(const ToolShape& tool, const DeformationZone& z
   cascade(tool, grid, ledger, zone.frame, cut.sigma, std::move(sources));
 }
 
-ExcavationStep GridExcavator::step(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger,
-                                   double h) {
+ExcavationStep GridExcavator::step(const ToolShape& tool, HeightGrid& grid, MassLedger& ledger, double h) {
   ExcavationStep out;
   trackBank(grid);
   const double dx = grid.dx();
-  const DeformationZone zone =
-      findDeformationZone(tool, grid, settings_.excavation.marginCells * dx, h);
+  const DeformationZone zone = findDeformationZone(tool, grid, settings_.excavation.marginCells * dx, h);
   const ZoneCut cut = cutZone(tool, zone, grid);
   for (const CutCell& cell : zone.cells) {
     const int k = grid.index(cell.i, cell.j);
@@ -315,8 +308,7 @@ void GridExcavator::cascade(const ToolShape& tool, HeightGrid& grid, MassLedger&
   const double tB = (topB.head<2>() - frame.origin).dot(frame.across);
   double tLo = std::numeric_limits<double>::infinity(), tHi = -tLo;
   for (int c = 0; c < 8; ++c) {
-    const Eigen::Vector3d local((c & 1) ? e.x() : -e.x(), (c & 2) ? e.y() : -e.y(),
-                                (c & 4) ? e.z() : -e.z());
+    const Eigen::Vector3d local((c & 1) ? e.x() : -e.x(), (c & 2) ? e.y() : -e.y(), (c & 4) ? e.z() : -e.z());
     const double t = ((tool.pose * local).head<2>() - frame.origin).dot(frame.across);
     tLo = std::min(tLo, t);
     tHi = std::max(tHi, t);
@@ -345,8 +337,7 @@ void GridExcavator::cascade(const ToolShape& tool, HeightGrid& grid, MassLedger&
   for (const int k : sources) {
     const int i0 = k % grid.nx(), j0 = k / grid.nx();
     const double h0 = grid.height(i0, j0);
-    const double floor0 =
-        std::max(std::min(bank_[static_cast<std::size_t>(k)], h0), grid.bedrock(i0, j0));
+    const double floor0 = std::max(std::min(bank_[static_cast<std::size_t>(k)], h0), grid.bedrock(i0, j0));
     if (!(h0 > floor0)) continue;
     // On level ground no soil lands farther than the toe of a repose slope from the source's top.
     const double radius = std::min(reach, (h0 - floor0) / tanRepose + dx);
@@ -400,8 +391,7 @@ void GridExcavator::cascade(const ToolShape& tool, HeightGrid& grid, MassLedger&
       // Without the top's cap the last receiver takes the rest, so the books close exactly.
       const double kg = r + 1 == wet && !capped
                             ? taken - placed
-                            : std::min(taken - placed,
-                                       rhoLoose * area * std::max(0.0, fill - rc.base));
+                            : std::min(taken - placed, rhoLoose * area * std::max(0.0, fill - rc.base));
       placed += kg;
       if (grid.inside(rc.i, rc.j)) {
         grid.addMass(rc.i, rc.j, kg, rhoLoose);
@@ -412,8 +402,8 @@ void GridExcavator::cascade(const ToolShape& tool, HeightGrid& grid, MassLedger&
     // What stood above the blade's top edge falls over it, behind the trailing face.
     const double over = taken - placed;
     if (!capped || !(over > 0.0)) continue;
-    const Eigen::Vector2d behind = p0 + (trail - sigma * dx - (p0 - frame.origin).dot(frame.along)) *
-                                            frame.along;
+    const Eigen::Vector2d behind =
+        p0 + (trail - sigma * dx - (p0 - frame.origin).dot(frame.along)) * frame.along;
     int bi = 0, bj = 0;
     if (grid.cellAt(behind.x(), behind.y(), bi, bj)) {
       grid.addMass(bi, bj, over, rhoLoose);
@@ -423,9 +413,8 @@ void GridExcavator::cascade(const ToolShape& tool, HeightGrid& grid, MassLedger&
   }
 }
 
-ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid,
-                                   const PushFrame& frame, double sigma, bool withBerm,
-                                   ExcavationStep& out) const {
+ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid, const PushFrame& frame,
+                                   double sigma, bool withBerm, ExcavationStep& out) const {
   ToolLoad load;
   const double dx = grid.dx();
   const Eigen::Vector3d& e = tool.halfExtents;
@@ -440,11 +429,10 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
 
   // Rake of the leading face: angle between the face and the horizontal, 90 deg when upright.
   const Eigen::Vector3d normal = sigma * rot.col(0);
-  const double rake = std::clamp(std::atan2(normal.head<2>().dot(sigma * frame.along), normal.z()),
-                                 kMinRake, kMaxRake);
+  const double rake =
+      std::clamp(std::atan2(normal.head<2>().dot(sigma * frame.along), normal.z()), kMinRake, kMaxRake);
   // The push zone: as far ahead as a pile leaning on the whole face at the repose angle reaches.
-  const double zoneLength =
-      std::max(dx, 2.0 * e.z() / std::tan(degToRad(settings_.material.reposeAngleDeg)));
+  const double zoneLength = std::max(dx, 2.0 * e.z() / std::tan(degToRad(settings_.material.reposeAngleDeg)));
 
   struct Strip {
     Eigen::Vector3d edge;     // m, world point of the cutting edge at the strip's middle
@@ -463,8 +451,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
     st.edge = tool.pose * Eigen::Vector3d(sigma * e.x(), -e.y() + (k + 0.5) * width, -e.z());
     const double across = (st.edge.head<2>() - frame.origin).dot(frame.across);
     // The bank is read in the berm row, the first row surely outside the (already cut) footprint.
-    const Eigen::Vector2d ahead =
-        frame.origin + (lead + sigma * dx) * frame.along + across * frame.across;
+    const Eigen::Vector2d ahead = frame.origin + (lead + sigma * dx) * frame.along + across * frame.across;
     int i = 0, j = 0;
     if (!grid.cellAt(ahead.x(), ahead.y(), i, j)) continue;
     const double bank = bankAt(i, j);
@@ -479,12 +466,10 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
 
   // Loose soil ahead of each strip, above the bank and above the edge (soil below the edge is not
   // in the tool's way).
-  const double tA =
-      ((tool.pose * Eigen::Vector3d(sigma * e.x(), -e.y(), -e.z())).head<2>() - frame.origin)
-          .dot(frame.across);
-  const double tB =
-      ((tool.pose * Eigen::Vector3d(sigma * e.x(), e.y(), -e.z())).head<2>() - frame.origin)
-          .dot(frame.across);
+  const double tA = ((tool.pose * Eigen::Vector3d(sigma * e.x(), -e.y(), -e.z())).head<2>() - frame.origin)
+                        .dot(frame.across);
+  const double tB = ((tool.pose * Eigen::Vector3d(sigma * e.x(), e.y(), -e.z())).head<2>() - frame.origin)
+                        .dot(frame.across);
   if (withBerm && std::fabs(tB - tA) > 1e-9) {
     Eigen::Vector2d lo = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
     Eigen::Vector2d hi = -lo;
@@ -502,8 +487,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
         const double ahead = sigma * (p.dot(frame.along) - lead);
         const double tau = (p.dot(frame.across) - tA) / (tB - tA);
         if (!(ahead > 0.0 && ahead <= zoneLength && tau >= 0.0 && tau <= 1.0)) continue;
-        Strip& st =
-            strips[static_cast<std::size_t>(std::min(count - 1, static_cast<int>(tau * count)))];
+        Strip& st = strips[static_cast<std::size_t>(std::min(count - 1, static_cast<int>(tau * count)))];
         const double loose = rhoLoose * grid.cellArea() *
                              std::max(0.0, grid.height(i, j) - std::max(bankAt(i, j), st.edge.z()));
         st.berm += std::min(loose, grid.mass(i, j));
@@ -521,8 +505,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
     const double vIn = push3.dot(tool.velocityAt(st.edge));
     const double scale = std::clamp(vIn / vEps, 0.0, 1.0);
     if (!(scale > 0.0)) continue;
-    const double p =
-        width * (st.gamma * st.depth * st.depth * nf.nGamma + cohesion * st.depth * nf.nC);
+    const double p = width * (st.gamma * st.depth * st.depth * nf.nGamma + cohesion * st.depth * nf.nC);
     if (p > 0.0) {
       // Triangular earth pressure: the cutting force acts a third of the way up the cut.
       const Eigen::Vector3d at = st.edge + Eigen::Vector3d(0.0, 0.0, st.depth / 3.0);
@@ -533,8 +516,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
     if (st.berm > 0.0) {
       const Eigen::Vector3d at =
           st.edge + Eigen::Vector3d(0.0, 0.0, std::min(st.bermHeight, 2.0 * e.z()) / 3.0);
-      const Eigen::Vector3d f =
-          passive(-scale * mu * st.berm * kGravity * push3, tool.velocityAt(at));
+      const Eigen::Vector3d f = passive(-scale * mu * st.berm * kGravity * push3, tool.velocityAt(at));
       load.force += f;
       load.torque += (at - centre).cross(f);
     }

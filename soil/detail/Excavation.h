@@ -69,9 +69,9 @@
 // dragged backwards through soil carries it behind.
 #include <vector>
 
+#include "soil/detail/Constants.h"
 #include "soil/detail/HeightGrid.h"
 #include "soil/detail/MassLedger.h"
-#include "soil/detail/Constants.h"
 #include "soil/detail/SoilSettings.h"
 #include "soil/detail/StateArchive.h"
 #include "soil/detail/Tool.h"
@@ -87,9 +87,8 @@ struct CutCell {
 
 /// The tool's pushing frame on the xy plane.
 struct PushFrame {
-  Eigen::Vector2d origin = Eigen::Vector2d::Zero();  ///< m, tool box centre projected on xy
-  Eigen::Vector2d along =
-      Eigen::Vector2d::UnitX();  ///< unit, local +x projected: the push direction
+  Eigen::Vector2d origin = Eigen::Vector2d::Zero();   ///< m, tool box centre projected on xy
+  Eigen::Vector2d along = Eigen::Vector2d::UnitX();   ///< unit, local +x projected: the push direction
   Eigen::Vector2d across = Eigen::Vector2d::UnitY();  ///< unit, z cross along
   double front = 0.0;  ///< m, largest `along` coordinate of the (widened) footprint, from origin
   double back = 0.0;   ///< m, smallest `along` coordinate of the (widened) footprint, from origin
@@ -107,8 +106,7 @@ struct DeformationZone {
 /// moved along its x in the step `h` (s), so that a fast tool skips no cell; and whose soil rises
 /// above the box's lower boundary at the centre (the cutting-edge height for an upright box, the
 /// bottom plane's height for a tilted one).
-DeformationZone findDeformationZone(const ToolShape& tool, const HeightGrid& grid, double margin,
-                                    double h);
+DeformationZone findDeformationZone(const ToolShape& tool, const HeightGrid& grid, double margin, double h);
 
 /// The cut of a deformation zone: the soil above each cell's cut height, removed from the grid,
 /// and where each cell's share of a deposit lands (grid mode and hybrid mode cut alike).
@@ -117,9 +115,9 @@ struct ZoneCut {
   /// [zone cells] index of the berm-row cell one cell size beyond the leading extent, straight
   /// ahead of each cell that gave soil; -1 for a cell that gave none or whose target is off the grid
   std::vector<int> target;
-  double mass = 0.0;          ///< kg, sum of taken
-  int cellsCut = 0;           ///< cells that gave soil
-  double sigma = 1.0;         ///< +1: the tool cuts with its working face, -1 with its back
+  double mass = 0.0;   ///< kg, sum of taken
+  int cellsCut = 0;    ///< cells that gave soil
+  double sigma = 1.0;  ///< +1: the tool cuts with its working face, -1 with its back
 };
 
 /// Cuts `zone` (findDeformationZone of `tool` on `grid`) with the face the tool moves into (the
@@ -184,11 +182,10 @@ class GridExcavator {
   // Sizes bank_ to `grid` and takes its surface as the bank on the first call.
   void trackBank(const HeightGrid& grid);
 
-
   // Load on the tool cutting with its leading face (sigma = +1 the working face, -1 the back):
   // the cutting term, plus the berm term when withBerm.
-  ToolLoad resistance(const ToolShape& tool, const HeightGrid& grid, const PushFrame& frame,
-                      double sigma, bool withBerm, ExcavationStep& out) const;
+  ToolLoad resistance(const ToolShape& tool, const HeightGrid& grid, const PushFrame& frame, double sigma,
+                      bool withBerm, ExcavationStep& out) const;
 
   SoilSettings settings_;
   std::vector<double> bank_;  // [nx*ny] m, top of the bank soil per cell as last seen

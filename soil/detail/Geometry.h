@@ -35,10 +35,10 @@ inline Eigen::Vector3d closestOnTriangle(const Eigen::Vector3d& p, const Eigen::
 /// The surface point of an oriented box nearest p: the contact the DEM makes with a tool or a box
 /// wall, and the distances hybrid mode keeps from a tool.
 struct BoxPoint {
-  Eigen::Vector3d normal;     ///< unit, the box's outward normal there (towards p when p is outside)
-  Eigen::Vector3d point;      ///< m, on the box's surface
-  double distance = 0.0;      ///< m, from p to the surface, negative inside the box
-  Eigen::Vector3d solidPoint; ///< m, the point of the solid box nearest p (p itself inside)
+  Eigen::Vector3d normal;      ///< unit, the box's outward normal there (towards p when p is outside)
+  Eigen::Vector3d point;       ///< m, on the box's surface
+  double distance = 0.0;       ///< m, from p to the surface, negative inside the box
+  Eigen::Vector3d solidPoint;  ///< m, the point of the solid box nearest p (p itself inside)
 };
 
 /// rot: the box's local-to-world rotation, center: its centre (m), halfExtents (m). Inside, the
@@ -87,7 +87,7 @@ double triangulatedHeight(const GridSpec& s, const Height& height, double x, dou
 /// grid's extent. found is false when p lies off those quads or more than reach above them.
 struct SurfacePoint {
   bool found = false;
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();       ///< m, nearest point
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();        ///< m, nearest point
   Eigen::Vector3d faceNormal = Eigen::Vector3d::UnitZ();  ///< unit, upward normal of its triangle
   double distance = 0.0;                                  ///< m, |p - point|
   bool below = false;  ///< p lies below the surface (lower than the triangulated height)

@@ -17,7 +17,9 @@ class Fnv1a {
     }
   }
   template <class T>
-  void mix(const std::vector<T>& v) { mix(v.data(), v.size() * sizeof(T)); }
+  void mix(const std::vector<T>& v) {
+    mix(v.data(), v.size() * sizeof(T));
+  }
   std::uint64_t value() const { return h_; }
 
  private:

@@ -19,11 +19,11 @@ namespace soil {
 
 /// Extent and resolution of a grid.
 struct GridSpec {
-  int nx = 0;        ///< cells along x
-  int ny = 0;        ///< cells along y
-  double dx = 0.1;   ///< m, cell size (square cells)
-  double x0 = 0.0;   ///< m, x of the grid's lower corner
-  double y0 = 0.0;   ///< m, y of the grid's lower corner
+  int nx = 0;       ///< cells along x
+  int ny = 0;       ///< cells along y
+  double dx = 0.1;  ///< m, cell size (square cells)
+  double x0 = 0.0;  ///< m, x of the grid's lower corner
+  double y0 = 0.0;  ///< m, y of the grid's lower corner
 };
 
 /// Inclusive rectangle of cell indices; empty when iMin > iMax.
@@ -38,8 +38,8 @@ class HeightGrid {
  public:
   /// surface and bedrock: heights at cell centres (m), size nx*ny; density: initial bulk density
   /// (kg/m^3) of every column. Surface below bedrock is raised to bedrock (an empty column).
-  HeightGrid(const GridSpec& spec, const std::vector<double>& surface,
-             const std::vector<double>& bedrock, double density);
+  HeightGrid(const GridSpec& spec, const std::vector<double>& surface, const std::vector<double>& bedrock,
+             double density);
 
   const GridSpec& spec() const { return spec_; }
   int nx() const { return spec_.nx; }
@@ -109,19 +109,19 @@ class HeightGrid {
   const CellRect& touched() const { return touched_; }
 
  private:
-  void refresh(int k);  // recompute the cached height of cell k
+  void refresh(int k);             // recompute the cached height of cell k
   void setMass(int k, double kg);  // every write of mass_ after construction: keeps massSum_
   void touch(int i, int j);
 
   GridSpec spec_;
-  std::vector<double> bedrock_;    // [nx*ny] m
-  std::vector<double> mass_;       // [nx*ny] kg
-  std::vector<double> density_;    // [nx*ny] kg/m^3
-  std::vector<double> height_;     // [nx*ny] m, cached from mass and density
-  std::vector<double> reference_;  // [nx*ny] m, Bekker reference level
+  std::vector<double> bedrock_;          // [nx*ny] m
+  std::vector<double> mass_;             // [nx*ny] kg
+  std::vector<double> density_;          // [nx*ny] kg/m^3
+  std::vector<double> height_;           // [nx*ny] m, cached from mass and density
+  std::vector<double> reference_;        // [nx*ny] m, Bekker reference level
   std::vector<std::uint8_t> disturbed_;  // [nx*ny] 0/1
   CellRect touched_;
-  ExactSum massSum_;  // of mass_
+  ExactSum massSum_;          // of mass_
   int nonFiniteHeights_ = 0;  // cells whose height_ is not finite
 };
 

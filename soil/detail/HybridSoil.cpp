@@ -16,7 +16,6 @@ namespace {
 
 using Eigen::Vector3d;
 
-
 // splitmix64 (Steele, Lea and Flood, "Fast splittable pseudorandom number generators", OOPSLA
 // 2014): a stateless hash with full avalanche, so neighbouring sites get unrelated jitter.
 std::uint64_t mix64(std::uint64_t x) {
@@ -27,9 +26,7 @@ std::uint64_t mix64(std::uint64_t x) {
 }
 
 // Uniform in [-1, 1) from the top 53 bits of a hash.
-double signedUnit(std::uint64_t h) {
-  return static_cast<double>(h >> 11) * (2.0 / 9007199254740992.0) - 1.0;
-}
+double signedUnit(std::uint64_t h) { return static_cast<double>(h >> 11) * (2.0 / 9007199254740992.0) - 1.0; }
 
 // Clearance (m) from p to the grid's surface, negative below it, for the surface the DEM collides
 // with (nearestSurfacePoint, soil/detail/Geometry.h; `height` may add planned rises). Looks within
@@ -200,9 +197,8 @@ HybridStats HybridSoil::spawn(const std::vector<ToolShape>& tools, HeightGrid& g
   return out;
 }
 
-void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGrid& grid,
-                           DemWorld& dem, MassLedger& ledger, double h, int room,
-                           HybridStats& out) {
+void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
+                           MassLedger& ledger, double h, int room, HybridStats& out) {
   const ToolShape& tool = tools[t];
   if (room <= 0) {
     const ExcavationStep gridMode = excavator_.step(tool, grid, ledger, h);
@@ -214,8 +210,7 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
     }
     return;
   }
-  const DeformationZone zone =
-      findDeformationZone(tool, grid, soil_.excavation.marginCells * grid.dx(), h);
+  const DeformationZone zone = findDeformationZone(tool, grid, soil_.excavation.marginCells * grid.dx(), h);
   // The bank resists the cut whether or not the cut soil finds room as spheres.
   gridLoads_[t] = excavator_.cuttingLoad(tool, grid, zone);
   if (zone.cells.empty()) return;
@@ -281,7 +276,8 @@ HybridSoil::SpawnLattice HybridSoil::spawnLattice(const ToolShape& tool, const D
   double acrossLo = std::numeric_limits<double>::infinity(), acrossHi = -acrossLo;
   for (std::size_t c = 0; c < zone.cells.size(); ++c) {
     if (!(cut.taken[c] > 0.0)) continue;
-    const double across = (grid.cellCenter(zone.cells[c].i, zone.cells[c].j) - frame.origin).dot(frame.across);
+    const double across =
+        (grid.cellCenter(zone.cells[c].i, zone.cells[c].j) - frame.origin).dot(frame.across);
     acrossLo = std::min(acrossLo, across);
     acrossHi = std::max(acrossHi, across);
   }
@@ -306,8 +302,8 @@ HybridSoil::SpawnLattice HybridSoil::spawnLattice(const ToolShape& tool, const D
 
 std::vector<Eigen::Vector3d> HybridSoil::placeSpheres(int t, const std::vector<ToolShape>& tools,
                                                       const HeightGrid& grid, const DemWorld& dem,
-                                                      const SpawnLattice& l, long count,
-                                                      const ZoneCut& cut, std::vector<double>& share) {
+                                                      const SpawnLattice& l, long count, const ZoneCut& cut,
+                                                      std::vector<double>& share) {
   const ToolShape& tool = tools[t];
   const double r = radius_, gap = l.gap;
   // Particles that could touch a site: one O(N) bounding-box pass, then a linked-cell grid.
@@ -397,9 +393,8 @@ void HybridSoil::unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, De
       const double d = boxDistance(t, p);
       if (!(d < touch)) continue;
       Eigen::Vector3d groundNormal;
-      if (d < 0.0 ||
-          (surfaceClearance(spec, GridHeights{grid}, p, touch, &groundNormal) < touch &&
-           boxNormal(t, p).dot(groundNormal) < 0.0)) {
+      if (d < 0.0 || (surfaceClearance(spec, GridHeights{grid}, p, touch, &groundNormal) < touch &&
+                      boxNormal(t, p).dot(groundNormal) < 0.0)) {
         isJammed[i] = 1;
         jammed.push_back(i);
         break;
@@ -461,8 +456,7 @@ void HybridSoil::unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, De
     candidates.clear();
     for (int j = std::max(0, cj - 2); j <= std::min(grid.ny() - 1, cj + 2); ++j)
       for (int k = std::max(0, ci - 2); k <= std::min(grid.nx() - 1, ci + 2); ++k)
-        candidates.emplace_back((grid.cellCenter(k, j) - p.head<2>()).squaredNorm(),
-                                grid.index(k, j));
+        candidates.emplace_back((grid.cellCenter(k, j) - p.head<2>()).squaredNorm(), grid.index(k, j));
     std::sort(candidates.begin(), candidates.end());
     const double rise = s.mass[i] / (soil_.material.looseDensity * grid.cellArea());
     for (const auto& [distSq, cell] : candidates)
@@ -475,8 +469,7 @@ void HybridSoil::unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, De
   if (deposits.empty()) return;
   std::vector<int> gone;
   for (const Deposit& d : deposits) {
-    grid.addMass(d.cell % grid.nx(), d.cell / grid.nx(), s.mass[d.particle],
-                 soil_.material.looseDensity);
+    grid.addMass(d.cell % grid.nx(), d.cell / grid.nx(), s.mass[d.particle], soil_.material.looseDensity);
     ledger.particleMass -= s.mass[d.particle];
     out.mergedMass += s.mass[d.particle];
     ++out.merged;
@@ -487,8 +480,7 @@ void HybridSoil::unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, De
   dem.removeParticles(std::move(gone));
 }
 
-void HybridSoil::bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger,
-                      HybridStats& out) const {
+void HybridSoil::bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger, HybridStats& out) const {
   const DemState& s = dem.state();
   // Each burial raises its cell and can cover a particle checked before it: repeat until a pass
   // buries nothing (measured before: particles 0.08-0.23 m under the surface at the DEM step).
@@ -526,9 +518,9 @@ void HybridSoil::updateTimers(const DemState& s, double h) {
     // crease between merged columns can rattle or rock at a few cm/s, above the threshold now and
     // then, or spin in place, while it stays put; one that really moves or rolls away leaves its
     // starting point at its speed, and a bounce's apex is slow for a step only.
-    const bool still =
-        timing ? (s.position[k] - anchor_[o]).norm() < settings_.settleSpeed * (slowTime_[o] + h)
-               : s.velocity[k].norm() < settings_.settleSpeed;
+    const bool still = timing
+                           ? (s.position[k] - anchor_[o]).norm() < settings_.settleSpeed * (slowTime_[o] + h)
+                           : s.velocity[k].norm() < settings_.settleSpeed;
     slow[k] = still ? (timing ? slowTime_[o] : 0.0) + h : 0.0;
     anchor[k] = still && timing ? anchor_[o] : s.position[k];
   }
@@ -548,12 +540,25 @@ class SettlePass {
   enum class Fate : std::uint8_t { kStays, kMerges, kRemoved };
 
   SettlePass(const HybridSettings& settings, const SoilSettings& soil, const std::vector<double>& slowTime,
-             std::vector<double>& raise, const std::vector<ToolShape>& tools, HeightGrid& grid,
-             DemWorld& dem, MassLedger& ledger, HybridStats& out)
-      : settings_(settings), slowTime_(slowTime), raise_(raise), tools_(tools), grid_(grid), dem_(dem),
-        ledger_(ledger), out_(out), s_(dem.state()), n_(static_cast<int>(s_.position.size())),
-        loose_(soil.material.looseDensity), fate_(n_, Fate::kStays), cellOf_(n_, -1),
-        candidate_(n_, 0), joinable_(n_, 0), onGrid_(n_, 0), member_(n_, 0) {
+             std::vector<double>& raise, const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
+             MassLedger& ledger, HybridStats& out)
+      : settings_(settings),
+        slowTime_(slowTime),
+        raise_(raise),
+        tools_(tools),
+        grid_(grid),
+        dem_(dem),
+        ledger_(ledger),
+        out_(out),
+        s_(dem.state()),
+        n_(static_cast<int>(s_.position.size())),
+        loose_(soil.material.looseDensity),
+        fate_(n_, Fate::kStays),
+        cellOf_(n_, -1),
+        candidate_(n_, 0),
+        joinable_(n_, 0),
+        onGrid_(n_, 0),
+        member_(n_, 0) {
     const std::size_t cells = static_cast<std::size_t>(grid.nx() * grid.ny());
     if (raise_.size() != cells) raise_.assign(cells, 0.0);
   }
@@ -792,8 +797,8 @@ class SettlePass {
 
 }  // namespace
 
-HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& grid,
-                               DemWorld& dem, MassLedger& ledger, double h) {
+HybridStats HybridSoil::settle(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
+                               MassLedger& ledger, double h) {
   HybridStats out;
   updateTimers(dem.state(), h);
   SettlePass pass(settings_, soil_, slowTime_, raise_, tools, grid, dem, ledger, out);

@@ -171,20 +171,20 @@ std::string validate(const HybridSettings& s);
 
 /// What one call did (spawn() fills the spawn fields, settle() the merge fields; both set alive).
 struct HybridStats {
-  int spawned = 0;           ///< particles created
-  int merged = 0;            ///< particles merged into the grid
-  int buried = 0;            ///< of merged: particles whose centre the grid had covered
-  int jammed = 0;            ///< of merged: particles a tool pressed into the grid or engulfed
-  int capHits = 0;           ///< tools whose cut met the particle cap (grid mode instead)
-  int removed = 0;           ///< particles that left the grid's extent or fell below bedrock
-  int lifted = 0;            ///< particles that stay, moved up by a merge's rise (settle rule 4)
-  int alive = 0;             ///< particles in the DEM after the call
-  double spawnedMass = 0.0;  ///< kg, mass of the particles created (booked into particleMass)
-  double mergedMass = 0.0;   ///< kg, mass merged into the grid (booked out of particleMass)
-  double removedMass = 0.0;  ///< kg, of the removed particles (to leftDomain or the grid)
-  double cutMass = 0.0;      ///< kg, grid mass the tools cut (all paths)
-  double gridModeMass = 0.0; ///< kg, of the cut, what stayed in the grid because of the cap
-  double deferredMass = 0.0; ///< kg, of the cut, what went back to the berm row (remainders, no room)
+  int spawned = 0;            ///< particles created
+  int merged = 0;             ///< particles merged into the grid
+  int buried = 0;             ///< of merged: particles whose centre the grid had covered
+  int jammed = 0;             ///< of merged: particles a tool pressed into the grid or engulfed
+  int capHits = 0;            ///< tools whose cut met the particle cap (grid mode instead)
+  int removed = 0;            ///< particles that left the grid's extent or fell below bedrock
+  int lifted = 0;             ///< particles that stay, moved up by a merge's rise (settle rule 4)
+  int alive = 0;              ///< particles in the DEM after the call
+  double spawnedMass = 0.0;   ///< kg, mass of the particles created (booked into particleMass)
+  double mergedMass = 0.0;    ///< kg, mass merged into the grid (booked out of particleMass)
+  double removedMass = 0.0;   ///< kg, of the removed particles (to leftDomain or the grid)
+  double cutMass = 0.0;       ///< kg, grid mass the tools cut (all paths)
+  double gridModeMass = 0.0;  ///< kg, of the cut, what stayed in the grid because of the cap
+  double deferredMass = 0.0;  ///< kg, of the cut, what went back to the berm row (remainders, no room)
 };
 
 class HybridSoil {
@@ -201,8 +201,8 @@ class HybridSoil {
   /// cut becomes particles in `dem` (see the note at the top); every tool keeps spawned spheres
   /// clear of it and can jam particles into the grid. h (s) is the step. Books
   /// ledger.particleMass and ledger.leftDomain.
-  HybridStats spawn(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
-                    MassLedger& ledger, double h);
+  HybridStats spawn(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem, MassLedger& ledger,
+                    double h);
 
   /// Grid-side load (world frame, torque about the box centre) on tool `tool` from the last
   /// spawn(): the bank-cutting term, or grid mode's whole load when the cap put the tool in grid
@@ -212,8 +212,8 @@ class HybridSoil {
   /// Settle-and-merge stage, after the DEM step: merges the particles that have come to rest
   /// and removes those that left the domain. tools: the tools of this step (their no-merge
   /// zones); h (s): the step, which the settle timers count.
-  HybridStats settle(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
-                     MassLedger& ledger, double h);
+  HybridStats settle(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem, MassLedger& ledger,
+                     double h);
 
   /// Sums of every call so far (alive: the last call's).
   const HybridStats& totals() const { return totals_; }
@@ -252,8 +252,8 @@ class HybridSoil {
   // Brings the settle timers in line with the DEM's particles (matched by id) and advances them.
   void updateTimers(const DemState& s, double h);
   // Merges the particles a tool presses into the grid or has engulfed (see the note at the top).
-  void unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
-             MassLedger& ledger, HybridStats& out);
+  void unjam(const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem, MassLedger& ledger,
+             HybridStats& out);
   // Merges the particles whose centre lies below the grid's surface (see the note at the top).
   void bury(HeightGrid& grid, DemWorld& dem, MassLedger& ledger, HybridStats& out) const;
   void accumulate(const HybridStats& s);
@@ -263,12 +263,12 @@ class HybridSoil {
   double radius_ = 0.0;    // m
   double unitMass_ = 0.0;  // kg
   GridExcavator excavator_;
-  std::vector<ToolLoad> gridLoads_;       // [tools] of the last spawn()
-  std::vector<std::uint32_t> timerId_;    // [particles] DEM id of each timer, ascending
-  std::vector<double> slowTime_;          // [particles] s, time slow so far
-  std::vector<Eigen::Vector3d> anchor_;   // [particles] m, position where the timer started
-  std::uint64_t calls_ = 0;               // spawn() calls, for the jitter's hash
-  std::vector<double> raise_;             // [nx*ny] m, scratch: planned rise per cell, else 0
+  std::vector<ToolLoad> gridLoads_;      // [tools] of the last spawn()
+  std::vector<std::uint32_t> timerId_;   // [particles] DEM id of each timer, ascending
+  std::vector<double> slowTime_;         // [particles] s, time slow so far
+  std::vector<Eigen::Vector3d> anchor_;  // [particles] m, position where the timer started
+  std::uint64_t calls_ = 0;              // spawn() calls, for the jitter's hash
+  std::vector<double> raise_;            // [nx*ny] m, scratch: planned rise per cell, else 0
   HybridStats totals_;
 };
 

@@ -47,8 +47,8 @@ class ExactSum {
     } else {
       // The top 128 bits, with the bits below folded into a sticky bit 0: the leading bit is at
       // least bit 64, so bit 0 lies below the rounding position and the conversion rounds once.
-      Wide v = (static_cast<Wide>(a[static_cast<std::size_t>(top)]) << 64) |
-               a[static_cast<std::size_t>(top - 1)];
+      Wide v =
+          (static_cast<Wide>(a[static_cast<std::size_t>(top)]) << 64) | a[static_cast<std::size_t>(top - 1)];
       for (int k = 0; k < top - 1; ++k)
         if (a[static_cast<std::size_t>(k)] != 0) {
           v |= 1;

@@ -28,10 +28,15 @@ struct Range {
   std::string describe() const {
     const double inf = std::numeric_limits<double>::infinity();
     std::string d;
-    if (lo == 0.0 && loOpen && hi == inf) d = "a positive finite number";
-    else if (lo == 0.0 && !loOpen && hi == inf) d = "a finite number >= 0";
-    else if (lo == -inf && hi == inf) d = "a finite number";
-    else d = std::string("a number in ") + (loOpen ? "(" : "[") + text(lo) + ", " + text(hi) + (hiOpen ? ")" : "]");
+    if (lo == 0.0 && loOpen && hi == inf)
+      d = "a positive finite number";
+    else if (lo == 0.0 && !loOpen && hi == inf)
+      d = "a finite number >= 0";
+    else if (lo == -inf && hi == inf)
+      d = "a finite number";
+    else
+      d = std::string("a number in ") + (loOpen ? "(" : "[") + text(lo) + ", " + text(hi) +
+          (hiOpen ? ")" : "]");
     if (*unit) d += std::string(" (") + unit + ")";
     return d;
   }
@@ -44,7 +49,8 @@ struct Range {
 };
 
 constexpr Range finiteRange(const char* unit) {
-  return {-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), true, true, unit};
+  return {-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(), true, true,
+          unit};
 }
 constexpr Range positiveRange(const char* unit) {
   return {0.0, std::numeric_limits<double>::infinity(), true, true, unit};
@@ -77,8 +83,8 @@ inline std::string check(const Parameter& p, double v, const std::string& table)
 }
 inline std::string check(const IntParameter& p, int v, const std::string& table) {
   if (v >= p.lo && v <= p.hi) return {};
-  return table + "." + p.key + ": expected an integer in [" + std::to_string(p.lo) + ", " + std::to_string(p.hi) +
-         "] (" + p.unit + "), got " + std::to_string(v);
+  return table + "." + p.key + ": expected an integer in [" + std::to_string(p.lo) + ", " +
+         std::to_string(p.hi) + "] (" + p.unit + "), got " + std::to_string(v);
 }
 
 }  // namespace soil

@@ -12,15 +12,24 @@ std::string validate(const SoilSettings& s) {
     double v;
     const char* table;
   } fields[] = {
-      {kLooseDensity, m.looseDensity, "material"},  {kMaxDensity, m.maxDensity, "material"},
-      {kYoungModulus, m.youngModulus, "material"},  {kPoissonRatio, m.poissonRatio, "material"},
-      {kFriction, m.frictionCoefficient, "material"}, {kReposeAngle, m.reposeAngleDeg, "material"},
-      {kBekkerN, b.n, "bekker"},                    {kBekkerKc, b.kc, "bekker"},
-      {kBekkerKphi, b.kphi, "bekker"},              {kCohesion, b.cohesion, "bekker"},
-      {kFrictionAngle, b.frictionAngleDeg, "bekker"}, {kShearModulusK, b.shearModulusK, "bekker"},
-      {kElasticStiffness, b.elasticStiffness, "bekker"}, {kBekkerDamping, b.damping, "bekker"},
-      {kAvalancheFraction, s.avalancheFraction, "soil"}, {kMarginCells, e.marginCells, "excavation"},
-      {kToolFrictionAngle, e.toolFrictionAngleDeg, "excavation"}, {kPushSpeedEps, e.pushSpeedEps, "excavation"},
+      {kLooseDensity, m.looseDensity, "material"},
+      {kMaxDensity, m.maxDensity, "material"},
+      {kYoungModulus, m.youngModulus, "material"},
+      {kPoissonRatio, m.poissonRatio, "material"},
+      {kFriction, m.frictionCoefficient, "material"},
+      {kReposeAngle, m.reposeAngleDeg, "material"},
+      {kBekkerN, b.n, "bekker"},
+      {kBekkerKc, b.kc, "bekker"},
+      {kBekkerKphi, b.kphi, "bekker"},
+      {kCohesion, b.cohesion, "bekker"},
+      {kFrictionAngle, b.frictionAngleDeg, "bekker"},
+      {kShearModulusK, b.shearModulusK, "bekker"},
+      {kElasticStiffness, b.elasticStiffness, "bekker"},
+      {kBekkerDamping, b.damping, "bekker"},
+      {kAvalancheFraction, s.avalancheFraction, "soil"},
+      {kMarginCells, e.marginCells, "excavation"},
+      {kToolFrictionAngle, e.toolFrictionAngleDeg, "excavation"},
+      {kPushSpeedEps, e.pushSpeedEps, "excavation"},
       {kCascadeReach, e.cascadeReachBladeHeights, "excavation"},
   };
   for (const auto& f : fields)

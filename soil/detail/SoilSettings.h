@@ -10,26 +10,26 @@ namespace soil {
 /// Bulk material of the soil. Defaults: the source thesis's sand (see docs/reference.md):
 /// 1800 kg/m^3, Poisson 0.33, E = 70 MPa, surface friction 0.91.
 struct SoilMaterial {
-  double looseDensity = 1800.0;     ///< kg/m^3, bulk density of freshly loosened soil
-  double maxDensity = 2100.0;       ///< kg/m^3, density at full compaction (no further compaction)
-  double youngModulus = 70e6;       ///< Pa
-  double poissonRatio = 0.33;       ///< -
-  double frictionCoefficient = 0.91;///< -, surface (particle) friction, atan = 42.3 deg
-  double reposeAngleDeg = 33.0;     ///< deg, angle of repose the grid avalanche relaxes to
+  double looseDensity = 1800.0;       ///< kg/m^3, bulk density of freshly loosened soil
+  double maxDensity = 2100.0;         ///< kg/m^3, density at full compaction (no further compaction)
+  double youngModulus = 70e6;         ///< Pa
+  double poissonRatio = 0.33;         ///< -
+  double frictionCoefficient = 0.91;  ///< -, surface (particle) friction, atan = 42.3 deg
+  double reposeAngleDeg = 33.0;       ///< deg, angle of repose the grid avalanche relaxes to
 };
 
 /// Bekker-Wong pressure-sinkage and Janosi-Hanamoto shear parameters. Defaults: dry sand from
 /// Wong, Theory of Ground Vehicles (Land Locomotion Lab data); K, k_e and damping as in Chrono's
 /// SCM demos for that soil.
 struct BekkerParams {
-  double n = 1.1;                   ///< -, sinkage exponent
-  double kc = 0.99e3;               ///< N/m^(n+1), cohesive modulus
-  double kphi = 1528.43e3;          ///< N/m^(n+2), frictional modulus
-  double cohesion = 1.04e3;         ///< Pa
-  double frictionAngleDeg = 28.0;   ///< deg, internal friction angle phi
-  double shearModulusK = 0.02;      ///< m, Janosi-Hanamoto shear deformation modulus K
-  double elasticStiffness = 4e8;    ///< Pa/m, unloading/reloading stiffness k_e
-  double damping = 3e4;             ///< Pa s/m, normal damping per unit area
+  double n = 1.1;                  ///< -, sinkage exponent
+  double kc = 0.99e3;              ///< N/m^(n+1), cohesive modulus
+  double kphi = 1528.43e3;         ///< N/m^(n+2), frictional modulus
+  double cohesion = 1.04e3;        ///< Pa
+  double frictionAngleDeg = 28.0;  ///< deg, internal friction angle phi
+  double shearModulusK = 0.02;     ///< m, Janosi-Hanamoto shear deformation modulus K
+  double elasticStiffness = 4e8;   ///< Pa/m, unloading/reloading stiffness k_e
+  double damping = 3e4;            ///< Pa s/m, normal damping per unit area
 };
 
 /// Grid-mode excavation by a tool (soil/detail/Excavation.h).
@@ -53,7 +53,7 @@ struct ExcavationSettings {
 struct SoilSettings {
   SoilMaterial material;
   BekkerParams bekker;
-  double avalancheFraction = 0.2;   ///< -, share of the excess slope relaxed per step (0, 0.5]
+  double avalancheFraction = 0.2;  ///< -, share of the excess slope relaxed per step (0, 0.5]
   ExcavationSettings excavation;
 };
 
@@ -78,10 +78,12 @@ inline constexpr Parameter kShearModulusK{"shear_modulus_k", positiveRange("m")}
 inline constexpr Parameter kElasticStiffness{"elastic_stiffness", positiveRange("Pa/m")};
 inline constexpr Parameter kBekkerDamping{"damping", nonNegativeRange("Pa s/m")};
 // [soil]
-inline constexpr Parameter kAvalancheFraction{"avalanche_fraction", intervalRange(0.0, true, 0.5, false, "-")};
+inline constexpr Parameter kAvalancheFraction{"avalanche_fraction",
+                                              intervalRange(0.0, true, 0.5, false, "-")};
 // [soil.excavation]
 inline constexpr Parameter kMarginCells{"margin_cells", intervalRange(0.0, false, 2.0, false, "cells")};
-inline constexpr Parameter kToolFrictionAngle{"tool_friction_angle_deg", intervalRange(0.0, false, 45.0, true, "deg")};
+inline constexpr Parameter kToolFrictionAngle{"tool_friction_angle_deg",
+                                              intervalRange(0.0, false, 45.0, true, "deg")};
 inline constexpr Parameter kPushSpeedEps{"push_speed_eps", positiveRange("m/s")};
 inline constexpr Parameter kCascadeReach{"cascade_reach_blade_heights",
                                          intervalRange(0.0, true, 20.0, false, "blade heights")};

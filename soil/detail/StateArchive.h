@@ -94,8 +94,8 @@ class StateReader {
     std::uint32_t t = 0;
     get(t);
     if (t != StateWriter::packTag(name))
-      throw std::runtime_error(std::string("state data is not in the expected order at section '") +
-                               name + "'");
+      throw std::runtime_error(std::string("state data is not in the expected order at section '") + name +
+                               "'");
   }
   bool atEnd() const { return at_ == size_; }
 

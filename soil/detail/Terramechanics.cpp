@@ -53,7 +53,7 @@ double trackSlip(double beltSpeed, double groundSpeed) {
   // never falls below kSlipSpeedFloor, so slip goes to 0 continuously as both come to rest.
   const double scale = std::max({std::fabs(beltSpeed), std::fabs(groundSpeed), kSlipSpeedFloor});
   const double direction = std::fabs(beltSpeed) >= std::fabs(groundSpeed) ? (beltSpeed >= 0.0 ? 1.0 : -1.0)
-                                                                         : (groundSpeed >= 0.0 ? 1.0 : -1.0);
+                                                                          : (groundSpeed >= 0.0 ? 1.0 : -1.0);
   return std::clamp(direction * (beltSpeed - groundSpeed) / scale, -1.0, 1.0);
 }
 
@@ -64,16 +64,15 @@ double bekkerSinkage(const BekkerParams& bekker, double width, double pressure) 
 
 double wongThrust(const BekkerParams& bekker, double length, double width, double load, double slip) {
   if (!(slip > 0.0)) return 0.0;
-  const double strength = width * length * bekker.cohesion +
-                          load * std::tan(degToRad(bekker.frictionAngleDeg));
+  const double strength =
+      width * length * bekker.cohesion + load * std::tan(degToRad(bekker.frictionAngleDeg));
   const double iL = slip * length;
   const double k = bekker.shearModulusK;
   return strength * (1.0 - k / iL * (1.0 - std::exp(-iL / k)));
 }
 
-TrackSoilContact::TrackSoilContact(const BekkerParams& bekker, const SoilMaterial& material,
-                                   double length, double width, double cellSize,
-                                   double supportedMass)
+TrackSoilContact::TrackSoilContact(const BekkerParams& bekker, const SoilMaterial& material, double length,
+                                   double width, double cellSize, double supportedMass)
     : bekker_(bekker),
       material_(material),
       length_(length),
@@ -121,8 +120,8 @@ double TrackSoilContact::stableSubstep(double mass) const {
   return 0.5 * 2.0 / omega;
 }
 
-void TrackSoilContact::lowerSurface(int i, int j, double drop, const Eigen::Vector3d& side,
-                                    HeightGrid& grid, MassLedger& ledger) const {
+void TrackSoilContact::lowerSurface(int i, int j, double drop, const Eigen::Vector3d& side, HeightGrid& grid,
+                                    MassLedger& ledger) const {
   const double thickness = grid.height(i, j) - grid.bedrock(i, j);
   const double target = std::max(0.0, thickness - drop);  // soil never goes below bedrock
   const double mass = grid.mass(i, j);
@@ -148,8 +147,7 @@ void TrackSoilContact::lowerSurface(int i, int j, double drop, const Eigen::Vect
 }
 
 void TrackSoilContact::transportShear(const std::vector<Eigen::Vector2d>& slipVelocity,
-                                      const std::vector<char>& rowInContact, double beltSpeed,
-                                      double h) {
+                                      const std::vector<char>& rowInContact, double beltSpeed, double h) {
   // dj/dt + v_b dj/dx = v_slip, x measured from the leading end, solved with implicit upwind
   // differences (stable for any Courant number). The leading row's centre lies half a pitch from
   // the inflow, where fresh soil enters with j = 0; this makes the steady state exact at the row
@@ -254,8 +252,8 @@ double TrackSoilContact::plateHeightAt(const Frame& f, const Eigen::Vector3d& q,
 }
 
 Eigen::Vector3d TrackSoilContact::patchPoint(const TrackState& track, int r, int c) const {
-  return track.pose * Eigen::Vector3d(0.5 * length_ - (r + 0.5) * rowPitch_,
-                                      -0.5 * width_ + (c + 0.5) * colPitch_, 0.0);
+  return track.pose *
+         Eigen::Vector3d(0.5 * length_ - (r + 0.5) * rowPitch_, -0.5 * width_ + (c + 0.5) * colPitch_, 0.0);
 }
 
 void TrackSoilContact::locatePatches(const TrackState& track, const HeightGrid& grid) {
@@ -293,14 +291,15 @@ void TrackSoilContact::recordPressed(const HeightGrid& grid) {
   pressed_.clear();
   for (std::size_t q = 0; q < patchCell_.size(); ++q) {
     const int k = patchCell_[q];
-    if (k >= 0 && patchPressure_[q] >= 0.0) pressed_.emplace_back(k, grid.height(k % grid.nx(), k / grid.nx()));
+    if (k >= 0 && patchPressure_[q] >= 0.0)
+      pressed_.emplace_back(k, grid.height(k % grid.nx(), k / grid.nx()));
   }
   std::sort(pressed_.begin(), pressed_.end());
   pressed_.erase(std::unique(pressed_.begin(), pressed_.end()), pressed_.end());
 }
 
-Eigen::Vector3d TrackSoilContact::sidePointOf(const TrackState& track, const HeightGrid& grid,
-                                              double xr, double yc, const Eigen::Vector3d& p) const {
+Eigen::Vector3d TrackSoilContact::sidePointOf(const TrackState& track, const HeightGrid& grid, double xr,
+                                              double yc, const Eigen::Vector3d& p) const {
   // First cell beside the track that no patch of it presses, on the patch's side: where soil
   // squeezed out of this column goes. (Testing for a cell centre outside the contact rectangle
   // picks the patch's own cell where an edge patch's cell centre lies beyond the track's side, up
@@ -332,14 +331,14 @@ void TrackSoilContact::pressPatches(const TrackState& track, const Frame& f, Hei
     for (int c = 0; c < cols_; ++c) pressPatch(track, f, r, c, grid, ledger, out);
     // Slip velocity of the belt against the ground at this row, track frame.
     const Eigen::Vector3d rowPoint = track.pose * Eigen::Vector3d(xr, 0.0, 0.0);
-    const Eigen::Vector3d vRow = f.rot.transpose() * (track.linearVelocity +
-                                                      track.angularVelocity.cross(rowPoint - f.origin));
+    const Eigen::Vector3d vRow =
+        f.rot.transpose() * (track.linearVelocity + track.angularVelocity.cross(rowPoint - f.origin));
     if (rowInContact_[r]) slipVelocity_[r] = Eigen::Vector2d(vRow.x() - track.beltSpeed, vRow.y());
   }
 }
 
-void TrackSoilContact::pressPatch(const TrackState& track, const Frame& f, int r, int c,
-                                  HeightGrid& grid, MassLedger& ledger, TrackContactResult& out) {
+void TrackSoilContact::pressPatch(const TrackState& track, const Frame& f, int r, int c, HeightGrid& grid,
+                                  MassLedger& ledger, TrackContactResult& out) {
   const double xr = 0.5 * length_ - (r + 0.5) * rowPitch_;
   const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
   const Eigen::Vector3d p = track.pose * Eigen::Vector3d(xr, yc, 0.0);
@@ -373,8 +372,8 @@ void TrackSoilContact::pressPatch(const TrackState& track, const Frame& f, int r
     if (f.ke * penetration > yield) {
       flowing = true;
       // Plastic flow: the surface drops until the elastic part carries the yield pressure.
-      lowerSurface(i, j, (penetration - yield / f.ke) / f.cosTilt, sidePointOf(track, grid, xr, yc, p),
-                   grid, ledger);
+      lowerSurface(i, j, (penetration - yield / f.ke) / f.cosTilt, sidePointOf(track, grid, xr, yc, p), grid,
+                   ledger);
       penetration = std::max(0.0, grid.height(i, j) - floor) * f.cosTilt;
     }
     soilPressure = f.ke * penetration;
@@ -401,8 +400,7 @@ void TrackSoilContact::pressPatch(const TrackState& track, const Frame& f, int r
   out.torque += (p - f.origin).cross(force);
 }
 
-double TrackSoilContact::dampedSoilPressure(double soilPressure, double dashpot, double yield,
-                                            bool flowing) {
+double TrackSoilContact::dampedSoilPressure(double soilPressure, double dashpot, double yield, bool flowing) {
   // The dashpot acts on the rate at which the plate closes on the ground, its velocity along
   // its own normal: sliding along its plane compresses nothing (fresh soil ahead is taken
   // by the plastic branch), whereas the terrain normal, tilted on a slope or at a rut's edge,
@@ -483,8 +481,7 @@ void TrackSoilContact::applyCompactionResistance(const TrackState& track, const 
   double resistTotal = 0.0;
   for (int c = 0; c < cols_; ++c) {
     const double yc = -0.5 * width_ + (c + 0.5) * colPitch_;
-    const Eigen::Vector3d ahead =
-        track.pose * Eigen::Vector3d(travel * 0.5 * (length_ + rowPitch_), yc, 0.0);
+    const Eigen::Vector3d ahead = track.pose * Eigen::Vector3d(travel * 0.5 * (length_ + rowPitch_), yc, 0.0);
     int i = 0, j = 0;
     double deepest = 0.0;  // m, deepest sinkage this strip has been pressed to so far
     if (grid.cellAt(ahead.x(), ahead.y(), i, j))

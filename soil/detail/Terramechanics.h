@@ -61,9 +61,9 @@ namespace soil {
 
 /// Kinematic state of a track for one substep.
 struct TrackState {
-  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();   ///< track frame in world
-  Eigen::Vector3d linearVelocity = Eigen::Vector3d::Zero(); ///< m/s, world, of the frame origin
-  Eigen::Vector3d angularVelocity = Eigen::Vector3d::Zero();///< rad/s, world
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();     ///< track frame in world
+  Eigen::Vector3d linearVelocity = Eigen::Vector3d::Zero();   ///< m/s, world, of the frame origin
+  Eigen::Vector3d angularVelocity = Eigen::Vector3d::Zero();  ///< rad/s, world
   double beltSpeed = 0.0;  ///< m/s, + drives forward (the ground run moves rearward at this speed)
 };
 
@@ -71,11 +71,13 @@ struct TrackState {
 struct TrackContactResult {
   Eigen::Vector3d force = Eigen::Vector3d::Zero();   ///< N, world, soil on track
   Eigen::Vector3d torque = Eigen::Vector3d::Zero();  ///< N m, world, about the track frame origin
-  double meanSinkage = 0.0;   ///< m, mean depth of the track bottom below the Bekker reference, over patches in contact
-  double slip = 0.0;          ///< -, in [-1, 1]: trackSlip(belt speed, ground speed along the track)
-  double shearForce = 0.0;    ///< N, longitudinal shear force along the track's +x (thrust)
-  double normalLoad = 0.0;    ///< N, sum of the normal forces' magnitudes
-  double motionResistance = 0.0;  ///< N, compaction resistance of the rut's leading wall (>= 0), against the travel
+  double meanSinkage =
+      0.0;  ///< m, mean depth of the track bottom below the Bekker reference, over patches in contact
+  double slip = 0.0;        ///< -, in [-1, 1]: trackSlip(belt speed, ground speed along the track)
+  double shearForce = 0.0;  ///< N, longitudinal shear force along the track's +x (thrust)
+  double normalLoad = 0.0;  ///< N, sum of the normal forces' magnitudes
+  double motionResistance =
+      0.0;  ///< N, compaction resistance of the rut's leading wall (>= 0), against the travel
   Eigen::Vector3d shearWorld = Eigen::Vector3d::Zero();       ///< N, world: the shear's part of force
   Eigen::Vector3d resistanceWorld = Eigen::Vector3d::Zero();  ///< N, world: the compaction resistance's part
 };
@@ -84,8 +86,8 @@ class TrackSoilContact {
  public:
   /// length, width: the contact rectangle (m); cellSize: the grid's dx (m); supportedMass: the
   /// share of the vehicle's mass this track carries (kg), which sets the normal damping.
-  TrackSoilContact(const BekkerParams& bekker, const SoilMaterial& material, double length,
-                   double width, double cellSize, double supportedMass);
+  TrackSoilContact(const BekkerParams& bekker, const SoilMaterial& material, double length, double width,
+                   double cellSize, double supportedMass);
 
   /// Computes the soil forces on the track for a substep of length h (s) and applies the
   /// plastic deformation to the grid (mass exact; mass pushed off the grid goes to the ledger).
@@ -121,11 +123,11 @@ class TrackSoilContact {
   // Shear displacement after an increment dj (m) from j (m): along Janosi-Hanamoto's curve while
   // loading, elastic at its initial stiffness while unloading.
   Eigen::Vector2d shearIncrement(const Eigen::Vector2d& j, const Eigen::Vector2d& dj) const;
-  void transportShear(const std::vector<Eigen::Vector2d>& slipVelocity,
-                      const std::vector<char>& rowInContact, double beltSpeed, double h);
+  void transportShear(const std::vector<Eigen::Vector2d>& slipVelocity, const std::vector<char>& rowInContact,
+                      double beltSpeed, double h);
 
   // The stages of step(), in their order.
-  struct Frame {  // what every stage of one substep reads
+  struct Frame {                  // what every stage of one substep reads
     Eigen::Matrix3d rot;          // track frame axes in world
     Eigen::Vector3d origin;       // m, track frame origin
     Eigen::Vector3d plateNormal;  // the plate's normal (track +z), world
@@ -145,8 +147,8 @@ class TrackSoilContact {
   // of every row in contact.
   void pressPatches(const TrackState& track, const Frame& f, HeightGrid& grid, MassLedger& ledger,
                     TrackContactResult& out);
-  void pressPatch(const TrackState& track, const Frame& f, int r, int c, HeightGrid& grid,
-                  MassLedger& ledger, TrackContactResult& out);
+  void pressPatch(const TrackState& track, const Frame& f, int r, int c, HeightGrid& grid, MassLedger& ledger,
+                  TrackContactResult& out);
   // Soil pressure with the dashpot's part (Pa), bounded as the design note says.
   static double dampedSoilPressure(double soilPressure, double dashpot, double yield, bool flowing);
   // World point beside the track where soil squeezed out of a patch's column goes.
@@ -157,32 +159,32 @@ class TrackSoilContact {
   // Janosi-Hanamoto shear of every patch in contact; returns the shear's sum in the track frame.
   Eigen::Vector3d applyShear(const TrackState& track, const Frame& f, TrackContactResult& out) const;
   // Bekker's compaction resistance, the plastic work of the rut per metre travelled.
-  void applyCompactionResistance(const TrackState& track, const Frame& f, double h,
-                                 const HeightGrid& grid, TrackContactResult& out) const;
+  void applyCompactionResistance(const TrackState& track, const Frame& f, double h, const HeightGrid& grid,
+                                 TrackContactResult& out) const;
 
   BekkerParams bekker_;
   SoilMaterial material_;
   double length_, width_, cellSize_, supportedMass_;
-  double damping_;     // Pa s/m
-  double bekkerK_;     // Pa/m^n, kc / b + kphi
-  double tanPhi_;      // -
-  double shearDamping_;// Pa s/m, radiation dashpot rho V_s on the shear rate
+  double damping_;       // Pa s/m
+  double bekkerK_;       // Pa/m^n, kc / b + kphi
+  double tanPhi_;        // -
+  double shearDamping_;  // Pa s/m, radiation dashpot rho V_s on the shear rate
   int rows_, cols_;
-  double rowPitch_;    // m, length of a row along the track
-  double colPitch_;    // m, width of a sub-patch
-  std::vector<Eigen::Vector2d> shear_;  // [rows] m, (longitudinal, lateral) shear displacement
+  double rowPitch_;                         // m, length of a row along the track
+  double colPitch_;                         // m, width of a sub-patch
+  std::vector<Eigen::Vector2d> shear_;      // [rows] m, (longitudinal, lateral) shear displacement
   std::vector<Eigen::Vector2d> shearRate_;  // [rows] m/s, change of shear_ over the last substep / h
   // (cell index, surface height in m) of every cell the track pressed in the last substep, sorted
   // by index: soil found above that height has fallen into the rut since (see step()).
   std::vector<std::pair<int, double>> pressed_;
   // Scratch of one substep (rebuilt by every step(), not state).
-  std::vector<int> patchCell_;               // [rows * cols] cell index under each patch, -1: off the grid
-  std::vector<int> cells_;                   // sorted distinct cells of patchCell_
-  std::vector<Eigen::Vector2d> slipVelocity_;// [rows] m/s, belt against ground, track frame
-  std::vector<char> rowInContact_;           // [rows]
-  std::vector<double> patchPressure_;        // [rows * cols] Pa, < 0: not in contact
-  std::vector<double> patchSinkage_;         // [rows * cols] m, plastic sinkage after this substep's flow
-  double sinkageSum_ = 0.0;                  // m, over patches in contact
+  std::vector<int> patchCell_;                 // [rows * cols] cell index under each patch, -1: off the grid
+  std::vector<int> cells_;                     // sorted distinct cells of patchCell_
+  std::vector<Eigen::Vector2d> slipVelocity_;  // [rows] m/s, belt against ground, track frame
+  std::vector<char> rowInContact_;             // [rows]
+  std::vector<double> patchPressure_;          // [rows * cols] Pa, < 0: not in contact
+  std::vector<double> patchSinkage_;           // [rows * cols] m, plastic sinkage after this substep's flow
+  double sinkageSum_ = 0.0;                    // m, over patches in contact
   int patchesInContact_ = 0;
 };
 

@@ -14,8 +14,8 @@ struct ToolShape {
   /// edge at (x = +halfExtents.x, z = -halfExtents.z).
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   Eigen::Vector3d halfExtents = Eigen::Vector3d(0.15, 1.65, 0.65);  ///< m
-  Eigen::Vector3d linearVelocity = Eigen::Vector3d::Zero();          ///< m/s, of the box centre
-  Eigen::Vector3d angularVelocity = Eigen::Vector3d::Zero();         ///< rad/s
+  Eigen::Vector3d linearVelocity = Eigen::Vector3d::Zero();         ///< m/s, of the box centre
+  Eigen::Vector3d angularVelocity = Eigen::Vector3d::Zero();        ///< rad/s
   /// Whether the tool cuts the grid (the blade). A body that only touches particles (the chassis,
   /// the tracks, which press the grid through the terramechanics instead) has false: the DEM and
   /// the merge rules see it, the excavation does not.

@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <utility>
 #include <stdexcept>
+#include <utility>
 
 #include <Eigen/Geometry>
 
@@ -12,8 +12,8 @@ namespace soilbox {
 Eigen::Matrix4d viewMatrix(const CameraView& v) {
   const Eigen::Vector3d f = (v.target - v.eye).normalized();
   Eigen::Vector3d up = v.up.normalized();
-  if (std::abs(f.dot(up)) > 0.999999) up = std::abs(f.z()) < 0.9 ? Eigen::Vector3d::UnitZ()
-                                                                   : Eigen::Vector3d::UnitY();
+  if (std::abs(f.dot(up)) > 0.999999)
+    up = std::abs(f.z()) < 0.9 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitY();
   const Eigen::Vector3d s = f.cross(up).normalized();
   const Eigen::Vector3d u = s.cross(f);
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
@@ -46,20 +46,20 @@ Eigen::Matrix4d projectionMatrix(const CameraView& v, double aspect, double zNea
   return p;
 }
 
-Eigen::Vector3d projectToImage(const CameraView& view, int width, int height,
-                               const Eigen::Vector3d& world) {
+Eigen::Vector3d projectToImage(const CameraView& view, int width, int height, const Eigen::Vector3d& world) {
   const Eigen::Vector4d eye = viewMatrix(view) * world.homogeneous();
   // Image x and y do not depend on the depth range; any valid one will do.
-  const Eigen::Vector4d clip =
-      projectionMatrix(view, static_cast<double>(width) / height, 0.1, 1000.0) * eye;
+  const Eigen::Vector4d clip = projectionMatrix(view, static_cast<double>(width) / height, 0.1, 1000.0) * eye;
   const double w = view.orthographic ? 1.0 : clip.w();
   return {0.5 * (clip.x() / w + 1.0) * width, 0.5 * (1.0 - clip.y() / w) * height, -eye.z()};
 }
 
 bool cameraPresetNamed(const std::string& name, CameraPreset& out) {
-  static const std::pair<const char*, CameraPreset> kNames[] = {
-      {"follow", CameraPreset::Follow}, {"side", CameraPreset::Side}, {"blade", CameraPreset::Blade},
-      {"top", CameraPreset::Top},       {"fixed", CameraPreset::Fixed}};
+  static const std::pair<const char*, CameraPreset> kNames[] = {{"follow", CameraPreset::Follow},
+                                                                {"side", CameraPreset::Side},
+                                                                {"blade", CameraPreset::Blade},
+                                                                {"top", CameraPreset::Top},
+                                                                {"fixed", CameraPreset::Fixed}};
   for (const auto& [n, p] : kNames)
     if (name == n) {
       out = p;
@@ -77,16 +77,24 @@ CameraRig::CameraRig(CameraPreset preset, double followDistance, double followHe
 }
 
 CameraView CameraRig::update(const RigTarget& t, double dt) {
-  if (!t.bladeCenter.allFinite() || !t.bladeEdge.allFinite() || !std::isfinite(t.heading) ||
-      !(dt >= 0.0) || !std::isfinite(dt))
+  if (!t.bladeCenter.allFinite() || !t.bladeEdge.allFinite() || !std::isfinite(t.heading) || !(dt >= 0.0) ||
+      !std::isfinite(dt))
     throw std::invalid_argument("CameraRig::update: needs a finite target, heading and dt >= 0");
   const Eigen::Vector3d ahead(std::cos(t.heading), std::sin(t.heading), 0.0);
   Eigen::Vector3d look;
   switch (preset_) {
-    case CameraPreset::Follow: look = 0.5 * (t.bladeCenter + t.bladeEdge) + kBermLead * ahead; break;
-    case CameraPreset::Side: look = t.bladeCenter - 1.0 * ahead; break;
-    case CameraPreset::Blade: look = t.bladeEdge + 0.4 * (t.bladeCenter - t.bladeEdge); break;
-    default: look = t.bladeCenter; break;
+    case CameraPreset::Follow:
+      look = 0.5 * (t.bladeCenter + t.bladeEdge) + kBermLead * ahead;
+      break;
+    case CameraPreset::Side:
+      look = t.bladeCenter - 1.0 * ahead;
+      break;
+    case CameraPreset::Blade:
+      look = t.bladeEdge + 0.4 * (t.bladeCenter - t.bladeEdge);
+      break;
+    default:
+      look = t.bladeCenter;
+      break;
   }
   if (!started_) {
     target_ = look;
@@ -94,8 +102,7 @@ CameraView CameraRig::update(const RigTarget& t, double dt) {
     started_ = true;
   } else {
     target_ += (1.0 - std::exp(-dt / kPositionTau)) * (look - target_);
-    heading_ += (1.0 - std::exp(-dt / kHeadingTau)) *
-                std::remainder(t.heading - heading_, 2.0 * M_PI);
+    heading_ += (1.0 - std::exp(-dt / kHeadingTau)) * std::remainder(t.heading - heading_, 2.0 * M_PI);
   }
   auto around = [&](double azimuth, double distance, double height) -> Eigen::Vector3d {
     const double a = heading_ + azimuth;
@@ -105,8 +112,12 @@ CameraView CameraRig::update(const RigTarget& t, double dt) {
   v.target = target_;
   v.fovDeg = fovDeg_;
   switch (preset_) {
-    case CameraPreset::Follow: v.eye = around(kFollowAzimuth, distance_, height_); break;
-    case CameraPreset::Side: v.eye = around(0.5 * M_PI, 11.0, 1.6); break;
+    case CameraPreset::Follow:
+      v.eye = around(kFollowAzimuth, distance_, height_);
+      break;
+    case CameraPreset::Side:
+      v.eye = around(0.5 * M_PI, 11.0, 1.6);
+      break;
     case CameraPreset::Blade:
       v.eye = around(0.6, 4.2, 1.4);
       v.fovDeg = std::min(fovDeg_, 45.0);

@@ -34,8 +34,7 @@ Eigen::Matrix4d projectionMatrix(const CameraView& view, double aspect, double z
 /// Where a world point lands in a width x height frame: x and y in pixels from the top-left
 /// corner (column, row), z the depth along the view (m, > 0 in front of the eye). Uses the
 /// renderer's projection, so a test can say where an object is drawn.
-Eigen::Vector3d projectToImage(const CameraView& view, int width, int height,
-                               const Eigen::Vector3d& world);
+Eigen::Vector3d projectToImage(const CameraView& view, int width, int height, const Eigen::Vector3d& world);
 
 /// The camera presets of a run (docs/cli.md, --camera).
 enum class CameraPreset { Follow, Side, Blade, Top, Fixed };
@@ -46,7 +45,7 @@ bool cameraPresetNamed(const std::string& name, CameraPreset& out);
 struct RigTarget {
   Eigen::Vector3d bladeCenter = Eigen::Vector3d::Zero();  ///< m, centre of the moldboard box
   Eigen::Vector3d bladeEdge = Eigen::Vector3d::Zero();    ///< m, midpoint of the cutting edge
-  double heading = 0.0;                                    ///< rad, about +z from +x
+  double heading = 0.0;                                   ///< rad, about +z from +x
 };
 
 /// The moving presets (follow, side, blade, top): the look-at point and the heading are
@@ -67,7 +66,7 @@ class CameraRig {
   CameraView update(const RigTarget& target, double dt);
 
   static constexpr double kFollowAzimuth = 0.9599310885968813;  ///< rad, 55 deg left of ahead
-  static constexpr double kBermLead = 0.3;  ///< m, follow looks this far ahead of the blade
+  static constexpr double kBermLead = 0.3;       ///< m, follow looks this far ahead of the blade
   static constexpr double kTopHalfHeight = 7.0;  ///< m, top view: half the frame's height
   /// s, filter time constants: the look-at point follows in about 0.25 s, the heading in about
   /// 0.6 s (slow enough that a pivot turn swings the view smoothly). Chosen by eye for a dozer

@@ -84,8 +84,8 @@ void FrameWriter::submit() {
     filling_->sequence = submitted_++;
     const FrameScene& s = *filling_;
     const std::size_t bytes = s.terrain.height.size() * (3 * sizeof(double) + 1) +
-                              s.spheres.size() * sizeof(RenderSphere) +
-                              s.boxes.size() * sizeof(RenderBox) + 1;
+                              s.spheres.size() * sizeof(RenderSphere) + s.boxes.size() * sizeof(RenderBox) +
+                              1;
     sceneLimit_ = std::clamp<std::size_t>(kQueueBytes / bytes, 2, kMaxScenes);
     toRender_.push_back(filling_);
     filling_ = nullptr;
@@ -178,8 +178,7 @@ void FrameWriter::encodeLoop() {
                           [this](int im) { return images_[im].sequence == nextOut_; });
     };
     changed_.wait(lock, [&] {
-      return error_ || next() != toEncode_.end() ||
-             (closing_ && toRender_.empty() && rendering_ == 0);
+      return error_ || next() != toEncode_.end() || (closing_ && toRender_.empty() && rendering_ == 0);
     });
     if (error_ || next() == toEncode_.end()) break;
     const auto at = next();

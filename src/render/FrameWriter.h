@@ -49,7 +49,7 @@ struct FrameScene {
   std::vector<RenderSphere> spheres;
   CameraView view;
   RenderOptions options;
-  std::string path;  ///< PNG file to write (empty: none, e.g. a video-only run)
+  std::string path;   ///< PNG file to write (empty: none, e.g. a video-only run)
   long sequence = 0;  ///< set by submit(): frames reach the video in this order
 };
 
@@ -72,7 +72,7 @@ class FrameWriter {
 
   static constexpr std::size_t kMaxScenes = 48;  ///< frames waiting for or in the renderer
   static constexpr std::size_t kQueueBytes = std::size_t{256} << 20;  ///< bytes, their copies
-  static constexpr int kImages = 3;  ///< drawn frames that may wait for or be in the encoder
+  static constexpr int kImages = 3;     ///< drawn frames that may wait for or be in the encoder
   static constexpr int kRenderers = 2;  ///< render threads, each with its own GL context
 
  private:
@@ -84,10 +84,10 @@ class FrameWriter {
   void output(const std::vector<std::uint8_t>& rgb, const std::string& path);
   void renderLoop(std::promise<void>& started);
   void encodeLoop();
-  void fail(std::exception_ptr e);  // with mutex_ held
+  void fail(std::exception_ptr e);                           // with mutex_ held
   void rethrowIfFailed(std::unique_lock<std::mutex>& lock);  // with mutex_ held; releases it to throw
 
-  int width_, height_;                // px
+  int width_, height_;  // px
   VideoPipe* video_ = nullptr;
   long submitted_ = 0;                // frames submitted
   long nextOut_ = 0;                  // the frame the encoder writes next

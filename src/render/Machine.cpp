@@ -32,22 +32,21 @@ void span(std::vector<RenderBox>& out, const Eigen::Isometry3d& body, const Eige
 
 // Engine body, hood, grille, cab with its posts, glass and roof, exhaust stack.
 void chassis(std::vector<RenderBox>& out, const Eigen::Isometry3d& pose, const Eigen::Vector3d& e) {
-  span(out, pose, e, {-1.0, -1.0, -1.0}, {0.40, 1.0, 0.05}, kMachineYellow);       // rear body
-  span(out, pose, e, {0.40, -0.78, -1.0}, {1.0, 0.78, 0.30}, kMachineYellow);      // engine hood
-  span(out, pose, e, {0.985, -0.62, -0.70}, {1.015, 0.62, 0.22}, kDark);           // grille
-  span(out, pose, e, {-1.02, -0.80, -0.9}, {-0.96, 0.80, -0.15}, kMachineSteel);   // counterweight
-  const double cabTop = 0.05 + 1.25 / std::max(e.z(), 1e-6);  // cab about 1.25 m tall
+  span(out, pose, e, {-1.0, -1.0, -1.0}, {0.40, 1.0, 0.05}, kMachineYellow);      // rear body
+  span(out, pose, e, {0.40, -0.78, -1.0}, {1.0, 0.78, 0.30}, kMachineYellow);     // engine hood
+  span(out, pose, e, {0.985, -0.62, -0.70}, {1.015, 0.62, 0.22}, kDark);          // grille
+  span(out, pose, e, {-1.02, -0.80, -0.9}, {-0.96, 0.80, -0.15}, kMachineSteel);  // counterweight
+  const double cabTop = 0.05 + 1.25 / std::max(e.z(), 1e-6);                      // cab about 1.25 m tall
   const double x0 = -0.92, x1 = 0.12, y = 0.78;
   span(out, pose, e, {x0 + 0.03, -y + 0.03, 0.05}, {x1 - 0.03, y - 0.03, cabTop - 0.05}, kGlass);
   for (double px : {x0, x1 - 0.07})
     for (double py : {-y, y - 0.07})
       span(out, pose, e, {px, py, 0.05}, {px + 0.07, py + 0.07, cabTop}, kMachineYellow);  // posts
   span(out, pose, e, {x0 - 0.04, -y - 0.04, cabTop - 0.02}, {x1 + 0.04, y + 0.04, cabTop + 0.06},
-       kMachineYellow);                                                              // roof
+       kMachineYellow);  // roof
   const double stackTop = 0.30 + 0.9 / std::max(e.z(), 1e-6);
   put(out, pose, {0.78 * e.x(), 0.45 * e.y(), 0.5 * (0.30 + stackTop) * e.z()},
-      {0.07, 0.5 * (stackTop - 0.30) * e.z(), 0.07}, kDark, Shape::Cylinder,
-      0.0);
+      {0.07, 0.5 * (stackTop - 0.30) * e.z(), 0.07}, kDark, Shape::Cylinder, 0.0);
   // The stack's axis must stand up: a cylinder's axis is its frame's y, turn it to z.
   Eigen::Isometry3d up = Eigen::Isometry3d::Identity();
   up.linear() = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
@@ -57,7 +56,7 @@ void chassis(std::vector<RenderBox>& out, const Eigen::Isometry3d& pose, const E
 // Track frame, sprocket (rear), idler (front), rollers, and a belt of shoes with grousers
 // around the track's stadium outline (straight runs top and bottom, half circles at the ends).
 void track(std::vector<RenderBox>& out, const Eigen::Isometry3d& pose, const Eigen::Vector3d& e) {
-  const double r = e.z();                       // m, end radius: half the track height
+  const double r = e.z();                            // m, end radius: half the track height
   const double straight = std::max(0.0, e.x() - r);  // m, half length of the straight runs
   const double wheelR = std::max(0.05, r - 0.09);
   span(out, pose, e, {-straight / e.x(), -0.55, -0.55}, {straight / e.x(), 0.55, 0.45}, kMachineYellow);
@@ -76,7 +75,7 @@ void track(std::vector<RenderBox>& out, const Eigen::Isometry3d& pose, const Eig
   for (int k = 0; k < shoes; ++k) {
     double s = (k + 0.5) * pitch;  // arc length from the front end of the bottom run, going back
     Eigen::Vector3d p, outward;
-    double angle;  // rad, the shoe's pitch about y
+    double angle;              // rad, the shoe's pitch about y
     if (s < 2.0 * straight) {  // bottom run, front to back
       p = {straight - s, 0, -r};
       outward = {0, 0, -1};
@@ -130,10 +129,18 @@ void appendMachine(const std::vector<vehicle::BodyBox>& parts, std::vector<Rende
   for (const vehicle::BodyBox& b : parts) {
     const Eigen::Vector3d e = b.halfExtents.cwiseAbs();
     switch (b.part) {
-      case Part::Chassis: chassis(out, b.pose, e); break;
-      case Part::Track: track(out, b.pose, e); break;
-      case Part::Blade: blade(out, b.pose, e); break;
-      case Part::Arm: out.push_back({b.pose, e, kMachineYellow, Shape::Box, 1.0f}); break;
+      case Part::Chassis:
+        chassis(out, b.pose, e);
+        break;
+      case Part::Track:
+        track(out, b.pose, e);
+        break;
+      case Part::Blade:
+        blade(out, b.pose, e);
+        break;
+      case Part::Arm:
+        out.push_back({b.pose, e, kMachineYellow, Shape::Box, 1.0f});
+        break;
     }
   }
 }

@@ -31,8 +31,8 @@ unsigned char* zlibCompress(unsigned char* data, int length, int* outLength, int
 // compression level); stb takes a zlib-style compressor in its place (zlibCompress below).
 #define STBIW_ZLIB_COMPRESS soilbox::zlibCompress
 #define STB_IMAGE_WRITE_IMPLEMENTATION
-#include <stb_image_write.h>
 #include <stb_easy_font.h>
+#include <stb_image_write.h>
 #pragma GCC diagnostic pop
 
 namespace soilbox {
@@ -53,19 +53,19 @@ const Eigen::Vector3f kSoilCut(0.30f, 0.30f, 0.34f);        // kReliefRange belo
 const Eigen::Vector3f kSoilFill(0.90f, 0.62f, 0.28f);       // kReliefRange above it: orange berm
 const Eigen::Vector3f kLooseSoil(0.96f, 0.86f, 0.66f);      // loose (cut or dumped) soil tint
 const Eigen::Vector3f kBedrock(0.52f, 0.52f, 0.52f);
-constexpr float kLooseMix = 0.35f;           // share of the loose tint in a disturbed cell
-constexpr double kPressedMin = 0.003;        // m, plastic sinkage from which a cell is compacted
-constexpr double kRutFullDepth = 0.10;       // m, sinkage of the darkest rut
-constexpr float kRutShadeMin = 0.80f;        // colour factor of a just-pressed cell
-constexpr float kRutShadeDeep = 0.55f;       // colour factor at kRutFullDepth and below
-constexpr double kBedrockExposed = 0.001;    // m, soil thinner than this shows bedrock
+constexpr float kLooseMix = 0.35f;         // share of the loose tint in a disturbed cell
+constexpr double kPressedMin = 0.003;      // m, plastic sinkage from which a cell is compacted
+constexpr double kRutFullDepth = 0.10;     // m, sinkage of the darkest rut
+constexpr float kRutShadeMin = 0.80f;      // colour factor of a just-pressed cell
+constexpr float kRutShadeDeep = 0.55f;     // colour factor at kRutFullDepth and below
+constexpr double kBedrockExposed = 0.001;  // m, soil thinner than this shows bedrock
 
 // Shadow map: a square depth texture seen from the sun, fitted around the shadow casters (the
 // machine and the particles) and no larger than kShadowMaxHalf m a side; the terrain receives
 // shadows but casts none (the sun is high and the berms are low). kSamples-sample
 // anti-aliasing through a multisample framebuffer resolved into OSMesa's buffer.
-constexpr int kShadowSize = 2048;            // texels a side
-constexpr double kShadowMaxHalf = 40.0;      // m
+constexpr int kShadowSize = 2048;        // texels a side
+constexpr double kShadowMaxHalf = 40.0;  // m
 constexpr int kSamples = 4;
 
 // Level of detail: llvmpipe's cost is per triangle far more than per pixel, so a tile whose
@@ -75,9 +75,9 @@ constexpr std::array<int, 4> kLodStride = {1, 2, 4, 8};
 constexpr double kLodQuadPixels = 6.0;
 
 struct Vertex {
-  float x, y, z;              // m, world
+  float x, y, z;                // m, world
   std::int8_t nx, ny, nz, pad;  // unit normal * 127
-  std::uint8_t r, g, b, a;    // albedo; a = 255
+  std::uint8_t r, g, b, a;      // albedo; a = 255
 };
 static_assert(sizeof(Vertex) == 20, "terrain vertices are packed in 20 bytes");
 static_assert((Renderer::kTileQuads + 1) * (Renderer::kTileQuads + 1) <= 65536,
@@ -115,7 +115,8 @@ struct BitSink {
     count += length;
     if (count >= 32) {
       const unsigned char word[4] = {static_cast<unsigned char>(acc), static_cast<unsigned char>(acc >> 8),
-                                     static_cast<unsigned char>(acc >> 16), static_cast<unsigned char>(acc >> 24)};
+                                     static_cast<unsigned char>(acc >> 16),
+                                     static_cast<unsigned char>(acc >> 24)};
       out.insert(out.end(), word, word + 4);
       acc >>= 32;
       count -= 32;
@@ -133,9 +134,9 @@ constexpr std::array<int, 29> kLenBase = {3,  4,  5,  6,  7,  8,  9,  10, 11,  1
                                           31, 35, 43, 51, 59, 67, 83, 99, 115, 131, 163, 195, 227, 258};
 constexpr std::array<int, 29> kLenExtra = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2,
                                            2, 3, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 0};
-constexpr std::array<int, 30> kDistBase = {1,    2,    3,    4,    5,    7,     9,     13,    17,  25,
-                                           33,   49,   65,   97,   129,  193,   257,   385,   513, 769,
-                                           1025, 1537, 2049, 3073, 4097, 6145,  8193,  12289, 16385, 24577};
+constexpr std::array<int, 30> kDistBase = {1,    2,    3,    4,    5,    7,    9,    13,    17,    25,
+                                           33,   49,   65,   97,   129,  193,  257,  385,   513,   769,
+                                           1025, 1537, 2049, 3073, 4097, 6145, 8193, 12289, 16385, 24577};
 constexpr std::array<int, 30> kDistExtra = {0, 0, 0, 0, 1, 1, 2, 2,  3,  3,  4,  4,  5,  5,  6,
                                             6, 7, 7, 8, 8, 9, 9, 10, 10, 11, 11, 12, 12, 13, 13};
 
@@ -146,9 +147,11 @@ struct SymbolTables {
   std::array<std::uint8_t, 256> distHigh{};  // (distance - 1) >> 7 for distance - 1 >= 256
   SymbolTables() {
     for (int l = 3; l <= kMaxMatch; ++l)
-      len[l] = static_cast<std::uint8_t>(std::upper_bound(kLenBase.begin(), kLenBase.end(), l) - kLenBase.begin() - 1);
+      len[l] = static_cast<std::uint8_t>(std::upper_bound(kLenBase.begin(), kLenBase.end(), l) -
+                                         kLenBase.begin() - 1);
     auto slow = [](int d) {
-      return static_cast<std::uint8_t>(std::upper_bound(kDistBase.begin(), kDistBase.end(), d) - kDistBase.begin() - 1);
+      return static_cast<std::uint8_t>(std::upper_bound(kDistBase.begin(), kDistBase.end(), d) -
+                                       kDistBase.begin() - 1);
     };
     for (int d = 1; d <= 256; ++d) distLow[d - 1] = slow(d);
     // From 257 on, distance codes span multiples of 128, so (d - 1) >> 7 picks the code.
@@ -184,8 +187,8 @@ std::vector<std::uint8_t> codeLengths(std::vector<std::uint32_t> freq, int limit
     parent.assign(leaves.size(), -1);
     std::size_t nextLeaf = 0, nextNode = leaves.size();
     auto takeLightest = [&]() {
-      const bool leaf = nextLeaf < leaves.size() &&
-                        (nextNode >= weight.size() || weight[nextLeaf] <= weight[nextNode]);
+      const bool leaf =
+          nextLeaf < leaves.size() && (nextNode >= weight.size() || weight[nextLeaf] <= weight[nextNode]);
       return leaf ? nextLeaf++ : nextNode++;
     };
     while (weight.size() < 2 * leaves.size() - 1) {
@@ -199,7 +202,8 @@ std::vector<std::uint8_t> codeLengths(std::vector<std::uint32_t> freq, int limit
     int deepest = 0;
     for (std::size_t k = 0; k < leaves.size(); ++k) deepest = std::max(deepest, depth[k]);
     if (deepest <= limit) {
-      for (std::size_t k = 0; k < leaves.size(); ++k) lengths[leaves[k]] = static_cast<std::uint8_t>(depth[k]);
+      for (std::size_t k = 0; k < leaves.size(); ++k)
+        lengths[leaves[k]] = static_cast<std::uint8_t>(depth[k]);
       return lengths;
     }
     for (std::uint32_t& f : freq)
@@ -257,14 +261,17 @@ void writeBlock(const std::vector<Lz>& syms, bool last, BitSink& bits) {
   // The code lengths, run-length coded with symbols 16 (repeat previous), 17 and 18 (zeros).
   std::vector<std::uint8_t> all(litLen.begin(), litLen.begin() + hlit);
   all.insert(all.end(), distLen.begin(), distLen.begin() + hdist);
-  struct Rle { std::uint8_t sym, extra; };
+  struct Rle {
+    std::uint8_t sym, extra;
+  };
   std::vector<Rle> rle;
   for (std::size_t k = 0; k < all.size();) {
     std::size_t run = 1;
     while (k + run < all.size() && all[k + run] == all[k]) ++run;
     if (all[k] == 0 && run >= 3) {
       const std::size_t r = std::min<std::size_t>(run, 138);
-      rle.push_back(r >= 11 ? Rle{18, static_cast<std::uint8_t>(r - 11)} : Rle{17, static_cast<std::uint8_t>(r - 3)});
+      rle.push_back(r >= 11 ? Rle{18, static_cast<std::uint8_t>(r - 11)}
+                            : Rle{17, static_cast<std::uint8_t>(r - 3)});
       k += r;
     } else if (all[k] != 0 && run >= 4) {
       rle.push_back({all[k], 0});
@@ -280,7 +287,8 @@ void writeBlock(const std::vector<Lz>& syms, bool last, BitSink& bits) {
   for (const Rle& r : rle) ++clFreq[r.sym];
   const std::vector<std::uint8_t> clLen = codeLengths(clFreq, 7);
   const std::vector<std::uint32_t> clCode = canonicalCodes(clLen);
-  static constexpr std::array<int, 19> kOrder = {16, 17, 18, 0, 8, 7, 9, 6, 10, 5, 11, 4, 12, 3, 13, 2, 14, 1, 15};
+  static constexpr std::array<int, 19> kOrder = {16, 17, 18, 0, 8,  7, 9,  6, 10, 5,
+                                                 11, 4,  12, 3, 13, 2, 14, 1, 15};
   int hclen = 19;
   while (hclen > 4 && clLen[kOrder[hclen - 1]] == 0) --hclen;
 
@@ -381,9 +389,7 @@ unsigned char* zlibCompress(unsigned char* data, int length, int* outLength, int
   return result;
 }
 
-std::uint8_t toByte(float c) {
-  return static_cast<std::uint8_t>(std::clamp(c, 0.0f, 1.0f) * 255.0f + 0.5f);
-}
+std::uint8_t toByte(float c) { return static_cast<std::uint8_t>(std::clamp(c, 0.0f, 1.0f) * 255.0f + 0.5f); }
 
 bool sameSpec(const soil::GridSpec& a, const soil::GridSpec& b) {
   return a.nx == b.nx && a.ny == b.ny && a.dx == b.dx && a.x0 == b.x0 && a.y0 == b.y0;
@@ -393,12 +399,10 @@ bool sameSpec(const soil::GridSpec& a, const soil::GridSpec& b) {
 // that run side by side, advancing along whichever is behind (by the coordinate u along the
 // side), so that every vertex of both is used and the band has no gaps.
 void zipper(const std::vector<GLushort>& outer, const std::vector<int>& uOuter,
-            const std::vector<GLushort>& inner, const std::vector<int>& uInner,
-            std::vector<GLushort>& out) {
+            const std::vector<GLushort>& inner, const std::vector<int>& uInner, std::vector<GLushort>& out) {
   std::size_t a = 0, b = 0;
   while (a + 1 < outer.size() || b + 1 < inner.size()) {
-    const bool stepOuter =
-        b + 1 == inner.size() || (a + 1 < outer.size() && uOuter[a + 1] <= uInner[b + 1]);
+    const bool stepOuter = b + 1 == inner.size() || (a + 1 < outer.size() && uOuter[a + 1] <= uInner[b + 1]);
     if (stepOuter) {
       out.insert(out.end(), {outer[a], outer[a + 1], inner[b]});
       ++a;
@@ -427,8 +431,8 @@ std::vector<GLushort> tileIndices(int ni, int nj, int stride) {
   if (stride == 1) {
     for (int j = 0; j + 1 < nj; ++j)
       for (int i = 0; i + 1 < ni; ++i)
-        out.insert(out.end(), {vid(i, j), vid(i + 1, j), vid(i + 1, j + 1), vid(i, j),
-                               vid(i + 1, j + 1), vid(i, j + 1)});
+        out.insert(out.end(), {vid(i, j), vid(i + 1, j), vid(i + 1, j + 1), vid(i, j), vid(i + 1, j + 1),
+                               vid(i, j + 1)});
     return out;
   }
   const std::vector<int> pi = strided(ni, stride), pj = strided(nj, stride);
@@ -442,7 +446,10 @@ std::vector<GLushort> tileIndices(int ni, int nj, int stride) {
   std::vector<int> uOuter, uInner;
   auto side = [&](bool alongI, int outerLine, int innerLine, int outerFrom, int outerTo,
                   const std::vector<int>& innerSamples) {
-    outer.clear(); inner.clear(); uOuter.clear(); uInner.clear();
+    outer.clear();
+    inner.clear();
+    uOuter.clear();
+    uInner.clear();
     for (int k = outerFrom; k <= outerTo; ++k) {
       outer.push_back(alongI ? vid(k, outerLine) : vid(outerLine, k));
       uOuter.push_back(k);
@@ -469,8 +476,7 @@ void emitCube() {
   for (const auto& f : n) {
     const Eigen::Vector3f nz(f[0], f[1], f[2]);
     // Two tangents with t1 x t2 = n, so the corners run counter-clockwise seen from outside.
-    const Eigen::Vector3f t1 = std::abs(nz.x()) > 0.5f ? Eigen::Vector3f(0, 1, 0)
-                                                        : Eigen::Vector3f(1, 0, 0);
+    const Eigen::Vector3f t1 = std::abs(nz.x()) > 0.5f ? Eigen::Vector3f(0, 1, 0) : Eigen::Vector3f(1, 0, 0);
     const Eigen::Vector3f t2 = nz.cross(t1);
     glNormal3f(nz.x(), nz.y(), nz.z());
     const float c[4][2] = {{-1, -1}, {1, -1}, {1, 1}, {-1, 1}};
@@ -645,34 +651,35 @@ struct Renderer::Impl {
   std::vector<std::uint8_t> rgba;  // [height][width][4], bottom row first (OSMesa's order)
   GLuint cubeList = 0, cylinderList = 0, sphereLists[3] = {0, 0, 0};  // spheres: 20, 80, 320 faces
   GLuint program = 0;
-  GLint uViewInverse = -1, uShadowMatrix = -1, uSun = -1, uAmbient = -1, uDiffuse = -1,
-        uShadowOn = -1, uShadowMap = -1, uGrid = -1;
+  GLint uViewInverse = -1, uShadowMatrix = -1, uSun = -1, uAmbient = -1, uDiffuse = -1, uShadowOn = -1,
+        uShadowMap = -1, uGrid = -1;
   GLuint shadowFbo = 0, shadowTexture = 0;
   GLuint msFbo = 0, msColor = 0, msDepth = 0;
 
   // Terrain cache: the grid as last uploaded, and the tiles built from it.
   bool hasGrid = false;
   soil::GridSpec spec;
-  std::vector<double> height, reference;  // [nx*ny] m
-  std::vector<std::uint8_t> disturbed;    // [nx*ny]
+  std::vector<double> height, reference;               // [nx*ny] m
+  std::vector<std::uint8_t> disturbed;                 // [nx*ny]
   std::shared_ptr<const std::vector<double>> initial;  // the surface colours are relative to
-  double zLo = 0, zHi = 0;                 // m, the grid's height range
+  double zLo = 0, zHi = 0;                             // m, the grid's height range
   int tilesX = 0, tilesY = 0;
-  std::vector<Tile> tiles;                 // [tilesY][tilesX]
+  std::vector<Tile> tiles;  // [tilesY][tilesX]
   std::vector<Vertex> staging;
-  int rebuilt = 0;                         // tiles rebuilt by the last sync
-  TerrainSnapshot own;                     // render(HeightGrid) draws from this copy
-  std::vector<char> textBuffer;            // stb_easy_font's quads of the readout
+  int rebuilt = 0;               // tiles rebuilt by the last sync
+  TerrainSnapshot own;           // render(HeightGrid) draws from this copy
+  std::vector<char> textBuffer;  // stb_easy_font's quads of the readout
 
   void makeCurrent(int w, int h) {
     if (!OSMesaMakeCurrent(context, rgba.data(), GL_UNSIGNED_BYTE, w, h))
       throw std::runtime_error("Renderer: OSMesaMakeCurrent failed");
   }
   void resetTerrain(const soil::GridSpec& gridSpec);
-  void syncTerrain(const TerrainSnapshot& grid, const std::shared_ptr<const std::vector<double>>& initialSurface);
+  void syncTerrain(const TerrainSnapshot& grid,
+                   const std::shared_ptr<const std::vector<double>>& initialSurface);
   void drawObjects(const std::vector<RenderBox>& boxes, const std::vector<RenderSphere>& spheres,
-                   const Eigen::Vector3d& eye, double pixelsPerRad, bool orthographic,
-                   double orthoPixelsPerM, bool translucent, std::size_t* triangles);
+                   const Eigen::Vector3d& eye, double pixelsPerRad, bool orthographic, double orthoPixelsPerM,
+                   bool translucent, std::size_t* triangles);
   void drawReadout(const std::string& text, int width, int height);
   void rebuildTile(const TerrainSnapshot& grid, Tile& t);
   /// Draws the tiles in view; returns the tiles drawn and adds their triangles to `triangles`.
@@ -717,8 +724,8 @@ void Renderer::Impl::resetTerrain(const soil::GridSpec& gridSpec) {
       glGenBuffers(1, &t.vbo);
       glGenBuffers(1, &t.ibo);
       glBindBuffer(GL_ARRAY_BUFFER, t.vbo);
-      glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(t.ni * t.nj * sizeof(Vertex)),
-                   nullptr, GL_DYNAMIC_DRAW);
+      glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(t.ni * t.nj * sizeof(Vertex)), nullptr,
+                   GL_DYNAMIC_DRAW);
       glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, t.ibo);
       glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(all.size() * sizeof(GLushort)),
                    all.data(), GL_STATIC_DRAW);
@@ -789,10 +796,10 @@ void Renderer::Impl::rebuildTile(const TerrainSnapshot& grid, Tile& t) {
       // Central differences (one-sided at the border) give the vertex normal.
       const double gx = ip > im ? (height[j * nx + ip] - height[j * nx + im]) / ((ip - im) * dx) : 0.0;
       const double gy = jp > jm ? (height[jp * nx + i] - height[jm * nx + i]) / ((jp - jm) * dx) : 0.0;
-      const Eigen::Vector3f n = Eigen::Vector3f(static_cast<float>(-gx), static_cast<float>(-gy), 1.0f).normalized();
-      const Eigen::Vector3f c =
-          terrainColor(initial ? h - (*initial)[k] : 0.0, reference[k] - h, disturbed[k] != 0,
-                       h - grid.bedrock[k] < kBedrockExposed);
+      const Eigen::Vector3f n =
+          Eigen::Vector3f(static_cast<float>(-gx), static_cast<float>(-gy), 1.0f).normalized();
+      const Eigen::Vector3f c = terrainColor(initial ? h - (*initial)[k] : 0.0, reference[k] - h,
+                                             disturbed[k] != 0, h - grid.bedrock[k] < kBedrockExposed);
       Vertex& v = staging[static_cast<std::size_t>(b) * t.ni + a];
       v.nx = static_cast<std::int8_t>(std::lround(n.x() * 127.0f));
       v.ny = static_cast<std::int8_t>(std::lround(n.y() * 127.0f));
@@ -817,8 +824,8 @@ void Renderer::Impl::rebuildTile(const TerrainSnapshot& grid, Tile& t) {
   t.dirty = false;
 }
 
-int Renderer::Impl::drawTerrain(const Eigen::Matrix4d& viewProj, const CameraView& view,
-                                double pixelsPerRad, double orthoPixelsPerM, std::size_t& triangles) {
+int Renderer::Impl::drawTerrain(const Eigen::Matrix4d& viewProj, const CameraView& view, double pixelsPerRad,
+                                double orthoPixelsPerM, std::size_t& triangles) {
   struct Visible {
     double dist;  // m, eye to the tile's nearest point
     int tile;
@@ -832,22 +839,21 @@ int Renderer::Impl::drawTerrain(const Eigen::Matrix4d& viewProj, const CameraVie
     // Frustum culling: skip the tile when all corners of its box lie outside one clip plane.
     std::array<int, 6> outside{};
     for (int c = 0; c < 8; ++c) {
-      const Eigen::Vector4d p = viewProj * Eigen::Vector4d(c & 1 ? xb : xa, c & 2 ? yb : ya,
-                                                           c & 4 ? t.zMax : t.zMin, 1.0);
+      const Eigen::Vector4d p =
+          viewProj * Eigen::Vector4d(c & 1 ? xb : xa, c & 2 ? yb : ya, c & 4 ? t.zMax : t.zMin, 1.0);
       for (int axis = 0; axis < 3; ++axis) {
         outside[2 * axis] += p[axis] < -p.w();
         outside[2 * axis + 1] += p[axis] > p.w();
       }
     }
     if (std::find(outside.begin(), outside.end(), 8) != outside.end()) continue;
-    const Eigen::Vector3d nearest(std::clamp(view.eye.x(), xa, xb),
-                                  std::clamp(view.eye.y(), ya, yb),
-                                  std::clamp(view.eye.z(), static_cast<double>(t.zMin),
-                                             static_cast<double>(t.zMax)));
+    const Eigen::Vector3d nearest(
+        std::clamp(view.eye.x(), xa, xb), std::clamp(view.eye.y(), ya, yb),
+        std::clamp(view.eye.z(), static_cast<double>(t.zMin), static_cast<double>(t.zMax)));
     const double dist = (nearest - view.eye).norm();
     const double cellPixels = orthoPixelsPerM > 0.0 ? spec.dx * orthoPixelsPerM
-                              : dist > 0.0             ? spec.dx * pixelsPerRad / dist
-                                                       : INFINITY;
+                              : dist > 0.0          ? spec.dx * pixelsPerRad / dist
+                                                    : INFINITY;
     int lod = 0;
     while (lod + 1 < t.lodLevels && cellPixels * kLodStride[lod] < kLodQuadPixels) ++lod;
     visible.push_back({dist, k, lod});
@@ -865,8 +871,7 @@ int Renderer::Impl::drawTerrain(const Eigen::Matrix4d& viewProj, const CameraVie
     glBindBuffer(GL_ARRAY_BUFFER, t.vbo);
     glVertexPointer(3, GL_FLOAT, sizeof(Vertex), reinterpret_cast<const void*>(0));
     glNormalPointer(GL_BYTE, sizeof(Vertex), reinterpret_cast<const void*>(offsetof(Vertex, nx)));
-    glColorPointer(4, GL_UNSIGNED_BYTE, sizeof(Vertex),
-                   reinterpret_cast<const void*>(offsetof(Vertex, r)));
+    glColorPointer(4, GL_UNSIGNED_BYTE, sizeof(Vertex), reinterpret_cast<const void*>(offsetof(Vertex, r)));
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, t.ibo);
     glDrawElements(GL_TRIANGLES, t.lodCount[v.lod], GL_UNSIGNED_SHORT,
                    reinterpret_cast<const void*>(t.lodOffset[v.lod] * sizeof(GLushort)));
@@ -880,14 +885,21 @@ int Renderer::Impl::drawTerrain(const Eigen::Matrix4d& viewProj, const CameraVie
   return static_cast<int>(visible.size());
 }
 
-Renderer::Renderer(int width, int height)
-    : width_(width), height_(height), impl_(std::make_unique<Impl>()) {
+Renderer::Renderer(int width, int height) : width_(width), height_(height), impl_(std::make_unique<Impl>()) {
   if (width <= 0 || height <= 0 || width > 16384 || height > 16384)
     throw std::runtime_error("Renderer: frame size must be 1..16384 pixels a side, got " +
                              std::to_string(width) + "x" + std::to_string(height));
-  const int attribs[] = {OSMESA_FORMAT,       OSMESA_RGBA, OSMESA_DEPTH_BITS, 24,
-                         OSMESA_PROFILE,      OSMESA_COMPAT_PROFILE,
-                         OSMESA_CONTEXT_MAJOR_VERSION, 2, OSMESA_CONTEXT_MINOR_VERSION, 1, 0};
+  const int attribs[] = {OSMESA_FORMAT,
+                         OSMESA_RGBA,
+                         OSMESA_DEPTH_BITS,
+                         24,
+                         OSMESA_PROFILE,
+                         OSMESA_COMPAT_PROFILE,
+                         OSMESA_CONTEXT_MAJOR_VERSION,
+                         2,
+                         OSMESA_CONTEXT_MINOR_VERSION,
+                         1,
+                         0};
   impl_->context = OSMesaCreateContextAttribs(attribs, nullptr);
   if (!impl_->context) throw std::runtime_error("Renderer: OSMesa could not create a GL context");
   impl_->rgba.assign(static_cast<std::size_t>(width) * height * 4, 0);
@@ -933,8 +945,8 @@ Renderer::Renderer(int width, int height)
   // The shadow map: a depth texture compared in the shader (sampler2DShadow, linear: 2 x 2 PCF).
   glGenTextures(1, &impl_->shadowTexture);
   glBindTexture(GL_TEXTURE_2D, impl_->shadowTexture);
-  glTexImage2D(GL_TEXTURE_2D, 0, GL_DEPTH_COMPONENT24, kShadowSize, kShadowSize, 0,
-               GL_DEPTH_COMPONENT, GL_UNSIGNED_INT, nullptr);
+  glTexImage2D(GL_TEXTURE_2D, 0, GL_DEPTH_COMPONENT24, kShadowSize, kShadowSize, 0, GL_DEPTH_COMPONENT,
+               GL_UNSIGNED_INT, nullptr);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
@@ -1077,8 +1089,9 @@ void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>&
       !((view.target - view.eye).norm() > 0.0) || !(view.up.norm() > 0.0) ||
       !(view.fovDeg > 0.0 && view.fovDeg < 180.0) ||
       (view.orthographic && !(view.orthoHalfHeight > 0.0 && std::isfinite(view.orthoHalfHeight))))
-    throw std::invalid_argument("Renderer::render: the camera view must be finite, with eye != "
-                                "target, a non-zero up, 0 < fovDeg < 180 and orthoHalfHeight > 0");
+    throw std::invalid_argument(
+        "Renderer::render: the camera view must be finite, with eye != "
+        "target, a non-zero up, 0 < fovDeg < 180 and orthoHalfHeight > 0");
   const std::size_t cells = static_cast<std::size_t>(grid.spec.nx) * grid.spec.ny;
   if (cells == 0 || grid.height.size() != cells || grid.reference.size() != cells ||
       grid.bedrock.size() != cells || grid.disturbed.size() != cells)
@@ -1116,8 +1129,7 @@ void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>&
   zFar *= 1.01;
   // 24-bit depth: near = far / 4000 keeps the depth step under ~1 cm at 60 m.
   const double zNear = view.orthographic ? 0.01 : std::max(0.01, zFar / 4000.0);
-  const Eigen::Matrix4d proj =
-      projectionMatrix(view, static_cast<double>(width_) / height_, zNear, zFar);
+  const Eigen::Matrix4d proj = projectionMatrix(view, static_cast<double>(width_) / height_, zNear, zFar);
   const Eigen::Matrix4d viewM = viewMatrix(view);
   const double pixelsPerRad = 0.5 * height_ / std::tan(view.fovDeg * M_PI / 360.0);
   const double orthoPixelsPerM = view.orthographic ? 0.5 * height_ / view.orthoHalfHeight : 0.0;
@@ -1206,7 +1218,8 @@ void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>&
   // Resolve the samples into OSMesa's buffer.
   glBindFramebuffer(GL_READ_FRAMEBUFFER, impl_->msFbo);
   glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
-  if (options.antialias) glBlitFramebuffer(0, 0, width_, height_, 0, 0, width_, height_, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+  if (options.antialias)
+    glBlitFramebuffer(0, 0, width_, height_, 0, 0, width_, height_, GL_COLOR_BUFFER_BIT, GL_NEAREST);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   glFinish();
 
@@ -1223,8 +1236,7 @@ void Renderer::render(const TerrainSnapshot& grid, const std::vector<RenderBox>&
   }
 }
 
-void writeRgbPng(const std::string& path, const std::vector<std::uint8_t>& rgb, int width,
-                 int height) {
+void writeRgbPng(const std::string& path, const std::vector<std::uint8_t>& rgb, int width, int height) {
   // The Sub filter: about as small as stb's per-row choice among all five filters (3 %
   // larger here) at a fifth of the filtering cost, and half the cost of Paeth. stb keeps the
   // choice in a global: set once, so that encoder threads never write it.
@@ -1236,7 +1248,8 @@ void writeRgbPng(const std::string& path, const std::vector<std::uint8_t>& rgb, 
   // file and a rename): stbi_write_png itself ignores fwrite's and fclose's results.
   std::string png;
   const auto append = [](void* context, void* data, int size) {
-    static_cast<std::string*>(context)->append(static_cast<const char*>(data), static_cast<std::size_t>(size));
+    static_cast<std::string*>(context)->append(static_cast<const char*>(data),
+                                               static_cast<std::size_t>(size));
   };
   if (!stbi_write_png_to_func(append, &png, width, height, 3, rgb.data(), width * 3))
     throw std::runtime_error("Renderer: could not encode PNG '" + path + "'");

@@ -77,8 +77,7 @@ struct TerrainSnapshot {
 
 /// Writes an 8-bit RGB frame (top row first, 3 bytes a pixel) as PNG; the same pixels give the
 /// same bytes. Safe to call from any thread. Throws std::runtime_error on failure.
-void writeRgbPng(const std::string& path, const std::vector<std::uint8_t>& rgb, int width,
-                 int height);
+void writeRgbPng(const std::string& path, const std::vector<std::uint8_t>& rgb, int width, int height);
 
 /// Albedo of a terrain cell (before lighting). The scale is fixed for a whole run: the colour
 /// follows the height relative to the run's initial surface (m, brown at 0, towards grey at
@@ -109,9 +108,9 @@ struct RenderOptions {
 
 /// What the last frame cost the renderer, for profiles and tests.
 struct RenderStats {
-  int tilesRebuilt = 0;        ///< terrain tiles whose vertices were recomputed and uploaded
-  int tilesDrawn = 0;          ///< terrain tiles inside the view frustum
-  std::size_t triangles = 0;   ///< triangles submitted: terrain, boxes and spheres
+  int tilesRebuilt = 0;       ///< terrain tiles whose vertices were recomputed and uploaded
+  int tilesDrawn = 0;         ///< terrain tiles inside the view frustum
+  std::size_t triangles = 0;  ///< triangles submitted: terrain, boxes and spheres
 };
 
 class Renderer {
@@ -138,7 +137,7 @@ class Renderer {
   int width() const { return width_; }
   int height() const { return height_; }
 
-  static constexpr int kTileQuads = 64;     ///< quads along a terrain tile's side
+  static constexpr int kTileQuads = 64;  ///< quads along a terrain tile's side
   /// Background colour (RGB in [0, 1]).
   static constexpr float kSkyColor[3] = {0.62f, 0.74f, 0.88f};
 

@@ -1,5 +1,9 @@
 #include "src/render/Video.h"
 
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -7,11 +11,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <spawn.h>
 #include <stdexcept>
-#include <sys/socket.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 extern char** environ;
 
@@ -53,8 +53,7 @@ bool VideoPipe::supportedPath(const std::string& path) {
   return endsWith(p, ".mp4") || endsWith(p, ".gif");
 }
 
-VideoPipe::VideoPipe(const std::string& ffmpeg, const std::string& path, int width, int height,
-                     double fps)
+VideoPipe::VideoPipe(const std::string& ffmpeg, const std::string& path, int width, int height, double fps)
     : path_(path), width_(width), height_(height) {
   const bool gif = endsWith(lower(path), ".gif");
   temp_ = path + ".partial";
@@ -62,12 +61,13 @@ VideoPipe::VideoPipe(const std::string& ffmpeg, const std::string& path, int wid
   std::snprintf(size, sizeof size, "%dx%d", width, height);
   std::snprintf(rate, sizeof rate, "%.9g", fps);
   std::vector<std::string> args = {ffmpeg, "-nostdin", "-hide_banner", "-loglevel", "error", "-y",
-                                   "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", size, "-r", rate,
-                                   "-i", "pipe:0"};
+                                   "-f",   "rawvideo", "-pix_fmt",     "rgb24",     "-s",    size,
+                                   "-r",   rate,       "-i",           "pipe:0"};
   if (gif) {
     // One palette for the clip; GIF frame delays are in 1/100 s, so keep fps at most 50.
-    args.insert(args.end(), {"-vf", "split[a][b];[a]palettegen=stats_mode=full[p];[b][p]paletteuse=dither=bayer",
-                             "-f", "gif"});
+    args.insert(
+        args.end(),
+        {"-vf", "split[a][b];[a]palettegen=stats_mode=full[p];[b][p]paletteuse=dither=bayer", "-f", "gif"});
   } else {
     // yuv420p halves the chroma resolution: both sides must be even.
     args.insert(args.end(), {"-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-preset", "veryfast",

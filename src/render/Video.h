@@ -7,9 +7,9 @@
 //
 // The pipe is a socket pair written with MSG_NOSIGNAL: if ffmpeg dies, the write fails with an
 // error instead of raising SIGPIPE in the whole process.
+#include <sys/types.h>
 #include <cstdint>
 #include <string>
-#include <sys/types.h>
 #include <vector>
 
 namespace soilbox {

@@ -22,10 +22,10 @@
 namespace {
 
 using Eigen::Vector3d;
-constexpr double kR = 0.05;                   // m, docs/design.md default particle radius (dx / 2)
-constexpr double kH = 1.0 / 60.0;             // s, docs/design.md default step
-constexpr int kIterations = 10;               // docs/reference.md's Bullet comparison
-constexpr int kSettleSteps = 150;             // 2.5 s: the block has come to rest in its bin
+constexpr double kR = 0.05;        // m, docs/design.md default particle radius (dx / 2)
+constexpr double kH = 1.0 / 60.0;  // s, docs/design.md default step
+constexpr int kIterations = 10;    // docs/reference.md's Bullet comparison
+constexpr int kSettleSteps = 150;  // 2.5 s: the block has come to rest in its bin
 // Sweeps while settling: at 10 sweeps and d = 2 a ten-layer pile at h = 1/60 never comes to
 // rest (docs/dem.md, stability envelope); a converged solve brings it to rest, and the timed
 // steps then run at kIterations from that state.
@@ -43,9 +43,8 @@ double binHalfWidth(int n) {
 // The first n sites of the block, bottom layer first; the floor is z = 0.
 std::vector<Vector3d> pileBlock(int n) {
   const double half = binHalfWidth(n);
-  auto x = soil::latticeBlock(
-      soil::BlockRegion::box(Vector3d(-half, -half, 0.0), Vector3d(half, half, 3.0)), kR,
-      soil::Lattice::HexagonalClosePacked, kJitter, 1234);
+  auto x = soil::latticeBlock(soil::BlockRegion::box(Vector3d(-half, -half, 0.0), Vector3d(half, half, 3.0)),
+                              kR, soil::Lattice::HexagonalClosePacked, kJitter, 1234);
   x.resize(n);
   return x;
 }
@@ -145,7 +144,13 @@ void BM_DemPile10k(benchmark::State& state) { runDem(state, 10000); }
 BENCHMARK(BM_DemPile10k)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 void BM_DemStep(benchmark::State& state) { runDem(state, static_cast<int>(state.range(0))); }
-BENCHMARK(BM_DemStep)->Arg(1000)->Arg(4000)->Arg(16000)->Arg(64000)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_DemStep)
+    ->Arg(1000)
+    ->Arg(4000)
+    ->Arg(16000)
+    ->Arg(64000)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2.0);
 
 // Plain Bullet, as a user would set it up.
 struct BulletPile {
@@ -177,8 +182,8 @@ struct BulletPile {
     const btVector3 sideCentres[4] = {btVector3(-half - thick, 0, tall), btVector3(half + thick, 0, tall),
                                       btVector3(0, -half - thick, tall), btVector3(0, half + thick, tall)};
     for (int k = 0; k < 4; ++k) {
-      const btVector3 he = k < 2 ? btVector3(thick, half + 2 * thick, tall)
-                                 : btVector3(half + 2 * thick, thick, tall);
+      const btVector3 he =
+          k < 2 ? btVector3(thick, half + 2 * thick, tall) : btVector3(half + 2 * thick, thick, tall);
       sides.push_back(std::make_unique<btBoxShape>(he));
       btTransform t;
       t.setIdentity();

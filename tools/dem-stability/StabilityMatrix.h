@@ -17,21 +17,21 @@
 namespace soilbox::demstability {
 
 struct Cell {
-  double h = 1.0 / 60.0;       ///< s
-  double young = 70e6;         ///< Pa
-  double mu = 0.91;            ///< -
-  double muR = 0.3;            ///< -
-  int iterations = 10;         ///< -
-  double massRatio = 0.0;      ///< -, heavy sphere mass / particle mass; 0: none
-  double impactSpeed = 0.0;    ///< m/s, sphere fired down into the block; 0: none
-  double duration = 1.0;       ///< s
-  double damping = 2.0;        ///< -, SPOOK d (DemSettings' default)
+  double h = 1.0 / 60.0;     ///< s
+  double young = 70e6;       ///< Pa
+  double mu = 0.91;          ///< -
+  double muR = 0.3;          ///< -
+  int iterations = 10;       ///< -
+  double massRatio = 0.0;    ///< -, heavy sphere mass / particle mass; 0: none
+  double impactSpeed = 0.0;  ///< m/s, sphere fired down into the block; 0: none
+  double duration = 1.0;     ///< s
+  double damping = 2.0;      ///< -, SPOOK d (DemSettings' default)
 };
 
 struct CellResult {
   bool finite = true, noEnergyGain = true, contained = true, massExact = true;
-  double worstOverlap = 0.0;   ///< -, max overlap / diameter over the run
-  double energyGain = 0.0;     ///< -, (max E - E0) / |E0|, <= 0 when it never grows
+  double worstOverlap = 0.0;  ///< -, max overlap / diameter over the run
+  double energyGain = 0.0;    ///< -, (max E - E0) / |E0|, <= 0 when it never grows
   bool pass() const { return finite && noEnergyGain && contained && massExact; }
 };
 
@@ -49,8 +49,7 @@ inline CellResult runCell(const Cell& c) {
   s.iterations = c.iterations;
   s.damping = c.damping;
   soil::DemWorld world(s);
-  world.addWall(soil::Wall::box(Eigen::Vector3d(0.0, 0.0, 2.0),
-                                Eigen::Vector3d(half, half, 2.0), true));
+  world.addWall(soil::Wall::box(Eigen::Vector3d(0.0, 0.0, 2.0), Eigen::Vector3d(half, half, 2.0), true));
   soil::SplitMix64 rng(42);
   auto u = [&rng] { return rng.uniform(-1.0, 1.0); };
   for (int k = 0; k < 4; ++k)
@@ -69,9 +68,7 @@ inline CellResult runCell(const Cell& c) {
     const int i = world.addParticleOfDensity(Eigen::Vector3d(0.03, 0.02, 0.6), r);
     world.setVelocity(i, Eigen::Vector3d(0.0, 0.0, -c.impactSpeed));
   }
-  auto energy = [&] {
-    return world.kineticEnergy() + world.potentialEnergy() + world.elasticEnergy(&grid);
-  };
+  auto energy = [&] { return world.kineticEnergy() + world.potentialEnergy() + world.elasticEnergy(&grid); };
   const double e0 = energy(), m0 = world.totalMass();
   double eMax = e0;
   CellResult res;

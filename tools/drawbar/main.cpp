@@ -20,8 +20,9 @@ int main() {
   const double sinkage = soil::bekkerSinkage(bekker, width, load / (length * width));
   const double k = bekker.kc / width + bekker.kphi, n1 = bekker.n + 1.0;
   const double wongResistance = width * k * std::pow(sinkage, n1) / n1;
-  std::printf("slip,model_thrust_kN,model_compaction_kN,model_drawbar_kN,wong_thrust_kN,wong_compaction_kN,"
-              "wong_drawbar_kN,machine_model_drawbar_kN,machine_wong_drawbar_kN\n");
+  std::printf(
+      "slip,model_thrust_kN,model_compaction_kN,model_drawbar_kN,wong_thrust_kN,wong_compaction_kN,"
+      "wong_drawbar_kN,machine_model_drawbar_kN,machine_wong_drawbar_kN\n");
   for (double slip : {0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95}) {
     soil::GridSpec spec;
     spec.dx = dx;
@@ -35,7 +36,8 @@ int main() {
     track.beltSpeed = beltSpeed;
     const double groundSpeed = (1.0 - slip) * beltSpeed;
     track.linearVelocity = Eigen::Vector3d(groundSpeed, 0.0, 0.0);
-    const int steps = static_cast<int>(std::lround(4.0 / h)), averaged = static_cast<int>(std::lround(0.5 / h));
+    const int steps = static_cast<int>(std::lround(4.0 / h)),
+              averaged = static_cast<int>(std::lround(0.5 / h));
     double thrust = 0.0, resistance = 0.0, normal = 0.0;
     for (int s = 0; s < steps; ++s) {
       track.pose.translation() = Eigen::Vector3d(1.6 + groundSpeed * s * h, 1.5, -sinkage);

@@ -84,8 +84,7 @@ int main(int argc, char** argv) {
       if ((arg == "--duration" || arg == "--block") && a + 1 < argc) {
         char* end = nullptr;
         const double v = std::strtod(argv[++a], &end);
-        if (*end != '\0' || !(v > 0.0))
-          return usage(("expected a positive number after " + arg).c_str());
+        if (*end != '\0' || !(v > 0.0)) return usage(("expected a positive number after " + arg).c_str());
         if (arg == "--duration")
           duration = v;
         else
@@ -152,13 +151,11 @@ int main(int argc, char** argv) {
     const double steps = static_cast<double>(std::max(1L, s.steps() - 1));
     const double simTime = steps * s.scene().sim.step;
     std::printf("%s,%lld,%d,%d,%ld,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%ld,%ld", p.path.c_str(),
-                static_cast<long long>(s.grid().nx()) * s.grid().ny(), s.peakParticles(),
-                p.peakContacts, s.steps(), s.time(), 1e6 * p.wall / steps, 1e6 * p.cpu / steps,
-                p.wall / simTime, p.cpu / simTime, p.firstWall, p.firstCpu, p.setupSeconds,
-                p.setupBytes, p.runBytes);
+                static_cast<long long>(s.grid().nx()) * s.grid().ny(), s.peakParticles(), p.peakContacts,
+                s.steps(), s.time(), 1e6 * p.wall / steps, 1e6 * p.cpu / steps, p.wall / simTime,
+                p.cpu / simTime, p.firstWall, p.firstCpu, p.setupSeconds, p.setupBytes, p.runBytes);
     // The stage profile covers every step, the first included.
-    for (double t : s.profile().total)
-      std::printf(",%.6g", 1e6 * t / static_cast<double>(s.steps()));
+    for (double t : s.profile().total) std::printf(",%.6g", 1e6 * t / static_cast<double>(s.steps()));
     const unsigned long long dozer = s.dozer() ? s.dozer()->stateHash() : 0ull;
     std::printf(",%016llx,%016llx\n", dozer, static_cast<unsigned long long>(s.stateHash()));
   }

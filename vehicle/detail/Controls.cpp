@@ -26,8 +26,8 @@ void updateControls(Controls& c, const OperatorInput& in, const DozerSettings& s
   const double lever = in.throttle ? std::clamp(*in.throttle, -1.0, 1.0) : axis(keys.forward, keys.backward);
   const double throttleTarget = keys.brake ? 0.0 : lever;
   // Releasing the throttle or braking cuts drive faster than it builds up, as a governor does.
-  const double throttleRate = std::fabs(throttleTarget) < std::fabs(c.throttle) ? 3.0 * s.throttleRate
-                                                                                 : s.throttleRate;
+  const double throttleRate =
+      std::fabs(throttleTarget) < std::fabs(c.throttle) ? 3.0 * s.throttleRate : s.throttleRate;
   c.throttle = approach(c.throttle, throttleTarget, throttleRate, h);
   const double steerTarget = in.steer ? std::clamp(*in.steer, -1.0, 1.0) : axis(keys.left, keys.right);
   c.steer = approach(c.steer, steerTarget, s.steerRate, h);
@@ -36,7 +36,7 @@ void updateControls(Controls& c, const OperatorInput& in, const DozerSettings& s
   // operator's lever rests at 0 and moves from there when a key or a BLADE value takes over.
   c.hold = in.holdDepth.has_value();
   c.holdDepth = c.hold ? *in.holdDepth : 0.0;
-  const double liftTarget = c.hold ? 0.0
+  const double liftTarget = c.hold         ? 0.0
                             : in.bladeRate ? std::clamp(*in.bladeRate, -1.0, 1.0)
                                            : axis(keys.bladeUp, keys.bladeDown);
   c.bladeLift = approach(c.bladeLift, liftTarget, 4.0, h);

@@ -49,7 +49,8 @@ std::string validate(const DozerSettings& s) {
   if (!size.contains(s.chassisHalfExtents.x()) || !size.contains(s.chassisHalfExtents.y()) ||
       !size.contains(s.chassisHalfExtents.z()))
     return "vehicle.chassis_size: expected three positive numbers (m)";
-  if (s.trackGauge <= s.trackWidth) return "vehicle.track_gauge: expected a number larger than track_width (m)";
+  if (s.trackGauge <= s.trackWidth)
+    return "vehicle.track_gauge: expected a number larger than track_width (m)";
   if (s.bladeMinHeight >= s.bladeMaxHeight)
     return "vehicle.blade_min_height: expected a number below blade_max_height (m)";
   if (std::fabs(s.comForwardOffset) > 0.5 * s.trackLength)

@@ -22,13 +22,14 @@ std::uint32_t hashCell(int x, int y, int z, std::uint32_t mask) {
 int cellIndex(double v) {
   constexpr double kLimit = 1073741824.0;  // 2^30
   const double f = std::floor(v);
-  return f >= kLimit ? static_cast<int>(kLimit) : f >= -kLimit ? static_cast<int>(f) : -static_cast<int>(kLimit);
+  return f >= kLimit    ? static_cast<int>(kLimit)
+         : f >= -kLimit ? static_cast<int>(f)
+                        : -static_cast<int>(kLimit);
 }
 }  // namespace
 
-void Broadphase::findPairs(const std::vector<Eigen::Vector3d>& position,
-                           const std::vector<double>& radius, double margin,
-                           std::vector<std::pair<int, int>>& pairs) {
+void Broadphase::findPairs(const std::vector<Eigen::Vector3d>& position, const std::vector<double>& radius,
+                           double margin, std::vector<std::pair<int, int>>& pairs) {
   pairs.clear();
   const int n = static_cast<int>(position.size());
   if (n < 2) return;

@@ -19,11 +19,11 @@ class Broadphase {
                  double margin, std::vector<std::pair<int, int>>& pairs);
 
  private:
-  std::vector<Eigen::Vector3i> cell_;     // [N] integer cell of each particle
-  std::vector<std::uint32_t> bucket_;     // [N] hash bucket of each particle
-  std::vector<int> bucketStart_;          // [buckets + 1] offsets into order_
-  std::vector<int> order_;                // [N] particles sorted by bucket, stable
-  std::vector<int> neighbours_;           // scratch: partners of one particle
+  std::vector<Eigen::Vector3i> cell_;  // [N] integer cell of each particle
+  std::vector<std::uint32_t> bucket_;  // [N] hash bucket of each particle
+  std::vector<int> bucketStart_;       // [buckets + 1] offsets into order_
+  std::vector<int> order_;             // [N] particles sorted by bucket, stable
+  std::vector<int> neighbours_;        // scratch: partners of one particle
 };
 
 }  // namespace soil

@@ -15,12 +15,14 @@ using Eigen::Vector3d;
   if (sq > limit * limit) v *= limit / std::sqrt(sq);
 }
 
-[[gnu::always_inline]] inline Vector3d inPlane(const Vector3d& v, const Vector3d& n) { return v - n * n.dot(v); }
+[[gnu::always_inline]] inline Vector3d inPlane(const Vector3d& v, const Vector3d& n) {
+  return v - n * n.dot(v);
+}
 
 // Slip velocity of a's contact point against the other side's, in the contact plane (see the
 // layout note in ContactSolver.h: the point is x_a - l_a n, so w x r_a = l_a n x w).
 [[gnu::always_inline]] inline Vector3d slip(const ContactRows& r, const SolverBody& a, const SolverBody* b,
-              const BoundaryMotion* m) {
+                                            const BoundaryMotion* m) {
   Vector3d u = a.v, lw = r.la * a.w;
   if (b) {
     u -= b->v;
@@ -32,8 +34,8 @@ using Eigen::Vector3d;
 }
 
 // Applies a friction impulse P and a rolling impulse L (both in the plane) to a (and, reversed, b).
-[[gnu::always_inline]] inline void applyTangent(const ContactRows& r, SolverBody& a, SolverBody* b, const Vector3d& p,
-                  const Vector3d& l) {
+[[gnu::always_inline]] inline void applyTangent(const ContactRows& r, SolverBody& a, SolverBody* b,
+                                                const Vector3d& p, const Vector3d& l) {
   const Vector3d np = r.n.cross(p);
   a.v += a.invMass * p;
   a.w += a.invInertia * (l - r.la * np);
@@ -43,16 +45,16 @@ using Eigen::Vector3d;
   }
 }
 
-[[gnu::always_inline]] inline void applyNormal(const ContactRows& r, SolverBody& a, SolverBody* b, double impulse) {
+[[gnu::always_inline]] inline void applyNormal(const ContactRows& r, SolverBody& a, SolverBody* b,
+                                               double impulse) {
   a.v += (a.invMass * impulse) * r.n;
   if (b) b->v -= (b->invMass * impulse) * r.n;
 }
 
 }  // namespace
 
-void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolShape>& tools,
-                 double h, const DemSettings& settings, const DemState& state,
-                 SolverScratch& scratch) {
+void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolShape>& tools, double h,
+                 const DemSettings& settings, const DemState& state, SolverScratch& scratch) {
   const double ups = 1.0 / (1.0 + 4.0 * settings.damping);
   const auto& x = state.position;
   const auto& im = state.inverseMass;
@@ -115,7 +117,8 @@ void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolSha
       const double ahead = c.overlap + u * h;
       double target = ahead;
       if (u > 0.0) {
-        const double reach52 = c.overlap * c.overlap * std::sqrt(c.overlap) + 1.25 * u * u / (kN * c.stiffness);
+        const double reach52 =
+            c.overlap * c.overlap * std::sqrt(c.overlap) + 1.25 * u * u / (kN * c.stiffness);
         if (reach52 < ahead * ahead * std::sqrt(ahead)) target = std::pow(reach52, 0.4);
       }
       target = std::max(settings.overlapFloor, target);
@@ -164,8 +167,7 @@ void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolSha
   }
 }
 
-SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& settings,
-                      DemState& state) {
+SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& settings, DemState& state) {
   auto& rows = scratch.rows;
   auto& bodies = scratch.bodies;
   const auto& motions = scratch.motions;
@@ -222,8 +224,10 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     applyTangent(r, a, b, dT, Vector3d::Zero());
     r.lambdaT = t;
     Vector3d spin = a.w;
-    if (b) spin -= b->w;
-    else if (m) spin -= m->w;
+    if (b)
+      spin -= b->w;
+    else if (m)
+      spin -= m->w;
     Vector3d q = r.lambdaR - r.massR * inPlane(spin, r.n);
     projectDisk(q, r.rollingLimit * lambdaN);
     const Vector3d dR = q - r.lambdaR;

@@ -64,22 +64,22 @@ namespace soil {
 
 /// One contact's rows, prepared for the sweeps.
 struct ContactRows {
-  int a = 0, b = -1;                  // particle indices; b = -1 for a boundary
-  int motion = -1;                    // index into SolverScratch::motions (a tool), -1 static
-  std::uint32_t other = 0;            // low half of the key (see Narrowphase.h)
-  Eigen::Vector3d n;                  // unit normal, towards a
-  double la = 0.0, lb = 0.0;          // m, contact point = x_a - la n = x_b - lb n (signed)
-  double massN = 0.0;                 // kg, 1 / (G M^-1 G^T + Sigma) of the normal row
-  double sigma = 0.0;                 // s/kg, Sigma (SPOOK rows)
-  double rhsN = 0.0;                  // m/s, right side plus the boundary's own normal speed
-  double gap = -1.0;                  // m, gap g of a speculative row; < 0 for a SPOOK row
-  double hertzImpulse = 0.0;          // N s / m^1.5, h k_n (speculative rows)
-  double massT = 0.0;                 // kg, each tangent row
-  double massR = 0.0;                 // kg m^2, each rolling row
-  double rollingLimit = 0.0;          // m, mu_r R*
-  double lambdaN = 0.0;               // N s
-  Eigen::Vector3d lambdaT;            // N s, friction impulse, in the contact plane
-  Eigen::Vector3d lambdaR;            // N m s, rolling impulse, in the contact plane
+  int a = 0, b = -1;          // particle indices; b = -1 for a boundary
+  int motion = -1;            // index into SolverScratch::motions (a tool), -1 static
+  std::uint32_t other = 0;    // low half of the key (see Narrowphase.h)
+  Eigen::Vector3d n;          // unit normal, towards a
+  double la = 0.0, lb = 0.0;  // m, contact point = x_a - la n = x_b - lb n (signed)
+  double massN = 0.0;         // kg, 1 / (G M^-1 G^T + Sigma) of the normal row
+  double sigma = 0.0;         // s/kg, Sigma (SPOOK rows)
+  double rhsN = 0.0;          // m/s, right side plus the boundary's own normal speed
+  double gap = -1.0;          // m, gap g of a speculative row; < 0 for a SPOOK row
+  double hertzImpulse = 0.0;  // N s / m^1.5, h k_n (speculative rows)
+  double massT = 0.0;         // kg, each tangent row
+  double massR = 0.0;         // kg m^2, each rolling row
+  double rollingLimit = 0.0;  // m, mu_r R*
+  double lambdaN = 0.0;       // N s
+  Eigen::Vector3d lambdaT;    // N s, friction impulse, in the contact plane
+  Eigen::Vector3d lambdaR;    // N m s, rolling impulse, in the contact plane
 };
 
 /// A moving boundary's velocity at one contact (tools only; static boundaries have none).
@@ -92,10 +92,10 @@ struct BoundaryMotion {
 
 /// A body as the sweeps see it: one cache line.
 struct alignas(64) SolverBody {
-  Eigen::Vector3d v;         // m/s
-  double invMass;            // 1/kg
-  Eigen::Vector3d w;         // rad/s
-  double invInertia;         // 1/(kg m^2)
+  Eigen::Vector3d v;  // m/s
+  double invMass;     // 1/kg
+  Eigen::Vector3d w;  // rad/s
+  double invInertia;  // 1/(kg m^2)
 };
 
 /// Per-step solver storage, kept by the world to reuse its memory (rebuilt every step).
@@ -112,13 +112,11 @@ struct SolveResult {
 
 /// Builds rows from contacts (velocities in `state` are the start-of-step ones; gravity is not yet
 /// applied), loads the bodies with those velocities plus gravity, and applies the warm start.
-void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolShape>& tools,
-                 double h, const DemSettings& settings, const DemState& state,
-                 SolverScratch& scratch);
+void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolShape>& tools, double h,
+                 const DemSettings& settings, const DemState& state, SolverScratch& scratch);
 
 /// Runs the sweeps, writes the bodies' velocities back into state and stores the impulses in
 /// state.warmStart.
-SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& settings,
-                      DemState& state);
+SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& settings, DemState& state);
 
 }  // namespace soil

@@ -10,12 +10,18 @@ std::string validate(const DemSettings& s) {
     const Parameter& p;
     double v;
   } fields[] = {
-      {kParticleYoungModulus, s.particle.youngModulus}, {kParticlePoissonRatio, s.particle.poissonRatio},
-      {kBoundaryYoungModulus, s.boundary.youngModulus}, {kBoundaryPoissonRatio, s.boundary.poissonRatio},
-      {kParticleDensity, s.particleDensity},            {kContactFriction, s.friction},
-      {kRollingResistance, s.rollingResistance},        {kSpookDamping, s.damping},
-      {kResidualTolerance, s.residualTolerance},        {kSkin, s.skin},
-      {kGravityField, s.gravity},                            {kOverlapFloor, s.overlapFloor},
+      {kParticleYoungModulus, s.particle.youngModulus},
+      {kParticlePoissonRatio, s.particle.poissonRatio},
+      {kBoundaryYoungModulus, s.boundary.youngModulus},
+      {kBoundaryPoissonRatio, s.boundary.poissonRatio},
+      {kParticleDensity, s.particleDensity},
+      {kContactFriction, s.friction},
+      {kRollingResistance, s.rollingResistance},
+      {kSpookDamping, s.damping},
+      {kResidualTolerance, s.residualTolerance},
+      {kSkin, s.skin},
+      {kGravityField, s.gravity},
+      {kOverlapFloor, s.overlapFloor},
   };
   for (const auto& f : fields)
     if (std::string problem = check(f.p, f.v, "particles"); !problem.empty()) return problem;

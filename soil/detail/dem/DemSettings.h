@@ -17,25 +17,25 @@ namespace soil {
 
 /// Elastic and frictional properties of one side of a contact.
 struct DemMaterial {
-  double youngModulus = 70e6;        ///< Pa, E
-  double poissonRatio = 0.33;        ///< -, nu, in [0, 0.5)
+  double youngModulus = 70e6;  ///< Pa, E
+  double poissonRatio = 0.33;  ///< -, nu, in [0, 0.5)
 };
 
 struct DemSettings {
-  DemMaterial particle;              ///< material of the spheres
-  DemMaterial boundary;              ///< material of the grid, bedrock, tools and walls
-  double particleDensity = 1800.0;   ///< kg/m^3, used by DemWorld::addParticle when no mass is given
-  double friction = 0.91;            ///< -, Coulomb coefficient mu on every contact
-  double rollingResistance = 0.25;   ///< -, mu_r: rolling torque limit mu_r * R* * F_n
-  double damping = 2.0;              ///< -, SPOOK damping d = tau / h (relaxation time in steps)
-  double gravity = kGravity;         ///< m/s^2, along -z
-  int iterations = 10;               ///< -, projected Gauss-Seidel sweeps per step (maximum)
+  DemMaterial particle;             ///< material of the spheres
+  DemMaterial boundary;             ///< material of the grid, bedrock, tools and walls
+  double particleDensity = 1800.0;  ///< kg/m^3, used by DemWorld::addParticle when no mass is given
+  double friction = 0.91;           ///< -, Coulomb coefficient mu on every contact
+  double rollingResistance = 0.25;  ///< -, mu_r: rolling torque limit mu_r * R* * F_n
+  double damping = 2.0;             ///< -, SPOOK damping d = tau / h (relaxation time in steps)
+  double gravity = kGravity;        ///< m/s^2, along -z
+  int iterations = 10;              ///< -, projected Gauss-Seidel sweeps per step (maximum)
   /// m/s; the PGS stops early once the largest normal-row velocity change of a sweep falls below
   /// it. 0 runs every sweep.
   double residualTolerance = 0.0;
-  bool warmStart = true;             ///< start each row from last step's impulse on the same pair
-  double overlapFloor = 1e-7;        ///< m, delta_f: the compliance is evaluated at max(delta, delta_f)
-  double skin = 1e-3;                ///< m, broadphase margin added to v_max * h
+  bool warmStart = true;       ///< start each row from last step's impulse on the same pair
+  double overlapFloor = 1e-7;  ///< m, delta_f: the compliance is evaluated at max(delta, delta_f)
+  double skin = 1e-3;          ///< m, broadphase margin added to v_max * h
 };
 
 /// Each field's key (in the scene's [particles] table) and range, for the loader and validate().

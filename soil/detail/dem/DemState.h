@@ -17,19 +17,19 @@ enum class WallKind { Plane, Box, Cylinder };
 struct Wall {
   WallKind kind = WallKind::Plane;
   /// Plane: a point on it. Box: the box centre. Cylinder: the centre of its axis.
-  Eigen::Vector3d center = Eigen::Vector3d::Zero();                  ///< m
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();  ///< m
   /// Plane: unit normal pointing to the particles' side. Cylinder: unit axis.
   Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
-  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();            ///< box: local-to-world
-  Eigen::Vector3d halfExtents = Eigen::Vector3d::Constant(0.5);      ///< m, box
-  double radius = 0.5;                                               ///< m, cylinder
-  double halfHeight = 0.5;                                           ///< m, cylinder, along axis
-  bool containsParticles = true;     ///< box and cylinder: particles inside (true) or outside
-  double removeTime = std::numeric_limits<double>::infinity();       ///< s, simulated time
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();        ///< box: local-to-world
+  Eigen::Vector3d halfExtents = Eigen::Vector3d::Constant(0.5);  ///< m, box
+  double radius = 0.5;                                           ///< m, cylinder
+  double halfHeight = 0.5;                                       ///< m, cylinder, along axis
+  bool containsParticles = true;  ///< box and cylinder: particles inside (true) or outside
+  double removeTime = std::numeric_limits<double>::infinity();  ///< s, simulated time
 
   static Wall plane(const Eigen::Vector3d& point, const Eigen::Vector3d& normal);
-  static Wall box(const Eigen::Vector3d& center, const Eigen::Vector3d& halfExtents,
-                  bool containsParticles, const Eigen::Matrix3d& rotation = Eigen::Matrix3d::Identity());
+  static Wall box(const Eigen::Vector3d& center, const Eigen::Vector3d& halfExtents, bool containsParticles,
+                  const Eigen::Matrix3d& rotation = Eigen::Matrix3d::Identity());
   static Wall cylinder(const Eigen::Vector3d& center, const Eigen::Vector3d& axis, double radius,
                        double halfHeight, bool containsParticles);
 };
@@ -46,15 +46,15 @@ struct DemState {
   std::vector<double> inverseInertia;            ///< [N] 1/(kg m^2), of 2/5 m r^2
   std::vector<std::uint32_t> id;                 ///< [N] creation number, increasing along the arrays
   std::uint32_t nextId = 0;
-  double time = 0.0;                             ///< s, simulated
-  std::vector<std::uint8_t> wallActive;          ///< [walls] 1 while the wall stands
+  double time = 0.0;                     ///< s, simulated
+  std::vector<std::uint8_t> wallActive;  ///< [walls] 1 while the wall stands
 
   /// Last step's impulses, sorted by key (the body pair) for a merge-join lookup.
   struct CachedImpulse {
     std::uint64_t key = 0;
-    double normal = 0.0;                                   ///< N s
-    Eigen::Vector3d tangent = Eigen::Vector3d::Zero();     ///< N s, world frame
-    Eigen::Vector3d rolling = Eigen::Vector3d::Zero();     ///< N m s, world frame
+    double normal = 0.0;                                ///< N s
+    Eigen::Vector3d tangent = Eigen::Vector3d::Zero();  ///< N s, world frame
+    Eigen::Vector3d rolling = Eigen::Vector3d::Zero();  ///< N m s, world frame
   };
   std::vector<CachedImpulse> warmStart;
 };

@@ -4,10 +4,10 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "soil/detail/dem/ContactSolver.h"
-#include "soil/detail/dem/Narrowphase.h"
 #include "soil/detail/Constants.h"
 #include "soil/detail/Hash.h"
+#include "soil/detail/dem/ContactSolver.h"
+#include "soil/detail/dem/Narrowphase.h"
 
 namespace soil {
 
@@ -19,8 +19,8 @@ Wall Wall::plane(const Eigen::Vector3d& point, const Eigen::Vector3d& normal) {
   return w;
 }
 
-Wall Wall::box(const Eigen::Vector3d& center, const Eigen::Vector3d& halfExtents,
-               bool containsParticles, const Eigen::Matrix3d& rotation) {
+Wall Wall::box(const Eigen::Vector3d& center, const Eigen::Vector3d& halfExtents, bool containsParticles,
+               const Eigen::Matrix3d& rotation) {
   Wall w;
   w.kind = WallKind::Box;
   w.center = center;

@@ -71,9 +71,9 @@ class DemWorld {
   ToolLoad toolLoad(int tool) const { return toolLoads_[tool]; }
 
   int particleCount() const { return static_cast<int>(state_.position.size()); }
-  double totalMass() const;                 ///< kg, compensated sum
-  double kineticEnergy() const;             ///< J
-  double potentialEnergy() const;           ///< J, gravity, relative to z = 0
+  double totalMass() const;        ///< kg, compensated sum
+  double kineticEnergy() const;    ///< J
+  double potentialEnergy() const;  ///< J, gravity, relative to z = 0
   /// J, Hertz energy 2/5 k_n delta^(5/2) stored in the overlaps of the current configuration.
   double elasticEnergy(const HeightGrid* grid) const;
   /// 64-bit FNV-1a digest of the whole state, warm-start impulses included.

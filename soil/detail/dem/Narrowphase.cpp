@@ -23,8 +23,7 @@ struct Touch {
 class Emitter {
  public:
   Emitter(const DemState& s, std::vector<Contact>& out) : s_(s), out_(out) {}
-  void boundary(int a, std::uint32_t other, int tool, const Touch& t, double stiffnessScale,
-                double margin) {
+  void boundary(int a, std::uint32_t other, int tool, const Touch& t, double stiffnessScale, double margin) {
     const double r = s_.radius[a];
     const double overlap = r - t.distance;
     if (!(overlap > -margin)) return;
@@ -46,8 +45,7 @@ class Emitter {
   std::vector<Contact>& out_;
 };
 
-Touch boxTouch(const Vector3d& p, const Eigen::Matrix3d& rot, const Vector3d& center,
-               const Vector3d& he) {
+Touch boxTouch(const Vector3d& p, const Eigen::Matrix3d& rot, const Vector3d& center, const Vector3d& he) {
   const BoxPoint b = nearestBoxPoint(p, rot, center, he);
   return {b.normal, b.point, b.distance};
 }
@@ -66,8 +64,7 @@ Touch cylinderOutsideTouch(const Vector3d& p, const Wall& w) {
   if (dist > 0.0) return {d / dist, q, dist};
   const double sideDepth = w.radius - rho;
   const double capDepth = w.halfHeight - std::abs(axial);
-  if (sideDepth < capDepth)
-    return {radialDir, w.center + axial * w.axis + w.radius * radialDir, -sideDepth};
+  if (sideDepth < capDepth) return {radialDir, w.center + axial * w.axis + w.radius * radialDir, -sideDepth};
   const double sign = axial >= 0.0 ? 1.0 : -1.0;
   return {w.axis * sign, w.center + sign * w.halfHeight * w.axis + radialVec, -capDepth};
 }
@@ -75,8 +72,8 @@ Touch cylinderOutsideTouch(const Vector3d& p, const Wall& w) {
 // Grid surface: the closest point over the triangles near the centre, see Narrowphase.h. A centre
 // below the surface is pushed out along the nearest face.
 bool gridTouch(const HeightGrid& g, const Vector3d& p, double reach, Touch& t) {
-  const SurfacePoint q =
-      nearestSurfacePoint(g.spec(), [&g](int i, int j) { return g.height(i, j); }, p, reach);
+  const SurfacePoint q = nearestSurfacePoint(
+      g.spec(), [&g](int i, int j) { return g.height(i, j); }, p, reach);
   if (!q.found) return false;
   if (q.below) {
     t = {q.faceNormal, q.point, -q.distance};
@@ -125,8 +122,8 @@ void buildContacts(const DemState& s, const DemSettings& settings, const std::ve
     for (std::size_t k = 0; k < tools.size(); ++k) {
       const ToolShape& tool = tools[k];
       const Touch t = boxTouch(pa, tool.pose.linear(), tool.pose.translation(), tool.halfExtents);
-      emit.boundary(a, kKeyTool + static_cast<std::uint32_t>(k), static_cast<int>(k), t,
-                    boundaryScale, margins.tool[k]);
+      emit.boundary(a, kKeyTool + static_cast<std::uint32_t>(k), static_cast<int>(k), t, boundaryScale,
+                    margins.tool[k]);
     }
     for (std::size_t k = 0; k < walls.size(); ++k) {
       if (!s.wallActive[k]) continue;
@@ -141,8 +138,7 @@ void buildContacts(const DemState& s, const DemSettings& settings, const std::ve
         }
         case WallKind::Box: {
           if (!w.containsParticles) {
-            emit.boundary(a, base, -1, boxTouch(pa, w.rotation, w.center, w.halfExtents),
-                          boundaryScale, m);
+            emit.boundary(a, base, -1, boxTouch(pa, w.rotation, w.center, w.halfExtents), boundaryScale, m);
             break;
           }
           const Vector3d local = w.rotation.transpose() * (pa - w.center);
@@ -170,10 +166,11 @@ void buildContacts(const DemState& s, const DemSettings& settings, const std::ve
             const double dist = w.radius - rho;
             emit.boundary(a, base, -1, {normal, pa - normal * dist, dist}, boundaryScale, m);
           }
-          emit.boundary(a, base + 1, -1, {w.axis, pa - w.axis * (w.halfHeight + axial),
-                                          w.halfHeight + axial}, boundaryScale, m);
-          emit.boundary(a, base + 2, -1, {-w.axis, pa + w.axis * (w.halfHeight - axial),
-                                          w.halfHeight - axial}, boundaryScale, m);
+          emit.boundary(a, base + 1, -1, {w.axis, pa - w.axis * (w.halfHeight + axial), w.halfHeight + axial},
+                        boundaryScale, m);
+          emit.boundary(a, base + 2, -1,
+                        {-w.axis, pa + w.axis * (w.halfHeight - axial), w.halfHeight - axial}, boundaryScale,
+                        m);
           break;
         }
       }

@@ -28,16 +28,16 @@
 namespace soil {
 
 struct Contact {
-  std::uint64_t key = 0;       ///< (id_a << 32) | other side, see kKey* below
-  int a = 0;                   ///< particle index
-  int b = -1;                  ///< second particle index, or -1 for a boundary
-  int tool = -1;               ///< tool index when the boundary is a tool, else -1
-  Eigen::Vector3d normal;      ///< unit, from the other side towards a
-  Eigen::Vector3d point;       ///< m, world contact point (middle of the overlap)
-  double overlap = 0.0;        ///< m, > 0 overlapping, < 0 a gap (speculative)
-  double stiffness = 0.0;      ///< N/m^1.5, Hertz k_n = 4/3 E* sqrt(R*)
-  double radiusStar = 0.0;     ///< m, R*
-  double diameter = 0.0;       ///< m, mean diameter of the pair (the overlap's scale)
+  std::uint64_t key = 0;    ///< (id_a << 32) | other side, see kKey* below
+  int a = 0;                ///< particle index
+  int b = -1;               ///< second particle index, or -1 for a boundary
+  int tool = -1;            ///< tool index when the boundary is a tool, else -1
+  Eigen::Vector3d normal;   ///< unit, from the other side towards a
+  Eigen::Vector3d point;    ///< m, world contact point (middle of the overlap)
+  double overlap = 0.0;     ///< m, > 0 overlapping, < 0 a gap (speculative)
+  double stiffness = 0.0;   ///< N/m^1.5, Hertz k_n = 4/3 E* sqrt(R*)
+  double radiusStar = 0.0;  ///< m, R*
+  double diameter = 0.0;    ///< m, mean diameter of the pair (the overlap's scale)
 };
 
 constexpr std::uint32_t kKeyTool = 0xE0000000u;  ///< + tool index
@@ -46,15 +46,15 @@ constexpr std::uint32_t kKeyGrid = 0xFFFFFFFFu;
 
 /// Margins (m) within which a gap still makes a speculative contact.
 struct ContactMargins {
-  double particle = 0.0;   ///< particle-particle
-  double boundary = 0.0;   ///< particle against the grid and walls
+  double particle = 0.0;     ///< particle-particle
+  double boundary = 0.0;     ///< particle against the grid and walls
   std::vector<double> tool;  ///< [tools] particle against each tool
 };
 
 /// Appends the contacts of the configuration in `state` to `out` (cleared first).
-void buildContacts(const DemState& state, const DemSettings& settings,
-                   const std::vector<Wall>& walls, const std::vector<ToolShape>& tools,
-                   const HeightGrid* grid, const std::vector<std::pair<int, int>>& pairs,
-                   const ContactMargins& margins, std::vector<Contact>& out);
+void buildContacts(const DemState& state, const DemSettings& settings, const std::vector<Wall>& walls,
+                   const std::vector<ToolShape>& tools, const HeightGrid* grid,
+                   const std::vector<std::pair<int, int>>& pairs, const ContactMargins& margins,
+                   std::vector<Contact>& out);
 
 }  // namespace soil

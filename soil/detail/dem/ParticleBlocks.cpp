@@ -49,8 +49,8 @@ Vector3d BlockRegion::boundsUpper() const {
   return base + Vector3d(radius, radius, height);
 }
 
-std::vector<Vector3d> latticeBlock(const BlockRegion& region, double r, Lattice lattice,
-                                   double jitter, std::uint64_t seed) {
+std::vector<Vector3d> latticeBlock(const BlockRegion& region, double r, Lattice lattice, double jitter,
+                                   std::uint64_t seed) {
   if (!(r > 0.0 && std::isfinite(r)) || !(jitter >= 0.0 && jitter < 1.0))
     throw std::invalid_argument("latticeBlock: needs radius > 0 and 0 <= jitter < 1");
   const double s = 2.0 * r * (1.0 + jitter);  // spacing of the sites
@@ -89,8 +89,7 @@ std::vector<Vector3d> latticeBlock(const BlockRegion& region, double r, Lattice 
 
 std::vector<Vector3d> randomLoosePacking(const BlockRegion& region, double r, std::uint64_t seed,
                                          std::size_t maxCount) {
-  if (!(r > 0.0 && std::isfinite(r)))
-    throw std::invalid_argument("randomLoosePacking: needs radius > 0");
+  if (!(r > 0.0 && std::isfinite(r))) throw std::invalid_argument("randomLoosePacking: needs radius > 0");
   const Vector3d lo = region.boundsLower() + Vector3d::Constant(r);
   const Vector3d hi = region.boundsUpper() - Vector3d::Constant(r);
   std::vector<Vector3d> out;

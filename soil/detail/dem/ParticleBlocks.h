@@ -71,15 +71,14 @@ enum class Lattice { SimpleCubic, HexagonalClosePacked };
 /// along x, rows s sqrt(3)/2 apart in y, odd rows shifted s/2), layers s sqrt(2/3) apart in z,
 /// odd layers shifted by (s/2, s sqrt(3)/6): the ABAB stacking. Order: layer by layer from the
 /// bottom, rows by y, sites by x. Throws std::invalid_argument unless r > 0 and 0 <= jitter < 1.
-std::vector<Eigen::Vector3d> latticeBlock(const BlockRegion& region, double r, Lattice lattice,
-                                          double jitter, std::uint64_t seed);
+std::vector<Eigen::Vector3d> latticeBlock(const BlockRegion& region, double r, Lattice lattice, double jitter,
+                                          std::uint64_t seed);
 
 /// A random loose packing by random sequential addition: uniform candidate centres in the
 /// region, each kept if its sphere lies inside and overlaps none kept before, until maxCount
 /// spheres are placed or kMaxMisses candidates in a row fail. Throws std::invalid_argument unless
 /// r > 0.
-std::vector<Eigen::Vector3d> randomLoosePacking(const BlockRegion& region, double r,
-                                                std::uint64_t seed,
+std::vector<Eigen::Vector3d> randomLoosePacking(const BlockRegion& region, double r, std::uint64_t seed,
                                                 std::size_t maxCount = static_cast<std::size_t>(-1));
 
 /// Consecutive failed candidates after which randomLoosePacking stops (near saturation).
