@@ -19,24 +19,15 @@
 #define STB_IMAGE_STATIC
 #define STB_IMAGE_IMPLEMENTATION
 #include <stb_image.h>
+#include "tests/TestSupport.h"
 #pragma GCC diagnostic pop
 
 namespace fs = std::filesystem;
 
 namespace {
 
-int runShell(const std::string& cmd) {
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() /
-                     (("soilbox_test_plot_" + name) + std::string("_") + std::to_string(getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+// The exit code of a shell command.
+int runShell(const std::string& cmd) { return soilbox::test::exitCode(std::system(cmd.c_str())); }
 
 const std::string kPlot = std::string(SOILBOX_SOURCE_DIR) + "/tools/plot";
 
@@ -48,7 +39,8 @@ bool haveMatplotlib() {
 
 TEST(Plot, DrawsTheStandardChartsOfARun) {
   if (!haveMatplotlib()) GTEST_SKIP() << "python3-matplotlib not installed";
-  const fs::path d = freshDir("run");
+  const soilbox::test::ScratchDir scratch("run");
+  const fs::path d = scratch.path();
   ASSERT_EQ(runShell(std::string(SOILBOX_BINARY) + " run --duration 2 --quiet --metrics " +
                      (d / "m.csv").string() + " >/dev/null 2>&1"),
             0);
@@ -71,7 +63,8 @@ TEST(Plot, DrawsTheStandardChartsOfARun) {
 
 TEST(Plot, RefusesAFileThatIsNotAMetricsCsv) {
   if (!haveMatplotlib()) GTEST_SKIP() << "python3-matplotlib not installed";
-  const fs::path d = freshDir("bad");
+  const soilbox::test::ScratchDir scratch("bad");
+  const fs::path d = scratch.path();
   std::ofstream(d / "bad.csv") << "time_s,speed_mps\n0.1,2\n";
   EXPECT_EQ(runShell(kPlot + " " + (d / "bad.csv").string() + " --out " + (d / "plots").string() + " 2> " +
                      (d / "err.txt").string()),

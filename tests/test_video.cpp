@@ -17,23 +17,14 @@
 #include "soil/detail/HeightGrid.h"
 #include "src/render/FrameWriter.h"
 #include "src/render/Video.h"
+#include "tests/TestSupport.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-int runShell(const std::string& cmd) {
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() /
-                     (("soilbox_test_video_" + name) + std::string("_") + std::to_string(getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+// The exit code of a shell command.
+int runShell(const std::string& cmd) { return soilbox::test::exitCode(std::system(cmd.c_str())); }
 
 std::vector<char> readBytes(const fs::path& p) {
   std::ifstream f(p, std::ios::binary);
@@ -71,7 +62,8 @@ soil::HeightGrid waveGrid(double phase) {
 }  // namespace
 
 TEST(VideoPipe, GetsEveryFrameInOrderAtAnyThreadCount) {
-  const fs::path d = freshDir("pipe");
+  const soilbox::test::ScratchDir scratch("pipe");
+  const fs::path d = scratch.path();
   // A stand-in for ffmpeg: stores the raw RGB stream in its last argument (the temporary file).
   const fs::path fake = d / "fake-ffmpeg";
   std::ofstream(fake) << "#!/bin/sh\nfor last; do :; done\ncat > \"$last\"\n";
@@ -119,7 +111,8 @@ TEST(VideoPipe, GetsEveryFrameInOrderAtAnyThreadCount) {
 
 TEST(Video, RunWritesAnMp4ThatDecodesToEveryFrame) {
   if (!have("ffmpeg") || !have("ffprobe")) GTEST_SKIP() << "ffmpeg/ffprobe not installed";
-  const fs::path d = freshDir("mp4");
+  const soilbox::test::ScratchDir scratch("mp4");
+  const fs::path d = scratch.path();
   ASSERT_EQ(runShell(std::string(SOILBOX_BINARY) +
                      " run --duration 1 --fps 10 --size 320x180 --quiet "
                      "--readout --video " +
@@ -138,7 +131,8 @@ TEST(Video, RunWritesAnMp4ThatDecodesToEveryFrame) {
 
 TEST(Video, RunWritesAGifAndFramesTogether) {
   if (!have("ffmpeg") || !have("ffprobe")) GTEST_SKIP() << "ffmpeg/ffprobe not installed";
-  const fs::path d = freshDir("gif");
+  const soilbox::test::ScratchDir scratch("gif");
+  const fs::path d = scratch.path();
   ASSERT_EQ(runShell(std::string(SOILBOX_BINARY) +
                      " run --duration 0.5 --fps 10 --size 160x90 --quiet "
                      "--threads 2 --frames " +
@@ -154,7 +148,8 @@ TEST(Video, RunWritesAGifAndFramesTogether) {
 }
 
 TEST(Video, MissingFfmpegIsRefusedBeforeTheFirstStep) {
-  const fs::path d = freshDir("missing");
+  const soilbox::test::ScratchDir scratch("missing");
+  const fs::path d = scratch.path();
   // env sets the empty PATH for soilbox only (the shell still finds env itself).
   const std::string cmd = "env -u SOILBOX_FFMPEG PATH=/nonexistent " + std::string(SOILBOX_BINARY) +
                           " run --duration 1 --quiet --video " + (d / "v.mp4").string() + " --summary " +
