@@ -1,6 +1,7 @@
 // The modules' fronts: outside soil/ only soil/SoilWorld.h is included from it, outside vehicle/
-// only vehicle/Dozer.h; soil/ sees neither vehicle/ nor src/, vehicle/ does not see src/. The
-// rest of each module is its own (its detail/ folder). Tests and benchmarks may include internals.
+// only vehicle/Dozer.h, and tools take src/ through src/Soilbox.h; soil/ sees neither vehicle/
+// nor src/, vehicle/ does not see src/. The rest of each module is its own (its detail/ folder).
+// Tests may include internals, and so may benchmarks and probes of the soil module's insides.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -58,6 +59,17 @@ TEST(Layering, OutsideAModuleOnlyItsFrontIsIncluded) {
     }
   }
   EXPECT_GT(seen, 0) << "the scan found no include of either module";
+}
+
+// Programs built on the library (tools/) take src/ through its public header.
+TEST(Layering, ToolsUseTheApplicationsPublicHeader) {
+  int seen = 0;
+  for (const Include& inc : includesUnder("tools"))
+    if (startsWith(inc.path, "src/")) {
+      ++seen;
+      EXPECT_EQ(inc.path, "src/Soilbox.h") << inc.file << ":" << inc.line;
+    }
+  EXPECT_GT(seen, 0) << "no tool includes src/";
 }
 
 TEST(Layering, LowerModulesDoNotSeeHigherOnes) {

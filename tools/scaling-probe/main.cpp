@@ -25,10 +25,7 @@
 
 #include "soil/detail/dem/ContactSolver.h"
 #include "soil/detail/dem/Narrowphase.h"
-#include "src/InputError.h"
-#include "src/Replay.h"
-#include "src/SceneLoader.h"
-#include "src/Simulation.h"
+#include "src/Soilbox.h"
 
 using namespace soilbox;
 
