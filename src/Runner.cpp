@@ -47,6 +47,8 @@ float particleShade(std::uint32_t id) {
   return 0.92f + 0.16f * static_cast<float>(h & 0xffff) / 65535.0f;
 }
 const Eigen::Vector3f kWallColor{0.70f, 0.82f, 0.95f};
+// Bare steel of a soil bin's tools.
+const Eigen::Vector3f kToolColor{0.55f, 0.57f, 0.60f};
 constexpr float kWallAlpha = 0.22f;
 
 // The times of periodic outputs: k / rate for k = 0, 1, ...
@@ -104,6 +106,13 @@ class FrameSink {
           target = t;
         }
     }
+    for (const soil::NamedTool& tool : sceneToolShapes(sim.scene().tools, sim.time())) {
+      RenderBox b;
+      b.pose = tool.shape.pose;
+      b.halfExtents = tool.shape.halfExtents;
+      b.color = kToolColor;
+      scene.boxes.push_back(b);
+    }
     if (rig_ && target) {
       scene.view = rig_->update(*target, dt);
     } else {
@@ -118,7 +127,7 @@ class FrameSink {
       const soil::DemState& s = dem->state();
       for (std::size_t i = 0; i < s.position.size(); ++i)
         scene.spheres.push_back({s.position[i], s.radius[i], kParticleColor * particleShade(s.id[i])});
-      appendWalls(*dem, scene.boxes);
+      appendWalls(*dem, sim.grid(), scene.boxes);
     }
     scene.terrain.capture(sim.grid());
     scene.options.initialSurface = initial_;
@@ -151,8 +160,9 @@ class FrameSink {
     }
   }
 
-  // Standing box and cylinder walls, see-through; planes are left out (they have no extent).
-  static void appendWalls(const soil::DemWorld& dem, std::vector<RenderBox>& out) {
+  // Standing walls, see-through; a plane is drawn as a thin slab over the site's extent.
+  static void appendWalls(const soil::DemWorld& dem, const soil::HeightGrid& grid,
+                          std::vector<RenderBox>& out) {
     const std::vector<soil::Wall>& walls = dem.walls();
     const std::vector<std::uint8_t>& active = dem.state().wallActive;
     for (std::size_t w = 0; w < walls.size(); ++w) {
@@ -172,7 +182,18 @@ class FrameSink {
             Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitY(), wall.axis).toRotationMatrix();
         b.halfExtents = Eigen::Vector3d(wall.radius, wall.halfHeight, wall.radius);
       } else {
-        continue;
+        // The slab's z is the plane's normal; it spans the site, centred where the normal through
+        // the site's centre meets the plane.
+        const soil::GridSpec& g = grid.spec();
+        const Eigen::Vector3d n = wall.axis.normalized();
+        const Eigen::Vector3d mid(g.x0 + 0.5 * g.nx * g.dx, g.y0 + 0.5 * g.ny * g.dx, wall.center.z());
+        b.pose.linear() = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), n).toRotationMatrix();
+        b.pose.translation() = mid - n * n.dot(mid - wall.center);
+        // Across the site horizontally; a standing plane reaches 1 m above and below its point.
+        const double half = 0.5 * std::hypot(g.nx * g.dx, g.ny * g.dx);
+        b.halfExtents = Eigen::Vector3d(half, half, 0.01);
+        for (int k = 0; k < 2; ++k)
+          if (std::fabs(b.pose.linear().col(k).z()) > 0.5) b.halfExtents[k] = 1.0;
       }
       out.push_back(b);
     }

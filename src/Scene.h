@@ -152,6 +152,10 @@ struct SceneToolState {
 /// linear in between; the velocity is the segment's that t falls in (zero outside them).
 SceneToolState sceneToolState(const SceneTool& tool, double t);
 
+/// The soil's view of the scene's tools at time t: one tool shape a box, in scene order, each with
+/// the rigid-body velocity of its point on the tool's path.
+std::vector<soil::NamedTool> sceneToolShapes(const std::vector<SceneTool>& tools, double t);
+
 struct SceneConfig {
   std::string sourcePath;  ///< scene file, or "<default>" for the built-in scene
   std::string name = "default";

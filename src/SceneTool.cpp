@@ -47,4 +47,28 @@ SceneToolState sceneToolState(const SceneTool& tool, double t) {
   return out;
 }
 
+std::vector<soil::NamedTool> sceneToolShapes(const std::vector<SceneTool>& tools, double t) {
+  std::vector<soil::NamedTool> out;
+  for (const SceneTool& tool : tools) {
+    const SceneToolState st = sceneToolState(tool, t);
+    for (const SceneToolBox& box : tool.boxes) {
+      soil::NamedTool named;
+      named.name = tool.name;
+      soil::ToolShape& shape = named.shape;
+      Eigen::Isometry3d local = Eigen::Isometry3d::Identity();
+      local.linear() =
+          Eigen::AngleAxisd(soil::degToRad(box.pitchDeg), Eigen::Vector3d::UnitY()).toRotationMatrix();
+      local.translation() = box.center;
+      shape.pose = st.frame * local;
+      shape.halfExtents = 0.5 * box.size;
+      shape.angularVelocity = st.angularVelocity;
+      shape.linearVelocity =
+          st.velocity + st.angularVelocity.cross(shape.pose.translation() - st.frame.translation());
+      shape.cuts = tool.cuts;
+      out.push_back(named);
+    }
+  }
+  return out;
+}
+
 }  // namespace soilbox

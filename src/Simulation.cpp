@@ -110,25 +110,7 @@ void Simulation::step() {
 // Like the dozer's, the tools take their pose at the end of the step (the dozer's is the pose its
 // substeps reached) and the velocity of the path they are on.
 void Simulation::addSceneTools(double t, soil::ToolSet& tools) const {
-  for (const SceneTool& tool : scene_.tools) {
-    const SceneToolState st = sceneToolState(tool, t);
-    for (const SceneToolBox& box : tool.boxes) {
-      soil::NamedTool named;
-      named.name = tool.name;
-      soil::ToolShape& shape = named.shape;
-      Eigen::Isometry3d local = Eigen::Isometry3d::Identity();
-      local.linear() =
-          Eigen::AngleAxisd(soil::degToRad(box.pitchDeg), Eigen::Vector3d::UnitY()).toRotationMatrix();
-      local.translation() = box.center;
-      shape.pose = st.frame * local;
-      shape.halfExtents = 0.5 * box.size;
-      shape.angularVelocity = st.angularVelocity;
-      shape.linearVelocity =
-          st.velocity + st.angularVelocity.cross(shape.pose.translation() - st.frame.translation());
-      shape.cuts = tool.cuts;
-      tools.scene.push_back(named);
-    }
-  }
+  for (soil::NamedTool& named : sceneToolShapes(scene_.tools, t)) tools.scene.push_back(std::move(named));
 }
 
 std::vector<soil::ToolLoad> Simulation::sceneToolLoads(double t, const soil::ToolSet& tools) const {

@@ -36,6 +36,7 @@ class StateWriter {
   void put(const std::vector<T>& values) {
     static_assert(kStateBytes<T>, "state fields are plain values");
     put(static_cast<std::uint64_t>(values.size()));
+    if (values.empty()) return;  // an empty vector's data() may be null
     const auto* p = reinterpret_cast<const unsigned char*>(values.data());
     bytes_.insert(bytes_.end(), p, p + values.size() * sizeof(T));
   }
@@ -79,6 +80,7 @@ class StateReader {
     get(n);
     if (n > (size_ - at_) / sizeof(T)) throw std::runtime_error("state data ends inside an array");
     values.resize(static_cast<std::size_t>(n));
+    if (n == 0) return;  // an empty vector's data() may be null, which memcpy may not be given
     std::memcpy(static_cast<void*>(values.data()), data_ + at_, static_cast<std::size_t>(n) * sizeof(T));
     at_ += static_cast<std::size_t>(n) * sizeof(T);
   }
