@@ -38,7 +38,7 @@ bool haveMatplotlib() {
 }  // namespace
 
 TEST(Plot, DrawsTheStandardChartsOfARun) {
-  if (!haveMatplotlib()) GTEST_SKIP() << "python3-matplotlib not installed";
+  ASSERT_TRUE(haveMatplotlib()) << "python3-matplotlib is missing: tools/install-deps installs it";
   const soilbox::test::ScratchDir scratch("run");
   const fs::path d = scratch.path();
   ASSERT_EQ(runShell(std::string(SOILBOX_BINARY) + " run --duration 2 --quiet --metrics " +
@@ -62,7 +62,7 @@ TEST(Plot, DrawsTheStandardChartsOfARun) {
 }
 
 TEST(Plot, RefusesAFileThatIsNotAMetricsCsv) {
-  if (!haveMatplotlib()) GTEST_SKIP() << "python3-matplotlib not installed";
+  ASSERT_TRUE(haveMatplotlib()) << "python3-matplotlib is missing: tools/install-deps installs it";
   const soilbox::test::ScratchDir scratch("bad");
   const fs::path d = scratch.path();
   std::ofstream(d / "bad.csv") << "time_s,speed_mps\n0.1,2\n";

@@ -110,7 +110,7 @@ TEST(VideoPipe, GetsEveryFrameInOrderAtAnyThreadCount) {
 }
 
 TEST(Video, RunWritesAnMp4ThatDecodesToEveryFrame) {
-  if (!have("ffmpeg") || !have("ffprobe")) GTEST_SKIP() << "ffmpeg/ffprobe not installed";
+  ASSERT_TRUE(have("ffmpeg") && have("ffprobe")) << "ffmpeg is missing: tools/install-deps installs it";
   const soilbox::test::ScratchDir scratch("mp4");
   const fs::path d = scratch.path();
   ASSERT_EQ(runShell(std::string(SOILBOX_BINARY) +
@@ -130,7 +130,7 @@ TEST(Video, RunWritesAnMp4ThatDecodesToEveryFrame) {
 }
 
 TEST(Video, RunWritesAGifAndFramesTogether) {
-  if (!have("ffmpeg") || !have("ffprobe")) GTEST_SKIP() << "ffmpeg/ffprobe not installed";
+  ASSERT_TRUE(have("ffmpeg") && have("ffprobe")) << "ffmpeg is missing: tools/install-deps installs it";
   const soilbox::test::ScratchDir scratch("gif");
   const fs::path d = scratch.path();
   ASSERT_EQ(runShell(std::string(SOILBOX_BINARY) +
