@@ -349,6 +349,17 @@ std::string gridSizeProblem(const TerrainSettings& t) {
   return {};
 }
 
+// A hybrid sphere stands for the soil of about one cell (default radius: half the cell). Spheres
+// wider than two cells never spawn: a step's cut, taken cell by cell, is less than one sphere's
+// mass, so the cut soil would stay in the grid while the run reports hybrid fidelity.
+std::string particleRadiusProblem(const SceneConfig& sc) {
+  const double r = sc.particles.hybrid.particleRadius;
+  if (sc.sim.fidelity != Fidelity::Hybrid || !(r > sc.terrain.cellSize)) return {};
+  return "a particle radius of " + fmt(r) + " m at terrain.cell_size " + fmt(sc.terrain.cellSize) +
+         " m; expected particles.radius at most the cell size in hybrid fidelity (a larger sphere "
+         "holds more soil than a step's cut and none would spawn)";
+}
+
 void checkGridSize(const TableReader& r, const TerrainSettings& t) {
   const char* key = r.has("cell_size") ? "cell_size" : r.has("size_x") ? "size_x" : "size_y";
   const std::string problem = gridSizeProblem(t);
@@ -808,6 +819,8 @@ SceneConfig readScene(const toml::table& root, const std::string& sourceName,
     const std::string problem = footprintProblem(*sc.dozer, sc.terrain);
     if (!problem.empty()) vehicleReader.failKey("position", problem);
   }
+  if (const std::string problem = particleRadiusProblem(sc); !problem.empty())
+    particles.has("radius") ? particles.failKey("radius", problem) : terrain.failKey("cell_size", problem);
   if (hasReplay) {
     if (replay.empty()) top.failKey("replay", "expected a path to a .keys replay file, got \"\"");
     sc.replayPath = resolvePath(sourceName, replay);
@@ -891,6 +904,7 @@ void applyPreset(SceneConfig& sc, Preset p, const std::string& source) {
   if (!own.cellSize) sc.terrain.cellSize = k.cellSize;
   std::string problem = gridSizeProblem(sc.terrain);
   if (problem.empty() && sc.dozer) problem = footprintProblem(*sc.dozer, sc.terrain);
+  if (problem.empty()) problem = particleRadiusProblem(sc);
   if (!problem.empty())
     throw InputError(source, 0, std::string("preset '") + presetName(p) + "': " + problem);
 }

@@ -345,6 +345,8 @@ TEST(Limits, MeaninglessRangesAreRefusedWithTheirRange) {
        "[[particles.block]]\nlower = [0.5, 0.5, 0.5]\nupper = [1.0, 1.0, 1.0]\n"
        "[[particles.block]]\nlower = [0.5, 0.5, 0.5]\nupper = [1.0, 1.0, 1.0]\n",
        "overlaps the block at line 6"},
+      {"radius", "[simulation]\nfidelity = \"balanced\"\n[particles]\nradius = 1.5\n",
+       "expected particles.radius at most the cell size"},
       {"memory",
        "[vehicle]\nenabled = false\n[terrain]\nsize_x = 40.0\nsize_y = 40.0\n[particles]\nradius = 0.005\n"
        "[[particles.block]]\nlower = [0.0, 0.0, 0.0]\nupper = [30.0, 30.0, 10.0]\n",
@@ -365,6 +367,20 @@ TEST(Limits, MeaninglessRangesAreRefusedWithTheirRange) {
       EXPECT_EQ(lines(r.err), 1) << r.err;
     }
   }
+}
+
+// The scene's own radius fits its grid cells, the preset's finer cells do not.
+TEST(Limits, AParticleRadiusOverTheCellIsRefusedAfterAPresetToo) {
+  const ScratchDir d;
+  writeText(d / "r.toml", "[particles]\nradius = 0.15\n");
+  const std::string run = "run " + (d / "r.toml").string() + " --replay /dev/null --duration 0.1 --quiet";
+  EXPECT_EQ(runCliCaptured(run + " --fidelity fast", d.path()).code, 0);
+  const CliRun r = runCliCaptured(run + " --fidelity balanced", d.path());
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("preset 'balanced': a particle radius of 0.15 m at terrain.cell_size 0.1 m"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(lines(r.err), 1) << r.err;
 }
 
 TEST(Limits, CommandLineNumbersAreRangeChecked) {
