@@ -83,7 +83,7 @@ void Simulation::step() {
     StageTimer timer(profile_, Stage::Dem);
     soil_.stepParticles(tools, h);
     if (!std::isfinite(soil_.lastStep().dem.kineticEnergy))
-      throw DivergenceError(steps_, t, "dem", "the particles' kinetic energy went non-finite");
+      throw DivergenceError(steps_ + 1, t + h, "dem", "the particles' kinetic energy went non-finite");
   }
   if (soil_.isHybrid()) {
     StageTimer timer(profile_, Stage::Settle);
@@ -99,7 +99,7 @@ void Simulation::step() {
     StageTimer timer(profile_, Stage::Ledger);
     soil_.checkLedger();
     if (!std::isfinite(soil_.lastStep().gridMass))
-      throw DivergenceError(steps_, t, "ledger", "the soil mass went non-finite");
+      throw DivergenceError(steps_ + 1, t + h, "grid", "the soil mass went non-finite (the ledger check)");
   }
   static_cast<soil::SoilStepReport&>(report_) = soil_.lastStep();
   report_.bladeLoad = dozer_ ? soil_.loads().blade : soil::ToolLoad{};
@@ -138,10 +138,10 @@ void Simulation::driveVehicle(double h, double t) {
     try {
       dozer_->advance(h, scene_.sim.maxVehicleSubstep, controls_, soil_.grid(), soil_.ledger());
     } catch (const std::range_error& e) {  // the substep cap
-      throw DivergenceError(steps_, t, "vehicle", e.what());
+      throw DivergenceError(steps_ + 1, t + h, "vehicle", e.what());
     }
   }
-  if (!dozer_->finite()) throw DivergenceError(steps_, t, "vehicle", "a dozer body went non-finite");
+  if (!dozer_->finite()) throw DivergenceError(steps_ + 1, t + h, "vehicle", "a dozer body went non-finite");
 }
 
 void Simulation::applySoilLoads(const soil::ToolSet& tools, double h) {

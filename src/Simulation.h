@@ -17,7 +17,9 @@
 
 namespace soilbox {
 
-/// The simulation went non-finite or exploded: exit code 3, naming the step and the stage.
+/// The simulation went non-finite or exploded: exit code 3, naming the step and the stage. step
+/// counts from 1 and time is the step's end, whether a step's own check or the watchdog after it
+/// found the breach.
 class DivergenceError : public std::runtime_error {
  public:
   DivergenceError(long step, double time, const std::string& stage, const std::string& what);

@@ -9,8 +9,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <string>
@@ -20,6 +22,7 @@
 #include "soil/detail/Geometry.h"
 #include "soil/detail/dem/Broadphase.h"
 #include "soil/detail/dem/DemWorld.h"
+#include "src/Checkpoint.h"
 #include "src/Heightmap.h"
 #include "src/InputError.h"
 #include "src/OutputFile.h"
@@ -325,6 +328,98 @@ TEST(Watchdog, ADozerDrivenOffTheSiteEndsTheRunWithExitThree) {
   EXPECT_GT(x, 9.0);  // just past the edge
   EXPECT_LT(x, 9.5);  // and stopped there, not kilometres later
   expectNoParts(d.path());
+}
+
+// A NaN in a body, a particle and a cell, through the CLI: the default push at balanced is saved
+// at 2.5 s with one double of the state made NaN (a body's velocity; a particle's velocity and a
+// cell's mass wherever their 8 bytes occur), and the run
+// resumed from it must stop at its first step with exit 3 naming the stage, its metrics, summary
+// and terrain whole and no part file left.
+namespace {
+
+enum class Poisoned { Body, Particle, Cell };
+
+void putNaN(std::vector<unsigned char>& bytes, std::size_t at) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  ASSERT_LE(at + sizeof nan, bytes.size());
+  std::memcpy(bytes.data() + at, &nan, sizeof nan);
+}
+
+// Every place the 8 bytes of value occur in the saved state.
+std::vector<std::size_t> placesOf(const std::vector<unsigned char>& bytes, double value) {
+  std::vector<std::size_t> at;
+  for (std::size_t k = 0; k + sizeof value <= bytes.size(); ++k)
+    if (std::memcmp(bytes.data() + k, &value, sizeof value) == 0) at.push_back(k);
+  return at;
+}
+
+void expectResumedRunStopsAtItsFirstStep(Poisoned what, const std::string& stage) {
+  const ScratchDir d;
+  SceneConfig scene = defaultScene();
+  applyPreset(scene, Preset::Balanced);
+  Simulation sim(scene, Replay::parse(builtinPushReplay(), "<builtin push>"));
+  for (int k = 0; k < 150; ++k) sim.step();
+  ASSERT_GT(sim.dem()->particleCount(), 50);
+  std::vector<unsigned char> state = sim.save();
+  std::vector<std::size_t> places;
+  switch (what) {
+    case Poisoned::Body: {  // the first body's linear velocity: after the tag, the body count and two poses
+      const char tag[] = "DOZR";
+      const auto at = std::search(state.begin(), state.end(), tag, tag + 4);
+      ASSERT_NE(at, state.end());
+      places.push_back(static_cast<std::size_t>(at - state.begin()) + 4 + 8 + 24 * sizeof(double));
+      break;
+    }
+    case Poisoned::Particle:
+      places = placesOf(state, sim.dem()->state().velocity[7].x());
+      break;
+    case Poisoned::Cell: {  // the heaviest cell: a berm cell, its mass a sum no other double shares
+      const soil::HeightGrid& g = sim.grid();
+      double heaviest = 0.0;
+      for (int j = 0; j < g.ny(); ++j)
+        for (int i = 0; i < g.nx(); ++i) heaviest = std::max(heaviest, g.mass(i, j));
+      places = placesOf(state, heaviest);
+      break;
+    }
+  }
+  ASSERT_FALSE(places.empty()) << "the value is not in the saved state";
+  for (std::size_t at : places) putNaN(state, at);
+  sim.restore(state);
+  writeText(d / "nan.ckpt", checkpointBytes(sim));
+
+  const CliRun r =
+      runCliCaptured("run --fidelity balanced --resume " + (d / "nan.ckpt").string() +
+                         " --duration 4 --quiet --threads 1 --metrics " + (d / "m.csv").string() +
+                         " --summary " + (d / "s.json").string() + " --terrain-out " + (d / "t.asc").string(),
+                     d.path());
+  EXPECT_EQ(r.code, 3) << r.err;
+  EXPECT_NE(r.err.find("at step 151 "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("in stage '" + stage + "'"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("non-finite"), std::string::npos) << r.err;
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+  const nlohmann::json s = test::readJson(d / "s.json");
+  EXPECT_EQ(s["ended"].get<std::string>().rfind("diverged: ", 0), 0u) << s["ended"];
+  const std::string m = readText(d / "m.csv");
+  ASSERT_FALSE(m.empty());
+  EXPECT_EQ(m.back(), '\n');
+  // A step's own check stops it before its row; the watchdog after it, with the row written.
+  const long steps = s["steps"].get<long>();
+  EXPECT_TRUE(steps == 150 || steps == 151) << steps;
+  EXPECT_EQ(lines(m), steps - 150 + 1) << "the header and one row per step done";
+  EXPECT_TRUE(fs::exists(d / "t.asc"));
+  expectNoParts(d.path());
+}
+
+}  // namespace
+
+TEST(Watchdog, ANaNBodyInAResumedRunEndsItWithExitThree) {
+  expectResumedRunStopsAtItsFirstStep(Poisoned::Body, "vehicle");
+}
+TEST(Watchdog, ANaNParticleInAResumedRunEndsItWithExitThree) {
+  expectResumedRunStopsAtItsFirstStep(Poisoned::Particle, "dem");
+}
+TEST(Watchdog, ANaNCellInAResumedRunEndsItWithExitThree) {
+  expectResumedRunStopsAtItsFirstStep(Poisoned::Cell, "grid");
 }
 
 // ---- Accepted scenes neither hang nor blow up --------------------------------------------

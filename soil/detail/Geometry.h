@@ -73,6 +73,8 @@ inline BoxPoint nearestBoxPoint(const Eigen::Vector3d& p, const Eigen::Matrix3d&
 /// through the wrong side, next to the berm's stepped columns).
 template <class Height>
 double triangulatedHeight(const GridSpec& s, const Height& height, double x, double y) {
+  // Undefined at an undefined point: a NaN would pass the clamps and become a wild index.
+  if (std::isnan(x) || std::isnan(y)) return std::numeric_limits<double>::quiet_NaN();
   const double fx = std::clamp((x - s.x0) / s.dx - 0.5, -1.0, s.nx - 1.0);
   const double fy = std::clamp((y - s.y0) / s.dx - 0.5, -1.0, s.ny - 1.0);
   const int i = static_cast<int>(std::floor(fx)), j = static_cast<int>(std::floor(fy));

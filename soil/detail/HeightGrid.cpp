@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -85,6 +86,8 @@ namespace {
 // Bilinear interpolation of a cell-centred field, clamped at the border.
 template <class Field>
 double bilinear(const GridSpec& s, double x, double y, Field field) {
+  // Undefined at an undefined point: a NaN would pass the clamps and become a wild index.
+  if (std::isnan(x) || std::isnan(y)) return std::numeric_limits<double>::quiet_NaN();
   double fx = (x - s.x0) / s.dx - 0.5;
   double fy = (y - s.y0) / s.dx - 0.5;
   fx = std::clamp(fx, 0.0, static_cast<double>(s.nx - 1));
