@@ -8,6 +8,10 @@ set(SOILBOX_SANITIZERS "" CACHE STRING "Comma-separated -fsanitize= list, e.g. t
 option(SOILBOX_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang only)" OFF)
 option(SOILBOX_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
 option(SOILBOX_BUILD_BENCHMARKS "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
+option(SOILBOX_BUILD_PYTHON "Build the Python module (pybind11) in python/" ${PROJECT_IS_TOP_LEVEL})
+# The interpreter the module is built for and pytest runs with: Debian's, whatever python is first
+# on PATH, so every machine builds against the same one.
+set(SOILBOX_PYTHON "/usr/bin/python3" CACHE FILEPATH "Python the module is built for and tested with")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -42,6 +46,7 @@ if(SOILBOX_BUILD_FUZZERS)
   target_compile_options(soilbox_flags INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
+include(GNUInstallDirs)
 find_package(PkgConfig REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
@@ -55,10 +60,15 @@ find_package(CLI11 REQUIRED)
 add_subdirectory(soil)
 add_subdirectory(vehicle)
 add_subdirectory(src)
+include(cmake/Install.cmake)
 
 if(SOILBOX_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+# After the tests: the module's pytest suite is a ctest case.
+if(SOILBOX_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 if(SOILBOX_BUILD_FUZZERS)
   add_subdirectory(fuzz)

@@ -3,12 +3,16 @@
 file(GLOB_RECURSE CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 list(REMOVE_ITEM CORE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 add_library(soilbox_core STATIC ${CORE_SOURCES})
-target_include_directories(soilbox_core PUBLIC ${PROJECT_SOURCE_DIR} PRIVATE /usr/include/stb)
+target_include_directories(soilbox_core
+  PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/soilbox>
+  PRIVATE /usr/include/stb)
+# Installed as libsoilbox.a, exported as Soilbox::soilbox (cmake/Install.cmake).
+set_target_properties(soilbox_core PROPERTIES OUTPUT_NAME soilbox EXPORT_NAME soilbox POSITION_INDEPENDENT_CODE ON)
 target_compile_definitions(soilbox_core PRIVATE SOILBOX_VERSION="${PROJECT_VERSION}")
+# nlohmann_json is public: the runner's and outputs' headers hand out its json.
 target_link_libraries(soilbox_core
-  PUBLIC vehicle soil
-  PRIVATE soilbox_flags PkgConfig::OSMESA tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json
-          Threads::Threads)
+  PUBLIC vehicle soil nlohmann_json::nlohmann_json
+  PRIVATE soilbox_flags PkgConfig::OSMESA tomlplusplus::tomlplusplus Threads::Threads)
 
 # Built-in assets: the default scene and its push replay are compiled in from assets/ as raw
 # string literals, so that `soilbox run` with no scene runs exactly those files. Editing either

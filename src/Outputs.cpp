@@ -22,52 +22,156 @@ std::string hex(std::uint64_t v) {
 
 }  // namespace
 
-MetricsWriter::MetricsWriter(const std::string& path, const std::vector<SceneTool>& tools)
-    : file_(path, true) {
-  std::string header =
-      "time_s,x_m,y_m,z_m,heading_rad,speed_mps,yaw_rate_radps,belt_left_mps,belt_right_mps,"
-      "slip_left,slip_right,sinkage_left_m,sinkage_right_m,blade_edge_z_m,blade_edge_rel_m,"
-      "blade_force_x_n,blade_force_y_n,blade_force_z_n,blade_force_h_n,cut_mass_kg,berm_mass_kg,"
-      "cut_depth_m,avalanche_cells,grid_mass_kg,particle_mass_kg,left_domain_kg,mass_drift_rel,"
-      "substeps,particles_alive,particles_spawned,particles_merged,particle_ke_j,max_overlap_ratio,"
-      "pgs_residual_mps,pgs_iterations,dem_contacts,blade_torque_x_nm,blade_torque_y_nm,"
-      "blade_torque_z_nm,budget_thrust_n,budget_compaction_n,budget_bulldozing_n,budget_grade_n,"
-      "budget_blade_n,budget_hull_n,budget_inertia_n";
-  for (const char* stage : kStageNames) header += std::string(",t_") + stage + "_s";
+namespace {
+
+// The fixed columns of a metrics row, each with its printf format (%d: an integer count).
+struct Column {
+  const char* name;
+  const char* format;
+};
+constexpr Column kColumns[] = {
+    {"time_s", "%.6f"},
+    {"x_m", "%.9g"},
+    {"y_m", "%.9g"},
+    {"z_m", "%.9g"},
+    {"heading_rad", "%.9g"},
+    {"speed_mps", "%.9g"},
+    {"yaw_rate_radps", "%.9g"},
+    {"belt_left_mps", "%.9g"},
+    {"belt_right_mps", "%.9g"},
+    {"slip_left", "%.9g"},
+    {"slip_right", "%.9g"},
+    {"sinkage_left_m", "%.9g"},
+    {"sinkage_right_m", "%.9g"},
+    {"blade_edge_z_m", "%.9g"},
+    {"blade_edge_rel_m", "%.9g"},
+    {"blade_force_x_n", "%.9g"},
+    {"blade_force_y_n", "%.9g"},
+    {"blade_force_z_n", "%.9g"},
+    {"blade_force_h_n", "%.9g"},
+    {"cut_mass_kg", "%.9g"},
+    {"berm_mass_kg", "%.9g"},
+    {"cut_depth_m", "%.9g"},
+    {"avalanche_cells", "%d"},
+    {"grid_mass_kg", "%.17g"},
+    {"particle_mass_kg", "%.17g"},
+    {"left_domain_kg", "%.17g"},
+    {"mass_drift_rel", "%.6e"},
+    {"substeps", "%d"},
+    {"particles_alive", "%d"},
+    {"particles_spawned", "%d"},
+    {"particles_merged", "%d"},
+    {"particle_ke_j", "%.9g"},
+    {"max_overlap_ratio", "%.6g"},
+    {"pgs_residual_mps", "%.6g"},
+    {"pgs_iterations", "%d"},
+    {"dem_contacts", "%d"},
+    {"blade_torque_x_nm", "%.9g"},
+    {"blade_torque_y_nm", "%.9g"},
+    {"blade_torque_z_nm", "%.9g"},
+    {"budget_thrust_n", "%.9g"},
+    {"budget_compaction_n", "%.9g"},
+    {"budget_bulldozing_n", "%.9g"},
+    {"budget_grade_n", "%.9g"},
+    {"budget_blade_n", "%.9g"},
+    {"budget_hull_n", "%.9g"},
+    {"budget_inertia_n", "%.9g"},
+};
+constexpr std::size_t kFixedColumns = sizeof kColumns / sizeof kColumns[0];
+constexpr const char* kToolColumns[] = {"fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "travel_m"};
+
+}  // namespace
+
+std::vector<std::string> metricNames(const std::vector<SceneTool>& tools) {
+  std::vector<std::string> names;
+  for (const Column& c : kColumns) names.emplace_back(c.name);
+  for (const char* stage : kStageNames) names.push_back(std::string("t_") + stage + "_s");
   for (const SceneTool& t : tools)
-    for (const char* column : {"fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "travel_m"})
-      header += ",tool_" + t.name + "_" + column;
-  file_.write(header + "\n");
+    for (const char* column : kToolColumns) names.push_back("tool_" + t.name + "_" + column);
+  return names;
 }
 
-void MetricsWriter::write(const Simulation& sim) {
+std::vector<double> metricValues(const Simulation& sim) {
   const StepReport& r = sim.lastStep();
   vehicle::DozerTelemetry d{};
   if (sim.dozer()) d = sim.dozer()->telemetry();
   const Eigen::Vector3d& f = r.bladeLoad.force;
   const soil::MassLedger& l = sim.ledger();
-  std::FILE* out = file_.stream();
-  file_.check(std::fprintf(
-      out,
-      "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,"
-      "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%d,%.17g,%.17g,%.17g,%.6e,%d,%d,%d,%d,%.9g,%.6g,"
-      "%.6g,%d,%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g",
-      sim.time(), d.position.x(), d.position.y(), d.position.z(), d.heading, d.forwardSpeed, d.yawRate,
-      d.tracks[0].beltSpeed, d.tracks[1].beltSpeed, d.tracks[0].slip, d.tracks[1].slip,
-      d.tracks[0].meanSinkage, d.tracks[1].meanSinkage, d.bladeEdgeHeight, d.bladeEdgeRelative, f.x(), f.y(),
-      f.z(), std::hypot(f.x(), f.y()), r.excavation.cutMass, r.excavation.bermMass, r.excavation.cutDepth,
-      r.avalancheCells, r.gridMass, l.particleMass, l.leftDomain, r.massDrift, d.substeps,
-      sim.dem() ? sim.dem()->particleCount() : 0, r.hybrid.spawned, r.hybrid.merged, r.dem.kineticEnergy,
-      r.dem.maxOverlapRatio, r.dem.residual, r.dem.iterations, r.dem.contacts, r.bladeLoad.torque.x(),
-      r.bladeLoad.torque.y(), r.bladeLoad.torque.z(), d.budget.thrust, d.budget.compaction,
-      d.budget.bulldozing, d.budget.grade, d.budget.blade, d.budget.hull, d.budget.inertia));
-  for (double t : sim.profile().last) file_.check(std::fprintf(out, ",%.3e", t));
+  std::vector<double> v = {sim.time(),
+                           d.position.x(),
+                           d.position.y(),
+                           d.position.z(),
+                           d.heading,
+                           d.forwardSpeed,
+                           d.yawRate,
+                           d.tracks[0].beltSpeed,
+                           d.tracks[1].beltSpeed,
+                           d.tracks[0].slip,
+                           d.tracks[1].slip,
+                           d.tracks[0].meanSinkage,
+                           d.tracks[1].meanSinkage,
+                           d.bladeEdgeHeight,
+                           d.bladeEdgeRelative,
+                           f.x(),
+                           f.y(),
+                           f.z(),
+                           std::hypot(f.x(), f.y()),
+                           r.excavation.cutMass,
+                           r.excavation.bermMass,
+                           r.excavation.cutDepth,
+                           static_cast<double>(r.avalancheCells),
+                           r.gridMass,
+                           l.particleMass,
+                           l.leftDomain,
+                           r.massDrift,
+                           static_cast<double>(d.substeps),
+                           static_cast<double>(sim.dem() ? sim.dem()->particleCount() : 0),
+                           static_cast<double>(r.hybrid.spawned),
+                           static_cast<double>(r.hybrid.merged),
+                           r.dem.kineticEnergy,
+                           r.dem.maxOverlapRatio,
+                           r.dem.residual,
+                           static_cast<double>(r.dem.iterations),
+                           static_cast<double>(r.dem.contacts),
+                           r.bladeLoad.torque.x(),
+                           r.bladeLoad.torque.y(),
+                           r.bladeLoad.torque.z(),
+                           d.budget.thrust,
+                           d.budget.compaction,
+                           d.budget.bulldozing,
+                           d.budget.grade,
+                           d.budget.blade,
+                           d.budget.hull,
+                           d.budget.inertia};
+  for (double t : sim.profile().last) v.push_back(t);
   const std::vector<SceneTool>& tools = sim.scene().tools;
-  for (std::size_t k = 0; k < tools.size() && k < r.toolLoads.size(); ++k) {
-    const soil::ToolLoad& load = r.toolLoads[k];
-    file_.check(std::fprintf(out, ",%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g", load.force.x(), load.force.y(),
-                             load.force.z(), load.torque.x(), load.torque.y(), load.torque.z(),
-                             sceneToolState(tools[k], sim.time()).travel));
+  for (std::size_t k = 0; k < tools.size(); ++k) {
+    const soil::ToolLoad load = k < r.toolLoads.size() ? r.toolLoads[k] : soil::ToolLoad{};
+    for (double x : {load.force.x(), load.force.y(), load.force.z(), load.torque.x(), load.torque.y(),
+                     load.torque.z(), sceneToolState(tools[k], sim.time()).travel})
+      v.push_back(x);
+  }
+  return v;
+}
+
+MetricsWriter::MetricsWriter(const std::string& path, const std::vector<SceneTool>& tools)
+    : file_(path, true) {
+  std::string header;
+  for (const std::string& name : metricNames(tools)) header += (header.empty() ? "" : ",") + name;
+  file_.write(header + "\n");
+}
+
+void MetricsWriter::write(const Simulation& sim) {
+  const std::vector<double> values = metricValues(sim);
+  std::FILE* out = file_.stream();
+  for (std::size_t k = 0; k < values.size(); ++k) {
+    if (k > 0) file_.check(std::fputc(',', out));
+    const char* format = k < kFixedColumns ? kColumns[k].format : "%.9g";
+    if (k >= kFixedColumns && k < kFixedColumns + kStageNames.size()) format = "%.3e";
+    if (format[1] == 'd')
+      file_.check(std::fprintf(out, "%d", static_cast<int>(values[k])));
+    else
+      file_.check(std::fprintf(out, format, values[k]));
   }
   file_.check(std::fputc('\n', out));
 }

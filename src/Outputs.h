@@ -14,6 +14,11 @@ namespace soilbox {
 
 class Simulation;
 
+/// The metrics columns of a scene with these tools, in the CSV's order (docs/outputs.md).
+std::vector<std::string> metricNames(const std::vector<SceneTool>& tools);
+/// The last step's metrics, one value per metricNames(sim.scene().tools) column.
+std::vector<double> metricValues(const Simulation& sim);
+
 /// One CSV row per step; the header names every column with its unit. Written through an
 /// OutputFile: the file appears whole at commit(), or not at all.
 class MetricsWriter {

@@ -11,6 +11,7 @@
 #include <iomanip>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 #include <utility>
 
 #include "EmbeddedAssets.h"
@@ -822,24 +823,70 @@ SceneConfig readScene(const toml::table& root, const std::string& sourceName,
 
 }  // namespace
 
-SceneConfig parseScene(const std::string& tomlText, const std::string& sourceName) {
+namespace {
+
+// One --set KEY=VALUE into the parsed scene: KEY dotted from the top ("simulation.step"), VALUE a
+// TOML value, or a string when it is not one (--set simulation.fidelity=balanced).
+void applySetting(toml::table& root, const std::string& setting) {
+  const std::size_t eq = setting.find('=');
+  const std::string key = setting.substr(0, eq);
+  if (eq == std::string::npos || key.empty() || key.front() == '.' || key.back() == '.' ||
+      key.find("..") != std::string::npos)
+    throw InputError("--set", 0,
+                     "'" + setting + "'; expected KEY=VALUE with a dotted scene key (simulation.step=0.01)");
+  toml::table* table = &root;
+  std::size_t start = 0;
+  for (std::size_t dot = key.find('.'); dot != std::string::npos;
+       start = dot + 1, dot = key.find('.', start)) {
+    const std::string part = key.substr(start, dot - start);
+    toml::node* node = table->get(part);
+    if (!node) node = &table->insert_or_assign(part, toml::table{}).first->second;
+    if (!node->is_table())
+      throw InputError("--set", 0, "'" + key + "': " + key.substr(0, dot) + " is not a table of the scene");
+    table = node->as_table();
+  }
+  const std::string leaf = key.substr(start);
+  const std::string text = setting.substr(eq + 1);
+  toml::table parsed;
+  try {
+    parsed = toml::parse("v = " + text, "--set " + key);
+  } catch (const toml::parse_error&) {
+    table->insert_or_assign(leaf, text);
+    return;
+  }
+  // A scalar goes in as a fresh value, without the source line of the one-line document it was
+  // parsed from, so that an error about it names no line of the scene file.
+  parsed.get("v")->visit([&](auto&& node) {
+    using Node = std::decay_t<decltype(node)>;
+    if constexpr (std::is_same_v<Node, toml::table> || std::is_same_v<Node, toml::array>)
+      table->insert_or_assign(leaf, std::move(node));
+    else
+      table->insert_or_assign(leaf, node.get());
+  });
+}
+
+}  // namespace
+
+SceneConfig parseScene(const std::string& tomlText, const std::string& sourceName,
+                       const std::vector<std::string>& settings) {
   toml::table root;
   try {
     root = toml::parse(tomlText, sourceName);
   } catch (const toml::parse_error& e) {
     throw InputError(sourceName, sourceLine(e.source()), "malformed TOML: " + std::string(e.description()));
   }
+  for (const std::string& setting : settings) applySetting(root, setting);
   return readScene(root, sourceName, nullptr);
 }
 
-SceneConfig loadScene(const std::string& path) {
+SceneConfig loadScene(const std::string& path, const std::vector<std::string>& settings) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) throw InputError(path, 0, "is a folder; expected a scene TOML file");
   std::ifstream f(path, std::ios::binary);
   if (!f) throw InputError(path, 0, "cannot open the scene file (expected a scene TOML file)");
   std::ostringstream text;
   text << f.rdbuf();
-  return parseScene(text.str(), path);
+  return parseScene(text.str(), path, settings);
 }
 
 PresetKnobs presetKnobs(Preset p) {
@@ -897,7 +944,9 @@ void applyPreset(SceneConfig& sc, Preset p, const std::string& source) {
 
 const char* defaultSceneText() { return embedded::kDefaultScene; }
 
-SceneConfig defaultScene() { return parseScene(embedded::kDefaultScene, kBuiltinSceneName); }
+SceneConfig defaultScene(const std::vector<std::string>& settings) {
+  return parseScene(embedded::kDefaultScene, kBuiltinSceneName, settings);
+}
 
 std::vector<std::string> sceneKeys() {
   std::vector<std::string> keys;

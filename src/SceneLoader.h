@@ -25,13 +25,16 @@ namespace soilbox {
 /// into the compiled-in assets ("<builtin>/...").
 inline constexpr const char* kBuiltinSceneName = "<default>";
 
-/// Reads and parses a scene file. Throws InputError.
-SceneConfig loadScene(const std::string& path);
+/// Reads and parses a scene file. `settings` ("table.key=VALUE", the command line's --set) set keys
+/// over the file's, as if it held them: VALUE is a TOML value (a bare word is a string), and the
+/// loader checks them as any key. Throws InputError.
+SceneConfig loadScene(const std::string& path, const std::vector<std::string>& settings = {});
 /// Parses scene text; `sourceName` names it in errors and is the base of its relative paths.
 /// Throws InputError.
-SceneConfig parseScene(const std::string& tomlText, const std::string& sourceName);
-/// The built-in default scene (the compiled-in assets/scenes/default.toml).
-SceneConfig defaultScene();
+SceneConfig parseScene(const std::string& tomlText, const std::string& sourceName,
+                       const std::vector<std::string>& settings = {});
+/// The built-in default scene (the compiled-in assets/scenes/default.toml), with settings as above.
+SceneConfig defaultScene(const std::vector<std::string>& settings = {});
 /// The compiled-in text of assets/scenes/default.toml.
 const char* defaultSceneText();
 

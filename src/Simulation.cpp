@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
+#include <string>
 
 #include "soil/SoilWorld.h"
 #include "src/InputError.h"
@@ -131,7 +133,7 @@ std::vector<soil::ToolLoad> Simulation::sceneToolLoads(double t, const soil::Too
 void Simulation::driveVehicle(double h, double t) {
   {
     StageTimer timer(profile_, Stage::Controls);
-    vehicle::updateControls(controls_, replay_.inputAt(t), *scene_.dozer, h);
+    vehicle::updateControls(controls_, operatorInput(t), *scene_.dozer, h);
   }
   {
     StageTimer timer(profile_, Stage::Vehicle);
@@ -142,6 +144,32 @@ void Simulation::driveVehicle(double h, double t) {
     }
   }
   if (!dozer_->finite()) throw DivergenceError(steps_, t, "vehicle", "a dozer body went non-finite");
+}
+
+void Simulation::setInput(const InputOverride& input) {
+  const auto check = [](const std::optional<double>& v, const char* name, double bound) {
+    if (v && !(std::isfinite(*v) && std::abs(*v) <= bound))
+      throw std::invalid_argument(std::string("Simulation::setInput: ") + name + " = " + std::to_string(*v) +
+                                  "; expected a finite value in [-" + std::to_string(bound) + ", " +
+                                  std::to_string(bound) + "]");
+  };
+  check(input.throttle, "throttle", 1.0);
+  check(input.steer, "steer", 1.0);
+  check(input.bladeRate, "bladeRate", 1.0);
+  check(input.holdDepth, "holdDepth", 1.0);  // m, as a replay's HOLD
+  input_ = input;
+}
+
+vehicle::OperatorInput Simulation::operatorInput(double t) const {
+  vehicle::OperatorInput in = replay_.inputAt(t);
+  if (!input_) return in;
+  if (input_->throttle) in.throttle = input_->throttle;
+  if (input_->steer) in.steer = input_->steer;
+  if (input_->bladeRate || input_->holdDepth) {
+    in.bladeRate = input_->bladeRate;
+    in.holdDepth = input_->holdDepth;
+  }
+  return in;
 }
 
 void Simulation::applySoilLoads(const soil::ToolSet& tools, double h) {

@@ -36,6 +36,17 @@ struct StepReport : soil::SoilStepReport {
   std::vector<soil::ToolLoad> toolLoads;
 };
 
+/// Operator inputs a program sets (Simulation::setInput), over the replay's. An axis set here
+/// replaces the replay's on that axis (its keys and its inputs); an axis left unset follows the
+/// replay. The blade's axis is bladeRate and holdDepth together: setting either takes both, and a
+/// hold set here wins over a rate set here, as in a replay.
+struct InputOverride {
+  std::optional<double> throttle;   ///< -, [-1, 1], + forward
+  std::optional<double> steer;      ///< -, [-1, 1], + left
+  std::optional<double> bladeRate;  ///< -, [-1, 1], + raises
+  std::optional<double> holdDepth;  ///< m, the depth hold's cut below the ground ahead
+};
+
 class Simulation {
  public:
   Simulation(const SceneConfig& scene, Replay replay);
@@ -43,6 +54,17 @@ class Simulation {
 
   /// Advances one fixed step h. Throws DivergenceError.
   void step();
+
+  /// Inputs from code, over the replay's, from the next step on (a controller closes its loop by
+  /// calling this before each step). Throws std::invalid_argument for a value out of its range
+  /// (each in [-1, 1], holdDepth in m). Not part of the saved state.
+  void setInput(const InputOverride& input);
+  /// Hands every axis back to the replay.
+  void clearInput() { input_.reset(); }
+  const std::optional<InputOverride>& input() const { return input_; }
+  /// What the operator asks for at the step that starts at time t: the replay, under the input set
+  /// from code.
+  vehicle::OperatorInput operatorInput(double t) const;
 
   double time() const { return static_cast<double>(steps_) * scene_.sim.step; }
   long steps() const { return steps_; }
@@ -93,6 +115,7 @@ class Simulation {
 
   SceneConfig scene_;
   Replay replay_;
+  std::optional<InputOverride> input_;
   soil::SoilWorld soil_;
   std::unique_ptr<vehicle::Dozer> dozer_;
   vehicle::Controls controls_;

@@ -32,8 +32,9 @@ struct LoadedInput {
   std::string replayName;
 };
 
-LoadedInput loadInput(const std::string& scenePath, const std::string& replayPath) {
-  LoadedInput in{scenePath.empty() ? defaultScene() : loadScene(scenePath), Replay{}, {}};
+LoadedInput loadInput(const std::string& scenePath, const std::string& replayPath,
+                      const std::vector<std::string>& settings) {
+  LoadedInput in{scenePath.empty() ? defaultScene(settings) : loadScene(scenePath, settings), Replay{}, {}};
   in.replayName = !replayPath.empty() ? replayPath : in.scene.replayPath;
   if (!in.replayName.empty()) {
     in.replay = Replay::load(in.replayName);
@@ -96,6 +97,11 @@ int main(int argc, char** argv) {
   CLI::App* run = app.add_subcommand("run", "Run a scene (the built-in default without one)");
   run->add_option("scene", scenePath, "Scene TOML file");
   run->add_option("--replay", replayPath, "Keyboard replay (.keys), overrides the scene's");
+  std::vector<std::string> settings;
+  run->add_option("--set", settings,
+                  "KEY=VALUE: a scene key over the scene's (simulation.step=0.01); repeat for more")
+      ->expected(1)
+      ->take_all();
   run->add_option("--duration", duration, "Simulated seconds, overrides the scene's");
   run->add_option("--fidelity", fidelity,
                   "Preset: grid, fast, balanced (= hybrid) or accurate; the scene's own knobs stay")
@@ -140,6 +146,9 @@ int main(int argc, char** argv) {
   CLI::App* check = app.add_subcommand("check", "Validate a scene and replay without running");
   check->add_option("scene", scenePath, "Scene TOML file")->required();
   check->add_option("--replay", replayPath, "Keyboard replay (.keys)");
+  check->add_option("--set", settings, "KEY=VALUE: a scene key over the scene's; repeat for more")
+      ->expected(1)
+      ->take_all();
 
   CLI::App* regress = app.add_subcommand("regress", "Run regression cases and compare final volumes");
   regress->add_option("cases", casesPath, "Cases TOML file")->required();
@@ -170,7 +179,7 @@ int main(int argc, char** argv) {
         for (const auto& [name, mode] : kModes)
           if (camera == name) options.camera = mode;
       }
-      LoadedInput in = loadInput(scenePath, replayPath);
+      LoadedInput in = loadInput(scenePath, replayPath, settings);
       if (!fidelity.empty()) applyPreset(in.scene, *presetNamed(fidelity));
       const SceneConfig scene = applyOverrides(in.scene, options);
       const nlohmann::json s = runScene(scene, in.replay, in.replayName, options, std::cerr);
@@ -188,7 +197,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*check) {
-      LoadedInput in = loadInput(scenePath, replayPath);
+      LoadedInput in = loadInput(scenePath, replayPath, settings);
       checkMemory(in.scene, false);
       const soil::HeightGrid grid = buildGrid(in.scene);  // heightmaps and sizes are checked here
       std::printf("%s: ok (%d x %d cells, %s, replay %s with %zu events; memory %s)\n", scenePath.c_str(),

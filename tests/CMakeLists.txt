@@ -13,3 +13,14 @@ foreach(src ${TEST_SOURCES})
   add_dependencies(${name} soilbox)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endforeach()
+
+# The installed package: examples/ built against it with CMake and with pkg-config, and run.
+add_test(NAME install_package
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_package.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}
+          $<TARGET_FILE:soilbox>)
+set_tests_properties(install_package PROPERTIES TIMEOUT 600)
+
+# tools/sweep: 12 tiny runs through GNU parallel, re-runs, the Slurm script, bad sweep files.
+add_test(NAME sweep COMMAND ${SOILBOX_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/sweep_test.py ${PROJECT_SOURCE_DIR}
+                            $<TARGET_FILE:soilbox>)
+set_tests_properties(sweep PROPERTIES TIMEOUT 600)

@@ -61,15 +61,18 @@ TEST(Layering, OutsideAModuleOnlyItsFrontIsIncluded) {
   EXPECT_GT(seen, 0) << "the scan found no include of either module";
 }
 
-// Programs built on the library (tools/) take src/ through its public header.
+// Programs built on the library (tools/, examples/, the Python module) take src/ through its
+// public header.
 TEST(Layering, ToolsUseTheApplicationsPublicHeader) {
-  int seen = 0;
-  for (const Include& inc : includesUnder("tools"))
-    if (startsWith(inc.path, "src/")) {
-      ++seen;
-      EXPECT_EQ(inc.path, "src/Soilbox.h") << inc.file << ":" << inc.line;
-    }
-  EXPECT_GT(seen, 0) << "no tool includes src/";
+  for (const char* dir : {"tools", "examples", "python"}) {
+    int seen = 0;
+    for (const Include& inc : includesUnder(dir))
+      if (startsWith(inc.path, "src/")) {
+        ++seen;
+        EXPECT_EQ(inc.path, "src/Soilbox.h") << inc.file << ":" << inc.line;
+      }
+    EXPECT_GT(seen, 0) << "nothing in " << dir << "/ includes src/";
+  }
 }
 
 TEST(Layering, LowerModulesDoNotSeeHigherOnes) {

@@ -863,3 +863,41 @@ TEST(SceneLoader, LoaderAndValidateShareEachParametersRange) {
     EXPECT_THROW(parseScene("[particles]\nsettle_speed = 0.0\n", "p.toml"), InputError);
   }
 }
+
+// --set: a key set over the file's reads as if the file held it (the oracle: the same scene
+// written with the key in it), a missing table is created, and a bad key or value is refused
+// as the file's own would be.
+TEST(SceneLoader, SettingsReadAsIfTheFileHeldThem) {
+  const std::string text = defaultSceneText();
+  const SceneConfig set =
+      parseScene(text, kBuiltinSceneName,
+                 {"simulation.step=0.005", "soil.bekker.kphi=2e6", "simulation.fidelity=balanced"});
+  std::string edited = text;
+  const std::string fidelity = "fidelity = \"grid\"";
+  edited.replace(edited.find(fidelity), fidelity.size(), "step = 0.005\nfidelity = \"balanced\"\n#");
+  edited.replace(edited.find("kphi = 1528.43e3"), 16, "kphi = 2e6");
+  const SceneConfig file = parseScene(edited, kBuiltinSceneName);
+  EXPECT_EQ(set.sim.step, 0.005);
+  EXPECT_EQ(set.sim.step, file.sim.step);
+  EXPECT_EQ(set.soil.bekker.kphi, 2e6);
+  EXPECT_EQ(set.soil.bekker.kphi, file.soil.bekker.kphi);
+  EXPECT_EQ(set.sim.fidelity, Fidelity::Hybrid);
+  EXPECT_EQ(set.sim.preset, file.sim.preset);
+  // A table the scene lacks is created ([particles] is not in the default scene).
+  ASSERT_EQ(text.find("[particles]"), std::string::npos);
+  EXPECT_EQ(parseScene(text, kBuiltinSceneName, {"particles.iterations=7"}).particles.dem.iterations, 7);
+  const auto refused = [&](const std::string& setting, const std::string& message) {
+    try {
+      parseScene(text, kBuiltinSceneName, {setting});
+      ADD_FAILURE() << setting << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
+    }
+  };
+  refused("simulation.stepp=0.01", "did you mean 'step'?");
+  refused("simulation.step=-1", "expected a number in [1e-06, 1]");
+  refused("simulation.step=fast", "simulation");
+  refused("name.x=1", "name is not a table of the scene");
+  refused("simulation.step", "expected KEY=VALUE");
+  refused("=1", "expected KEY=VALUE");
+}

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
+#include <stdexcept>
 
 #include "src/Outputs.h"
 #include "src/Replay.h"
@@ -189,4 +191,43 @@ TEST(Simulation, DozerBacksOutOfTheCutItStalledIn) {
   EXPECT_GT(stalled.tracks[0].slip, 0.9) << "the push should stall at full slip";
   EXPECT_LT(after.position.x(), before.position.x() - 3.0) << "reverse should back it out of its cut";
   EXPECT_LT(after.tracks[0].meanSinkage, 0.2);
+}
+
+// Inputs from code (Simulation::setInput) are the replay's inputs by another road: set each step,
+// they reach the state hash of a replay holding the same events (the oracle), and set over a
+// replay they take only their own axes.
+TEST(Simulation, InputsFromCodeDriveAsTheSameReplay) {
+  Simulation fromFile(defaultScene(), Replay::parse("0 THROTTLE 1\n1 HOLD 0.1\n", "drive.keys"));
+  Simulation fromCode(defaultScene(), Replay{});
+  const long n = std::lround(1.5 / fromCode.scene().sim.step);
+  for (long k = 0; k < n; ++k) {
+    InputOverride in;
+    in.throttle = 1.0;
+    if (fromCode.time() >= 1.0) in.holdDepth = 0.1;
+    fromCode.setInput(in);
+    fromCode.step();
+    fromFile.step();
+  }
+  EXPECT_EQ(fromCode.stateHash(), fromFile.stateHash());
+  EXPECT_GT(fromCode.dozer()->telemetry().forwardSpeed, 1.0);
+
+  // Over the push replay: the throttle held at 0 stops the machine, the blade still follows the
+  // replay's hold, so the blade's axis of the two runs asks for the same thing.
+  Simulation over(defaultScene(), pushReplay());
+  InputOverride stop;
+  stop.throttle = 0.0;
+  over.setInput(stop);
+  EXPECT_EQ(over.operatorInput(0.0).throttle, std::optional<double>(0.0));
+  EXPECT_EQ(over.operatorInput(0.0).holdDepth, pushReplay().inputAt(0.0).holdDepth);
+  runFor(over, 1.0);
+  EXPECT_LT(std::abs(over.dozer()->telemetry().forwardSpeed), 0.05);
+  over.clearInput();
+  EXPECT_EQ(over.operatorInput(1.0).throttle, pushReplay().inputAt(1.0).throttle);
+
+  InputOverride bad;
+  bad.steer = 1.5;
+  EXPECT_THROW(over.setInput(bad), std::invalid_argument);
+  bad.steer.reset();
+  bad.holdDepth = std::nan("");
+  EXPECT_THROW(over.setInput(bad), std::invalid_argument);
 }

@@ -49,7 +49,9 @@ class HeightGrid {
   int index(int i, int j) const { return j * spec_.nx + i; }
   bool inside(int i, int j) const { return i >= 0 && j >= 0 && i < spec_.nx && j < spec_.ny; }
 
-  double height(int i, int j) const { return height_[index(i, j)]; }    ///< m, surface
+  double height(int i, int j) const { return height_[index(i, j)]; }  ///< m, surface
+  /// m, every cell's surface, row by row (index(i, j)): for bindings that read the grid in place.
+  const std::vector<double>& heights() const { return height_; }
   double bedrock(int i, int j) const { return bedrock_[index(i, j)]; }  ///< m
   double density(int i, int j) const { return density_[index(i, j)]; }  ///< kg/m^3
   double mass(int i, int j) const { return mass_[index(i, j)]; }        ///< kg above bedrock
