@@ -61,11 +61,10 @@ PYBIND11_MODULE(soilbox, m) {
              s->scene = sceneFrom(scene, fidelity);
              soilbox::Replay r;
              if (replay) {
+               // "scene": the scene's own replay key, if it has one (the built-in scene's is the
+               // compiled-in push).
                s->replayName = *replay == "scene" ? s->scene.replayPath : *replay;
-               if (*replay == "scene" && s->replayName.empty())
-                 r = soilbox::Replay::parse(soilbox::builtinPushReplay(), "<builtin push>");
-               else
-                 r = soilbox::Replay::load(s->replayName);
+               if (!s->replayName.empty()) r = soilbox::Replay::load(s->replayName);
              }
              s->sim = std::make_unique<soilbox::Simulation>(s->scene, std::move(r));
              return s;

@@ -70,6 +70,17 @@ def test_input_over_a_replay_replaces_only_its_axes():
     assert over.state_hash() == over2.state_hash()
 
 
+def test_the_scenes_own_replay():
+    # The built-in scene's replay is the compiled-in copy of assets/replays/push.keys.
+    own = soilbox.Simulation(replay="scene")
+    named = soilbox.Simulation(replay=os.path.join(ROOT, "assets", "replays", "push.keys"))
+    own.step(90)
+    named.step(90)
+    assert own.state_hash() == named.state_hash()
+    assert own.metrics()["speed_mps"] > 0.5  # the push replay drives
+    soilbox.Simulation(COLUMN, replay="scene").step()  # a scene without one: no replay
+
+
 def test_bad_inputs_are_refused():
     sim = soilbox.Simulation()
     for bad in ({"throttle": 1.5}, {"steer": float("nan")}, {"blade": -2.0}, {"hold": 3.0}):
