@@ -9,6 +9,7 @@
 #include <string>
 
 #include "soil/detail/Excavation.h"
+#include "soil/detail/Terramechanics.h"
 #include "vehicle/Dozer.h"
 
 using soil::GridSpec;
@@ -396,6 +397,63 @@ TEST(Dozer, CompactionResistanceOnSoftSoilIsBekkers) {
       "Bekker R_c %.0f N (ratio %.3f), speed %.3f m/s\n",
       z, r.rut, thrust, bekker, thrust / bekker, mean(r.speed, n - second, n));
   EXPECT_NEAR(thrust / bekker, 1.0, 0.15);
+}
+
+// A stall is where the load reaches the thrust the soil can give. At full throttle the dozer
+// drives into a stiff wall (a spring of 2 MN/m with a critical dashpot on the chassis, closing
+// only) until its tracks reach full slip; the wall's force then is the stall load. Its oracle is
+// Wong's thrust at that slip, (A c + W cos(theta) tan(phi)) (1 - K / (i L) (1 - exp(-i L / K)))
+// per track (Janosi-Hanamoto at full slip), less the resistances at the stall: the grade
+// W sin(theta) and the compaction resistance, nil at a standstill (the rut is made, nothing more
+// is pressed). Three operating points: flat dry sand, a 10 degree slope of it, and a cohesive
+// soil on the flat (c = 5 kPa, phi = 20 degrees, Bekker's moduli of the sand).
+TEST(Dozer, StallsWhereTheLoadReachesJanosiHanamotosThrustLessTheResistances) {
+  const DozerSettings s;
+  const double h = 1.0 / 60.0, deg = 3.14159265358979323846 / 180.0;
+  struct Case {
+    const char* name;
+    double cohesion, phiDeg, slopeDeg;
+  };
+  for (const Case& c : {Case{"flat", 1.04e3, 28.0, 0.0}, Case{"10 deg", 1.04e3, 28.0, 10.0},
+                        Case{"cohesive", 5e3, 20.0, 0.0}}) {
+    soil::SoilSettings soil;
+    soil.bekker.cohesion = c.cohesion;
+    soil.bekker.frictionAngleDeg = c.phiDeg;
+    Drive d(s, soil, makeGrid(-6.0, 30.0, -5.0, 10.0, c.slopeDeg, 2.0));
+    const double k = 2e6, damping = 2.0 * std::sqrt(k * d.dozer.totalMass());
+    Eigen::Vector3d start = Eigen::Vector3d::Zero(), ahead = Eigen::Vector3d::UnitX();
+    std::vector<soil::ToolLoad> loads(3);
+    const int steps = 360, last = 60;
+    double load = 0.0, slip = 0.0;
+    for (int n = 0; n < steps; ++n) {
+      const vehicle::DozerTelemetry t = d.dozer.telemetry();
+      if (n == 0) {
+        start = t.position;
+        ahead = Eigen::Vector3d(std::cos(c.slopeDeg * deg), 0.0, std::sin(c.slopeDeg * deg));
+      }
+      const double into = (t.position - start).dot(ahead), closing = t.velocity.dot(ahead);
+      const double wall = std::max(0.0, k * into + damping * closing) * (into > 0.0 ? 1.0 : 0.0);
+      loads[0].force = -wall * ahead;
+      d.dozer.setHullLoads(loads);
+      d.step(keys("W"), h);
+      if (n >= steps - last) {
+        load += wall / last;
+        slip += 0.5 * (t.tracks[0].slip + t.tracks[1].slip) / last;
+      }
+    }
+    const double w = d.dozer.totalMass() * soil::kGravity, theta = c.slopeDeg * deg;
+    const double thrust = 2.0 * soil::wongThrust(soil.bekker, s.trackLength, s.trackWidth,
+                                                 0.5 * w * std::cos(theta), std::max(slip, 1e-3));
+    const double limit = thrust - w * std::sin(theta);
+    const vehicle::TractionBudget b = d.dozer.telemetry().budget;
+    std::printf(
+        "[stall %s] slip %.3f: wall load %.1f kN; Wong's thrust %.1f kN less the grade %.1f kN = %.1f kN "
+        "(ratio %.3f); budget thrust %.1f compaction %.1f bulldozing %.1f grade %.1f kN (pitch %.1f deg)\n",
+        c.name, slip, load / 1e3, thrust / 1e3, w * std::sin(theta) / 1e3, limit / 1e3, load / limit,
+        b.thrust / 1e3, b.compaction / 1e3, b.bulldozing / 1e3, b.grade / 1e3, std::asin(-b.grade / w) / deg);
+    EXPECT_GT(slip, 0.9) << c.name;
+    EXPECT_NEAR(load / limit, 1.0, 0.10) << c.name;
+  }
 }
 
 // The hull as DEM tools: hullTools() are the chassis and track boxes of bodyBoxes() moving with
