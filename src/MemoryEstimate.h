@@ -1,7 +1,8 @@
 #pragma once
 // How much memory a scene needs, estimated before anything is allocated, so that a scene that
 // cannot fit is refused (exit code 2, with the estimate) instead of ending in bad_alloc. The
-// per-item figures are docs/scaling.md's accounted sizes: 64 bytes per grid cell (49 measured),
+// per-item figures are docs/scaling.md's accounted sizes: 64 bytes per grid cell (49 measured,
+// and the initial surface the spoil is measured against adds 8),
 // 5.8 kB per particle with its contacts (5.2 kB measured).
 #include <string>
 

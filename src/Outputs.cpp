@@ -88,6 +88,9 @@ nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std:
   j["wall_time_s"] = wallSeconds;
   j["real_time_factor"] = wallSeconds > 0.0 ? sim.time() / wallSeconds : 0.0;
   j["final_terrain_volume_m3"] = sim.terrainVolume();
+  const Spoil spoil = sim.spoil();
+  j["spoil"] = {
+      {"volume_m3", spoil.volume}, {"centroid_x_m", spoil.centroidX}, {"centroid_y_m", spoil.centroidY}};
   j["initial_soil_mass_kg"] = initial;
   j["final_soil_mass_kg"] = finalMass;
   j["mass_drift_rel"] = initial > 0.0 ? (finalMass - initial) / initial : 0.0;

@@ -82,6 +82,8 @@ std::string xmlEscape(const std::string& s) {
 struct CaseResult {
   double volume = 0.0;
   double relDiff = 0.0;
+  double spoilVolume = 0.0, spoilX = 0.0;
+  double spoilVolumeDiff = 0.0, spoilXDiff = 0.0;  // relative, as relDiff
   double wallSeconds = 0.0;
   bool pass = false;
   std::string error;
@@ -108,8 +110,15 @@ std::vector<RegressCase> parseRegressCases(const std::string& text, const std::s
     const toml::table* t = node.as_table();
     if (!t) throw InputError(path, line, "expected [[case]] to be a table");
     RegressCase c;
-    static const char* kKeys[] = {
-        "name", "scene", "replay", "duration", "fidelity", "expected_volume_m3", "rel_tolerance"};
+    static const char* kKeys[] = {"name",
+                                  "scene",
+                                  "replay",
+                                  "duration",
+                                  "fidelity",
+                                  "expected_volume_m3",
+                                  "rel_tolerance",
+                                  "expected_spoil_m3",
+                                  "expected_spoil_x_m"};
     for (const auto& [key, value] : *t) {
       bool known = false;
       for (const char* k : kKeys) known = known || key.str() == k;
@@ -117,7 +126,8 @@ std::vector<RegressCase> parseRegressCases(const std::string& text, const std::s
         throw InputError(path, static_cast<int>(value.source().begin.line),
                          "unknown key '" + std::string(key.str()) +
                              "' in [[case]] (expected one of "
-                             "name, scene, replay, duration, fidelity, expected_volume_m3, rel_tolerance)");
+                             "name, scene, replay, duration, fidelity, expected_volume_m3, rel_tolerance, "
+                             "expected_spoil_m3, expected_spoil_x_m)");
     }
     const auto str = [&](const char* key, bool required) -> std::string {
       const toml::node* v = t->get(key);
@@ -157,6 +167,11 @@ std::vector<RegressCase> parseRegressCases(const std::string& text, const std::s
     if (!t->get("expected_volume_m3"))
       throw InputError(path, line, "[[case]] needs 'expected_volume_m3' (use 0 and --update to fill it)");
     c.expectedVolume = num("expected_volume_m3", 0.0, &c.expectedLine, &c.expectedColumn);
+    for (auto [key, pin] : {std::make_pair("expected_spoil_m3", &c.spoilVolume),
+                            std::make_pair("expected_spoil_x_m", &c.spoilX)}) {
+      pin->present = t->get(key) != nullptr;
+      pin->expected = num(key, 0.0, &pin->line, &pin->column);
+    }
     out.push_back(c);
   }
   return out;
@@ -203,10 +218,18 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
     try {
       const nlohmann::json s =
           runScene(prepared[k].scene, prepared[k].replay, prepared[k].replayName, o, out);
+      const auto rel = [](double actual, double e) {
+        return e != 0.0 ? std::fabs(actual - e) / std::fabs(e) : std::fabs(actual);
+      };
       r.volume = s["final_terrain_volume_m3"].get<double>();
-      const double e = cases[k].expectedVolume;
-      r.relDiff = e != 0.0 ? std::fabs(r.volume - e) / std::fabs(e) : std::fabs(r.volume);
-      r.pass = options.update || r.relDiff <= cases[k].relTolerance;
+      r.relDiff = rel(r.volume, cases[k].expectedVolume);
+      r.spoilVolume = s["spoil"]["volume_m3"].get<double>();
+      r.spoilX = s["spoil"]["centroid_x_m"].get<double>();
+      r.spoilVolumeDiff =
+          cases[k].spoilVolume.present ? rel(r.spoilVolume, cases[k].spoilVolume.expected) : 0.0;
+      r.spoilXDiff = cases[k].spoilX.present ? rel(r.spoilX, cases[k].spoilX.expected) : 0.0;
+      const double tol = cases[k].relTolerance;
+      r.pass = options.update || (r.relDiff <= tol && r.spoilVolumeDiff <= tol && r.spoilXDiff <= tol);
     } catch (const std::exception& e) {
       r.error = e.what();
     }
@@ -220,6 +243,14 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
                                    : "FAIL");
     out << line;
     if (!r.error.empty()) out << "  " << r.error << "\n";
+    const RegressCase& c = cases[k];
+    if (r.error.empty() && (c.spoilVolume.present || c.spoilX.present)) {
+      std::snprintf(line, sizeof line,
+                    "  spoil %.9f m^3 at x %.9f m (expected %.9f m^3 at x %.9f m; rel_diff %.3e, %.3e)\n",
+                    r.spoilVolume, r.spoilX, c.spoilVolume.expected, c.spoilX.expected, r.spoilVolumeDiff,
+                    r.spoilXDiff);
+      out << line;
+    }
   }
   // Where a scene is pinned in both fidelities, show how far apart the modes are.
   for (std::size_t a = 0; a < cases.size(); ++a)
@@ -236,22 +267,33 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
   if (options.update) {
     // Only the number is replaced, where its value starts: a [[case]] table, an inline table or
     // several cases on one line keep the rest of their text (keys, comments, line ends).
+    struct Edit {
+      int line, column;
+      double value;
+    };
+    std::vector<Edit> edits;
+    for (std::size_t k = 0; k < cases.size(); ++k) {
+      if (!results[k].error.empty()) continue;
+      edits.push_back({cases[k].expectedLine, cases[k].expectedColumn, results[k].volume});
+      if (cases[k].spoilVolume.present)
+        edits.push_back({cases[k].spoilVolume.line, cases[k].spoilVolume.column, results[k].spoilVolume});
+      if (cases[k].spoilX.present)
+        edits.push_back({cases[k].spoilX.line, cases[k].spoilX.column, results[k].spoilX});
+    }
+    std::sort(edits.begin(), edits.end(), [](const Edit& a, const Edit& b) {
+      return a.line != b.line ? a.line < b.line : a.column > b.column;  // each line right to left
+    });
     std::istringstream in(readFile(casesPath));
     std::string text, l;
+    std::size_t e = 0;
     for (int n = 1; std::getline(in, l); ++n) {
-      std::vector<std::size_t> onLine;
-      for (std::size_t k = 0; k < cases.size(); ++k)
-        if (cases[k].expectedLine == n && results[k].error.empty()) onLine.push_back(k);
-      std::sort(onLine.begin(), onLine.end(), [&](std::size_t a, std::size_t b) {
-        return cases[a].expectedColumn > cases[b].expectedColumn;  // right to left
-      });
-      for (std::size_t k : onLine) {
-        const std::size_t from = static_cast<std::size_t>(std::max(1, cases[k].expectedColumn) - 1);
+      for (; e < edits.size() && edits[e].line == n; ++e) {
+        const std::size_t from = static_cast<std::size_t>(std::max(1, edits[e].column) - 1);
         if (from > l.size()) continue;
         std::size_t to = from;
         while (to < l.size() && std::string(" \t,}]#\r").find(l[to]) == std::string::npos) ++to;
         char buf[64];
-        std::snprintf(buf, sizeof buf, "%.12f", results[k].volume);
+        std::snprintf(buf, sizeof buf, "%.12f", edits[e].value);
         l.replace(from, to - from, buf);
       }
       text += l + "\n";
@@ -271,7 +313,9 @@ int runRegress(const std::string& casesPath, const RegressOptions& options, std:
           msg << results[k].error;
         else
           msg << "final volume " << results[k].volume << " m^3, expected " << cases[k].expectedVolume
-              << " within " << cases[k].relTolerance << " relative (diff " << results[k].relDiff << ")";
+              << " within " << cases[k].relTolerance << " relative (diff " << results[k].relDiff
+              << "); spoil " << results[k].spoilVolume << " m^3 at x " << results[k].spoilX << " m (diffs "
+              << results[k].spoilVolumeDiff << ", " << results[k].spoilXDiff << ")";
         x << "<failure message=\"" << xmlEscape(msg.str()) << "\"/>";
       }
       x << "</testcase>\n";

@@ -59,11 +59,37 @@ Simulation::Simulation(const SceneConfig& scene, Replay replay)
     for (const soil::Wall& w : scene_.particles.walls) soil_.addWall(w);
   }
   soil_.startLedger();
+  const soil::HeightGrid& g = soil_.grid();
+  initialSurface_.resize(static_cast<std::size_t>(g.nx()) * g.ny());
+  for (int j = 0; j < g.ny(); ++j)
+    for (int i = 0; i < g.nx(); ++i)
+      initialSurface_[static_cast<std::size_t>(j) * g.nx() + i] = g.height(i, j);
   peakParticles_ = soil_.particleCount();
   if (scene_.dozer) dozer_ = std::make_unique<vehicle::Dozer>(*scene_.dozer, scene_.soil, soil_.grid());
 }
 
 Simulation::~Simulation() = default;
+
+Spoil Simulation::spoil() const {
+  const soil::HeightGrid& g = soil_.grid();
+  Spoil s;
+  double sx = 0.0, sy = 0.0;
+  for (int j = 0; j < g.ny(); ++j)
+    for (int i = 0; i < g.nx(); ++i) {
+      const double v =
+          std::max(0.0, g.height(i, j) - initialSurface_[static_cast<std::size_t>(j) * g.nx() + i]) *
+          g.cellArea();
+      const Eigen::Vector2d c = g.cellCenter(i, j);
+      s.volume += v;
+      sx += v * c.x();
+      sy += v * c.y();
+    }
+  if (s.volume > 0.0) {
+    s.centroidX = sx / s.volume;
+    s.centroidY = sy / s.volume;
+  }
+  return s;
+}
 
 void Simulation::step() {
   profile_.beginStep();

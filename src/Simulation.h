@@ -36,6 +36,13 @@ struct StepReport : soil::SoilStepReport {
   std::vector<soil::ToolLoad> toolLoads;
 };
 
+/// The soil above the initial surface (the grid's cells only): where a push left its load.
+struct Spoil {
+  double volume = 0.0;     ///< m^3, sum over the cells of max(0, height - initial height) dx^2
+  double centroidX = 0.0;  ///< m, its centroid (0 when there is none)
+  double centroidY = 0.0;  ///< m
+};
+
 class Simulation {
  public:
   Simulation(const SceneConfig& scene, Replay replay);
@@ -64,6 +71,7 @@ class Simulation {
   /// Grid volume plus the particles' mass at the loose bulk density (m^3).
   double terrainVolume() const { return soil_.terrainVolume(); }
   double totalSoilMass() const { return soil_.totalMass(); }
+  Spoil spoil() const;
   double bladeWork() const { return bladeWork_; }  ///< J, work the blade did on the soil
   /// N, mean over the steps of the horizontal soil force on the blade.
   double meanHorizontalBladeForce() const {
@@ -99,6 +107,7 @@ class Simulation {
   StepReport report_;
   Profile profile_;
   long steps_ = 0;
+  std::vector<double> initialSurface_;  // m, every cell's height after the set-up (for spoil())
   int peakParticles_ = 0;
   double bladeWork_ = 0.0;
   double bladeHorizontalForceSum_ = 0.0;

@@ -11,6 +11,7 @@
 #include <sstream>
 #include <string>
 
+#include "src/Regress.h"
 #include "tests/TestSupport.h"
 
 namespace fs = std::filesystem;
@@ -101,6 +102,23 @@ TEST(Cli, RegressPassesItsCasesAndCatchesAWrongGolden) {
           "expected_volume_m3 = 0\n";
   typo.close();
   EXPECT_EQ(runCli("regress " + (d / "typo.toml").string()), 2);
+  // The spoil's pins: --update fills them, the case then passes, and a spoil 1% off fails.
+  const auto spoilCase = [&](double volume, double spoil, double x) {
+    std::ofstream f(d / "spoil.toml");
+    f.precision(17);
+    f << "[[case]]\nname = \"spoil\"\nscene = \"default\"\nduration = 3.0\nexpected_volume_m3 = " << volume
+      << "\nexpected_spoil_m3 = " << spoil << "\nexpected_spoil_x_m = " << x << "\n";
+  };
+  spoilCase(0.0, 0.0, 0.0);
+  EXPECT_EQ(runCli("regress " + (d / "spoil.toml").string() + " --update"), 0);
+  const soilbox::RegressCase pinned = soilbox::loadRegressCases((d / "spoil.toml").string()).at(0);
+  EXPECT_GT(pinned.spoilVolume.expected, 0.1);  // the berm ahead of the blade after 3 s of the cut
+  EXPECT_GT(pinned.spoilX.expected, 2.0);       // ahead of the blade's start
+  EXPECT_EQ(runCli("regress " + (d / "spoil.toml").string()), 0);
+  spoilCase(pinned.expectedVolume, 1.01 * pinned.spoilVolume.expected, pinned.spoilX.expected);
+  EXPECT_EQ(runCli("regress " + (d / "spoil.toml").string()), 4);
+  spoilCase(pinned.expectedVolume, pinned.spoilVolume.expected, 1.01 * pinned.spoilX.expected);
+  EXPECT_EQ(runCli("regress " + (d / "spoil.toml").string()), 4);
 }
 
 // A particle scene from the command line: a column of spheres in a cylinder that is removed at

@@ -66,6 +66,32 @@ TEST(Simulation, TwoRunsAreBitIdentical) {
   EXPECT_EQ(a.terrainVolume(), b.terrainVolume());
 }
 
+// The spoil is the soil above the initial surface: on the flat default site (at z = 0) that is
+// the positive part of every cell's height, and after 6 s of the push it lies ahead of where the
+// blade started (its cutting edge at about 3 m) and no farther than the blade has gone.
+TEST(Simulation, SpoilIsTheSoilAboveTheInitialSurface) {
+  Simulation sim(defaultScene(), pushReplay());
+  EXPECT_EQ(sim.spoil().volume, 0.0);
+  runFor(sim, 6.0);
+  const soil::HeightGrid& g = sim.grid();
+  double volume = 0.0, moment = 0.0;
+  for (int j = 0; j < g.ny(); ++j)
+    for (int i = 0; i < g.nx(); ++i) {
+      const double v = std::max(0.0, g.height(i, j)) * g.cellArea();
+      volume += v;
+      moment += v * g.cellCenter(i, j).x();
+    }
+  const Spoil s = sim.spoil();
+  const double reach = sim.dozer()->telemetry().position.x() + 6.0;
+  std::printf("[spoil] %.4f m^3 at x %.3f m (y %.3f m); the dozer at x %.3f m\n", s.volume, s.centroidX,
+              s.centroidY, sim.dozer()->telemetry().position.x());
+  EXPECT_GT(volume, 0.1);
+  EXPECT_NEAR(s.volume, volume, 1e-12 * volume);
+  EXPECT_NEAR(s.centroidX, moment / volume, 1e-9);
+  EXPECT_GT(s.centroidX, 3.0);
+  EXPECT_LT(s.centroidX, reach);
+}
+
 // The blade feels what it cuts and pushes: with the blade dug in, the same throttle gives a
 // lower ground speed than with the blade carried above the soil.
 TEST(Simulation, DozerSlowsUnderHeavyBladeLoad) {
