@@ -99,6 +99,8 @@ nlohmann::json makeSummary(const Simulation& sim, double wallSeconds, const std:
                     {"alive", sim.dem() ? sim.dem()->particleCount() : 0},
                     {"spawned", hybrid ? hybrid->totals().spawned : 0},
                     {"merged", hybrid ? hybrid->totals().merged : 0},
+                    {"merged_buried", hybrid ? hybrid->totals().buried : 0},
+                    {"merged_jammed", hybrid ? hybrid->totals().jammed : 0},
                     {"cap_hits", hybrid ? hybrid->totals().capHits : 0},
                     {"removed", hybrid ? hybrid->totals().removed : 0},
                     {"mass_kg", sim.ledger().particleMass}};
