@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <utility>
 #include <vector>
 
@@ -687,4 +688,80 @@ TEST(HybridSoil, BurialMergesTheNeighboursItCovers) {
   EXPECT_EQ(st.buried, 2);
   EXPECT_EQ(dem.particleCount(), 0);
   EXPECT_NEAR(ledger.particleMass, 0.0, 1e-12);
+}
+
+// Issue 10, item 5: a row of five spheres in contact (centres 2 r apart) resting on the grid, the
+// first 1 mm from a tool's face, reaches 0.85 m from the face, far past the 0.2 m no-merge margin;
+// a sixth sphere lies 0.1 m beyond the row's end, touching nothing (its merge raises no cell under the row). settle() alone (the DEM is not
+// stepped; everything is at rest), h = 1/64 s: while the tool advances at 0.5 m/s (or instead a
+// plane wall stands against the row) no sphere of the row merges, however long, because each is
+// held through the contacts; the lone sphere merges after exactly the settle time (the 32nd call).
+// Once the tool parks (or the wall is gone), the whole row merges after the settle time. The
+// ledger stays exact throughout.
+TEST(HybridSoil, ParticlesHeldByAMovingToolOrAWallDoNotMerge) {
+  const double h = 1.0 / 64.0;
+  for (const bool wall : {false, true}) {
+    HeightGrid grid = flatGrid(30, 20);
+    HybridSoil hybrid(SoilSettings{}, HybridSettings{}, kDx);
+    MassLedger ledger;
+    ledger.initialMass = grid.totalMass();
+    const double r = hybrid.particleRadius(), m = hybrid.particleMass();
+    ToolShape tool = blade(0.5, 1.05, kSurface + 0.01);
+    const double face = tool.pose.translation().x() + tool.halfExtents.x();
+    auto dem = std::make_unique<DemWorld>(DemSettings{});
+    if (wall) dem->addWall(soil::Wall::plane({face, 0.0, 0.0}, Eigen::Vector3d::UnitX()));
+    for (int k = 0; k < 5; ++k) dem->addParticle({face + 0.001 + r + 2.0 * r * k, 1.05, kSurface + r}, r, m);
+    dem->addParticle({face + 0.001 + r + 2.0 * r * 5 + 0.1, 1.05, kSurface + r}, r, m);
+    ledger.particleMass = 6 * m;
+    ledger.initialMass += 6 * m;
+    std::vector<ToolShape> tools;
+    if (!wall) {
+      tool.linearVelocity = {0.5, 0.0, 0.0};  // settle() reads its speed; its pose is held here
+      tools.push_back(tool);
+    }
+    int loneAt = -1;
+    for (int k = 1; k <= 120; ++k) {
+      const HybridStats st = hybrid.settle(tools, grid, *dem, ledger, h);
+      if (st.merged > 0) {
+        EXPECT_EQ(st.merged, 1) << "wall " << wall << ", call " << k;
+        if (loneAt < 0) loneAt = k;
+      }
+      EXPECT_LE(std::fabs(ledger.drift(grid.totalMass())), 1e-12);
+    }
+    EXPECT_EQ(loneAt, 32) << "wall " << wall;
+    EXPECT_EQ(dem->particleCount(), 5) << "wall " << wall;
+    // Released: the tool parks, or the wall is gone (a world without it, holding the same state).
+    if (wall) {
+      auto bare = std::make_unique<DemWorld>(DemSettings{});
+      bare->restoreState(dem->state());
+      dem = std::move(bare);
+    } else {
+      tools[0].linearVelocity.setZero();
+    }
+    // Slow all along, each timer long past the settle time: the row merges at the first call.
+    EXPECT_EQ(hybrid.settle(tools, grid, *dem, ledger, h).merged, 5) << "wall " << wall;
+    EXPECT_EQ(dem->particleCount(), 0);
+    EXPECT_NEAR(ledger.particleMass, 0.0, 1e-12);
+    EXPECT_LE(std::fabs(ledger.drift(grid.totalMass())), 1e-12);
+  }
+}
+
+// Issue 10: the cut finds room on top of the berm the tool pushes, not in the grid beneath it. A
+// push 0.2 m deep (the box 1.2 m wide, 0.8 m/s for 2 m: about 860 kg cut, a berm many rows
+// long) with the settle time out of reach, so that no particle merges by settling: every particle
+// the spawner makes stays in the DEM but those the tool jams under its edge, no particle is
+// buried by the grid (the cut's remainder, under one sphere a cell, is all that goes to the
+// berm row), and the ledger is exact.
+TEST(HybridSoil, DeepPushBuriesNothingOfTheBermItPushes) {
+  HybridSettings hs;
+  hs.settleTime = 1000.0;
+  const PushRun run = runPush(hs, 2.5, 0.0, 0.2);
+  std::printf("deep push: spawned %d (%.1f kg of %.1f kg cut), deferred %.1f kg, buried %d, jammed %d\n",
+              run.totals.spawned, run.totals.spawnedMass, run.totals.cutMass, run.totals.deferredMass,
+              run.totals.buried, run.totals.jammed);
+  EXPECT_GT(run.totals.spawnedMass, 800.0);
+  EXPECT_EQ(run.totals.buried, 0);
+  EXPECT_EQ(run.totals.merged, run.totals.jammed);
+  EXPECT_LE(run.worstDrift, 1e-9);
+  EXPECT_LE(run.worstBooks, 1e-9 * run.initialMass);
 }

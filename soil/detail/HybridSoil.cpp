@@ -132,6 +132,51 @@ struct GridHeights {
   double operator()(int i, int j) const { return grid.height(i, j); }
 };
 
+// The particles a moving tool or a standing plane wall holds: those within `gap` times their
+// radius of its surface, and every particle in contact (within the same gap) with a held one, so
+// the whole berm a tool pushes, or a pile leaning on a wall, is held. 1 per held particle.
+std::vector<std::uint8_t> heldParticles(const std::vector<ToolShape>& tools, const DemWorld& dem,
+                                        double speed, double gap) {
+  const DemState& s = dem.state();
+  const int n = static_cast<int>(s.position.size());
+  std::vector<std::uint8_t> held(n, 0);
+  std::vector<int> front;
+  double rMax = 0.0;
+  Vector3d lo = Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (int i = 0; i < n; ++i) {
+    const Vector3d& p = s.position[i];
+    if (!p.allFinite()) continue;
+    rMax = std::max(rMax, s.radius[i]);
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+    const double touch = s.radius[i] * (1.0 + gap);
+    bool h = false;
+    for (const ToolShape& t : tools) h = h || (boxDistance(t, p) <= touch && toolMoves(t, p, speed));
+    for (const Wall& w : dem.walls())
+      h = h || (w.kind == WallKind::Plane && s.time < w.removeTime && (p - w.center).dot(w.axis) <= touch);
+    if (h) {
+      held[i] = 1;
+      front.push_back(i);
+    }
+  }
+  if (front.empty()) return held;
+  const double reach = 2.0 * rMax * (1.0 + gap);
+  LinkedCells near(lo, hi, reach);
+  for (int i = 0; i < n; ++i)
+    if (s.position[i].allFinite()) near.insert(s.position[i], s.radius[i], i);
+  while (!front.empty()) {
+    const int i = front.back();
+    front.pop_back();
+    near.forEachNear(s.position[i], [&](const LinkedCells::Entry& q) {
+      const double d = (s.radius[i] + q.r) * (1.0 + gap);
+      if (held[q.tag] || (q.p - s.position[i]).squaredNorm() > d * d) return;
+      held[q.tag] = 1;
+      front.push_back(q.tag);
+    });
+  }
+  return held;
+}
+
 }  // namespace
 
 std::string validate(const HybridSettings& s) {
@@ -187,9 +232,10 @@ HybridStats HybridSoil::spawn(const std::vector<ToolShape>& tools, HeightGrid& g
   HybridStats out;
   gridLoads_.assign(tools.size(), ToolLoad{});
   unjam(tools, grid, dem, ledger, out);
+  const std::vector<std::uint8_t> held = heldParticles(tools, dem, settings_.settleSpeed, settings_.restGap);
   for (int t = 0; t < static_cast<int>(tools.size()); ++t)
     if (tools[t].cuts)
-      spawnTool(t, tools, grid, dem, ledger, h, settings_.particleCap - dem.particleCount(), out);
+      spawnTool(t, tools, held, grid, dem, ledger, h, settings_.particleCap - dem.particleCount(), out);
   bury(grid, dem, ledger, out);
   ++calls_;
   out.alive = dem.particleCount();
@@ -197,8 +243,9 @@ HybridStats HybridSoil::spawn(const std::vector<ToolShape>& tools, HeightGrid& g
   return out;
 }
 
-void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
-                           MassLedger& ledger, double h, int room, HybridStats& out) {
+void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, const std::vector<std::uint8_t>& held,
+                           HeightGrid& grid, DemWorld& dem, MassLedger& ledger, double h, int room,
+                           HybridStats& out) {
   const ToolShape& tool = tools[t];
   if (room <= 0) {
     const ExcavationStep gridMode = excavator_.step(tool, grid, ledger, h);
@@ -232,7 +279,8 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, HeightGri
   std::vector<double> share;
   planDeposit(cut, cut.mass - static_cast<double>(count) * unitMass_, grid, share);
   const std::vector<Eigen::Vector3d> sites =
-      count > 0 ? placeSpheres(t, tools, grid, dem, spawnLattice(tool, zone, cut, grid), count, cut, share)
+      count > 0 ? placeSpheres(t, tools, grid, dem, spawnLattice(tool, zone, cut, grid, dem, held), count,
+                               cut, share)
                 : std::vector<Eigen::Vector3d>{};
 
   // Apply: the deposit first (its planned heights are what the sites were checked against), rolled
@@ -270,7 +318,9 @@ void HybridSoil::planDeposit(const ZoneCut& cut, double kg, const HeightGrid& gr
 }
 
 HybridSoil::SpawnLattice HybridSoil::spawnLattice(const ToolShape& tool, const DeformationZone& zone,
-                                                  const ZoneCut& cut, const HeightGrid& grid) const {
+                                                  const ZoneCut& cut, const HeightGrid& grid,
+                                                  const DemWorld& dem,
+                                                  const std::vector<std::uint8_t>& held) const {
   // Across the push, the lattice spans the cells that gave soil (within the blade's width).
   const PushFrame& frame = zone.frame;
   double acrossLo = std::numeric_limits<double>::infinity(), acrossHi = -acrossLo;
@@ -296,7 +346,17 @@ HybridSoil::SpawnLattice HybridSoil::spawnLattice(const ToolShape& tool, const D
   l.x0 = e.x() + l.gap + r + l.jitter;
   l.z0 = -e.z() + r + l.jitter;
   l.nUp = std::max(1, static_cast<int>(std::floor((e.z() - l.z0) / l.a)) + 1);
+  // The rows reach one row past the berm the tool holds, so the cut finds room on its top rather
+  // than in the grid under it (the berm row), which would bury the berm (see the note at the top).
   l.nRows = settings_.spawnRows;
+  const DemState& s = dem.state();
+  const Eigen::Isometry3d toLocal = tool.pose.inverse();
+  for (std::size_t i = 0; i < held.size(); ++i) {
+    if (!held[i]) continue;
+    const Eigen::Vector3d q = toLocal * s.position[i];
+    if (!(l.sigma * q.x() > e.x()) || q.y() < l.y0 - l.a || q.y() > l.y0 + l.nAcross * l.a) continue;
+    l.nRows = std::max(l.nRows, static_cast<int>(std::ceil((l.sigma * q.x() - l.x0) / l.a)) + 2);
+  }
   return l;
 }
 
@@ -558,7 +618,8 @@ class SettlePass {
         candidate_(n_, 0),
         joinable_(n_, 0),
         onGrid_(n_, 0),
-        member_(n_, 0) {
+        member_(n_, 0),
+        held_(heldParticles(tools, dem, settings.settleSpeed, settings.restGap)) {
     const std::size_t cells = static_cast<std::size_t>(grid.nx() * grid.ny());
     if (raise_.size() != cells) raise_.assign(cells, 0.0);
   }
@@ -625,7 +686,7 @@ class SettlePass {
         if (toolMoves(t, s_.position[i], settings_.settleSpeed) &&
             boxDistance(t, s_.position[i]) - s_.radius[i] <= settings_.toolMargin)
           clearOfTools = false;
-      if (!clearOfTools) continue;
+      if (!clearOfTools || held_[i]) continue;
       joinable_[i] = 1;
       if (slowTime_[i] < settings_.settleTime) continue;
       candidate_[i] = 1;
@@ -788,6 +849,7 @@ class SettlePass {
   std::vector<Fate> fate_;
   std::vector<int> cellOf_;  // [n] grid cell beneath each particle still on the grid, else -1
   std::vector<std::uint8_t> candidate_, joinable_, onGrid_, member_;  // [n]
+  std::vector<std::uint8_t> held_;  // [n] held by a moving tool or a wall: never merges
   double rMax_ = 0.0;
   Eigen::Vector3d lo_, hi_;  // m, bounds of the particles on the grid
   std::vector<int> order_;   // candidates bottom up, ties by index

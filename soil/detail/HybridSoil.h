@@ -47,7 +47,11 @@
 // since then (its displacement from where the timer started, over the time) stays under it, so a
 // sphere rattling, rocking or spinning in a crease between merged columns counts as at rest; (2) it lies beyond the no-merge margin of every
 // moving tool (its box centre, or its point nearest the particle, faster than settleSpeed: a
-// parked blade pushes no berm, and what rests against it is soil like the rest); (3) it rests on
+// parked blade pushes no berm, and what rests against it is soil like the rest), and it is not
+// held: a particle within restGap of a moving tool's box or of a standing plane wall is held, and
+// so is every particle in contact (within restGap) with a held one, so the whole berm a tool
+// pushes stays particles, however far it reaches, and so does a pile leaning on a wall, which
+// the grid (no walls) could not hold up; (3) it rests on
 // the grid (its clearance to the surface within restGap), on a parked tool's upward face (soil
 // spilled onto the blade: its mass goes to the cell beneath, which the blade's next cut pushes
 // aside), or on particles that do: taken bottom up, a particle off the grid is supported when it
@@ -228,8 +232,9 @@ class HybridSoil {
 
  private:
   // Spawns tool `t`'s cut; room: particles that may still be created.
-  void spawnTool(int t, const std::vector<ToolShape>& tools, HeightGrid& grid, DemWorld& dem,
-                 MassLedger& ledger, double h, int room, HybridStats& out);
+  // held: the particles a moving tool or a wall holds (their berm), at the start of the call.
+  void spawnTool(int t, const std::vector<ToolShape>& tools, const std::vector<std::uint8_t>& held,
+                 HeightGrid& grid, DemWorld& dem, MassLedger& ledger, double h, int room, HybridStats& out);
   // The lattice of spawn sites ahead of a tool's leading face, in the tool's frame (m).
   struct SpawnLattice {
     double sigma = 1.0;             // +1 the working face leads, -1 the back
@@ -239,7 +244,8 @@ class HybridSoil {
     int nAcross = 1, nUp = 1, nRows = 1;
   };
   SpawnLattice spawnLattice(const ToolShape& tool, const DeformationZone& zone, const ZoneCut& cut,
-                            const HeightGrid& grid) const;
+                            const HeightGrid& grid, const DemWorld& dem,
+                            const std::vector<std::uint8_t>& held) const;
   // Shares (kg) of a deposit of `kg` over the cut's cells, in proportion to what each gave, and
   // their planned rise in raise_.
   void planDeposit(const ZoneCut& cut, double kg, const HeightGrid& grid, std::vector<double>& share);
