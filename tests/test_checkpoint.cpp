@@ -98,7 +98,7 @@ TEST(Checkpoint, DefaultPushGoldenHashes) {
   const struct {
     Preset preset;
     std::uint64_t golden;
-  } cases[] = {{Preset::Grid, 0x3bcb6f68c8ec6d20ull}, {Preset::Balanced, 0xc4bec52020fca3b9ull}};
+  } cases[] = {{Preset::Grid, 0x3bcb6f68c8ec6d20ull}, {Preset::Balanced, 0x44ae89690cf1e2fcull}};
   for (const auto& c : cases) {
     Simulation sim(pushScene(c.preset), pushReplay());
     runSteps(sim, 180);

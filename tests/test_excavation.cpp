@@ -235,7 +235,7 @@ TEST(Excavation, EarthmovingFactorsReduceToRankineForASmoothVerticalBlade) {
   const double phi = 28.0 * kPi / 180.0;
   const double kp = std::pow(std::tan(kPi / 4.0 + phi / 2.0), 2.0);
   for (double weight : {1.0, 0.0}) {
-    const soil::EarthmovingFactors f = soil::earthmovingFactors(kPi / 2.0, phi, 0.0, weight, 1.0);
+    const soil::EarthmovingFactors f = soil::earthmovingFactors(kPi / 2.0, phi, 0.0, weight, 1.0, 0.0);
     EXPECT_NEAR(f.nGamma, kp / 2.0, 1e-9);
     EXPECT_NEAR(f.nC, 2.0 * std::sqrt(kp), 1e-9);
     EXPECT_NEAR(f.failureAngle, kPi / 4.0 - phi / 2.0, 1e-6);
@@ -295,13 +295,89 @@ TEST(Excavation, CuttingLoadIsThePassiveEarthPressureAloneAndMovesNoMass) {
     const soil::DeformationZone zone =
         soil::findDeformationZone(tool, g, s.excavation.marginCells * g.dx(), kStep);
     ASSERT_FALSE(zone.cells.empty());
-    const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone);
+    const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone, soil::DemState{});
     const double delta = deltaDeg * kPi / 180.0;
     const double p = coulombPassive(s, depth, width);
     EXPECT_LE(rel(-load.force.x(), p * std::cos(delta)), 1e-9);
     EXPECT_LE(std::fabs(load.force.z() - p * std::sin(delta)), 1e-9 * p);
     EXPECT_EQ(g.hash(), before);
   }
+}
+
+namespace {
+// Spheres of radius r and mass m in rows 2r apart along x from x0 and one per 0.1 m strip across
+// y in [1.0, 2.0], resting on the surface at z = 1.0: a weight per area of m g / (2r 0.1) over
+// x > x0 - r.
+soil::DemState sphereLayer(double x0, double xEnd, double r, double m) {
+  soil::DemState ps;
+  for (double x = x0; x < xEnd; x += 2.0 * r) {
+    for (int k = 0; k < 10; ++k) {
+      ps.position.emplace_back(x, 1.05 + 0.1 * k, 1.0 + r);
+      ps.radius.push_back(r);
+      ps.mass.push_back(m);
+    }
+  }
+  return ps;
+}
+}  // namespace
+
+// Hybrid mode's surcharge: the weight of what rests on the failure wedge (Reece's q d N_q). For a
+// vertical wall in cohesionless soil under a uniform surcharge q, Coulomb's passive wedge gives
+// P = K_p (gamma d^2 / 2 + q d) w, inclined at delta to the face normal (the surcharge's and the
+// weight's wedge are the same, both proportional to cot b). Spheres beside the blade or behind its
+// face add nothing; no mass moves.
+TEST(Excavation, CuttingLoadAddsTheSurchargeOfWhatRestsOnTheWedge) {
+  for (double deltaDeg : {0.0, 19.0}) {
+    for (double depth : {0.15, 0.3}) {
+      SoilSettings s;
+      s.bekker.cohesion = 0.0;
+      s.excavation.toolFrictionAngleDeg = deltaDeg;
+      HeightGrid g = flatGrid(60, 30, 1.0, 0.0, s.material.looseDensity);
+      const std::uint64_t before = g.hash();
+      GridExcavator ex(s);
+      const double width = 1.0, r = 0.05, m = 1.8;
+      const ToolShape tool = box(2.0, 1.5, 1.0 - depth, 0.1, 0.5 * width, 0.4, 1.0);
+      const soil::DeformationZone zone =
+          soil::findDeformationZone(tool, g, s.excavation.marginCells * g.dx(), kStep);
+      soil::DemState ps = sphereLayer(2.1 + r, 5.0, r, m);  // from the face on
+      for (double y : {0.5, 2.5}) {                         // beside the blade, and behind its face
+        ps.position.emplace_back(2.5, y, 1.0 + r);
+        ps.position.emplace_back(1.5, 1.5, 1.2);
+        ps.radius.insert(ps.radius.end(), 2, r);
+        ps.mass.insert(ps.mass.end(), 2, 100.0 * m);
+      }
+      const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone, ps);
+      const double q = m * soil::kGravity / (2.0 * r * 0.1);
+      const double p0 = coulombPassive(s, depth, width);
+      const double p = p0 * (1.0 + 2.0 * q / (s.material.looseDensity * soil::kGravity * depth));
+      const double delta = deltaDeg * kPi / 180.0;
+      EXPECT_LE(rel(-load.force.x(), p * std::cos(delta)), 1e-9);
+      EXPECT_LE(std::fabs(load.force.z() - p * std::sin(delta)), 1e-9 * p);
+      EXPECT_NEAR(load.force.y(), 0.0, 1e-9 * p);
+      EXPECT_EQ(g.hash(), before);
+      std::printf("[figures] delta %.0f deg, d %.2f m, q %.0f Pa: Fx %.1f N = %.2f x the bare cut\n",
+                  deltaDeg, depth, q, load.force.x(), p / p0);
+    }
+  }
+}
+
+// The grid's loose soil above the bank on the wedge surcharges it as spheres of the same weight do.
+TEST(Excavation, LooseGridSoilOnTheWedgeSurchargesItAsSpheresOfTheSameWeight) {
+  SoilSettings s;
+  HeightGrid g = flatGrid(60, 30, 1.0, 0.0, s.material.looseDensity);
+  const ToolShape tool = box(2.0, 1.5, 0.75, 0.1, 0.5, 0.4, 1.0);
+  GridExcavator spheres(s), loose(s);
+  const soil::DeformationZone zone =
+      soil::findDeformationZone(tool, g, s.excavation.marginCells * g.dx(), kStep);
+  const double r = 0.05, m = 0.9;  // one sphere of m per 0.1 x 0.1 m: 90 kg/m^2
+  const double withSpheres = spheres.cuttingLoad(tool, g, zone, sphereLayer(2.25, 5.0, r, m)).force.x();
+  const double bare = loose.cuttingLoad(tool, g, zone, soil::DemState{}).force.x();
+  // The same weight per area as grid soil, in the cells from x = 2.2 on (beyond the footprint).
+  for (int j = 10; j < 20; ++j)
+    for (int i = 22; i < 50; ++i) g.addMass(i, j, m, s.material.looseDensity);
+  const double withLoose = loose.cuttingLoad(tool, g, zone, soil::DemState{}).force.x();
+  EXPECT_LT(withSpheres, bare);  // more resistance against the push (-x)
+  EXPECT_LE(rel(withLoose, withSpheres), 1e-9);
 }
 
 TEST(Excavation, CornerCutFeelsAYawTorque) {

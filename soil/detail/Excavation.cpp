@@ -148,9 +148,9 @@ DeformationZone findDeformationZone(const ToolShape& tool, const HeightGrid& gri
 }
 
 EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, double weightTerm,
-                                      double cohesionTerm) {
+                                      double cohesionTerm, double surchargeTerm) {
   const double ad = rake + delta;
-  const bool weighted = weightTerm > 0.0 || cohesionTerm > 0.0;
+  const bool weighted = weightTerm > 0.0 || cohesionTerm > 0.0 || surchargeTerm > 0.0;
   // Factors at failure angle b; false where the wedge does not exist (D <= 0 or no area).
   auto factors = [&](double b, EarthmovingFactors& f) {
     const double cotBP = 1.0 / std::tan(b + phi);
@@ -158,12 +158,13 @@ EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, dou
     const double wedge = 1.0 / std::tan(rake) + 1.0 / std::tan(b);
     if (!(d > 1e-9) || !(wedge > 0.0)) return false;
     f.nGamma = wedge / (2.0 * d);
+    f.nQ = wedge / d;
     f.nC = std::max(0.0, (1.0 + cotBP / std::tan(b)) / d);
     f.failureAngle = b;
     return true;
   };
   auto objective = [&](const EarthmovingFactors& f) {
-    return weighted ? weightTerm * f.nGamma + cohesionTerm * f.nC : f.nGamma;
+    return weighted ? weightTerm * f.nGamma + cohesionTerm * f.nC + surchargeTerm * f.nQ : f.nGamma;
   };
   // Coarse scan for the bracket, then golden-section refinement inside it: P(b) is smooth and
   // unimodal on the physical range, the scan only guards against a start outside it.
@@ -218,7 +219,7 @@ void GridExcavator::trackBank(const HeightGrid& grid) {
 }
 
 ToolLoad GridExcavator::cuttingLoad(const ToolShape& tool, const HeightGrid& grid,
-                                    const DeformationZone& zone) {
+                                    const DeformationZone& zone, const DemState& particles) {
   trackBank(grid);
   for (const CutCell& cell : zone.cells) {
     const int k = grid.index(cell.i, cell.j);
@@ -226,7 +227,7 @@ ToolLoad GridExcavator::cuttingLoad(const ToolShape& tool, const HeightGrid& gri
   }
   const double sigma = zone.frame.along.dot(tool.linearVelocity.head<2>()) < 0.0 ? -1.0 : 1.0;
   ExcavationStep unused;
-  return resistance(tool, grid, zone.frame, sigma, false, unused);
+  return resistance(tool, grid, zone.frame, sigma, false, &particles, unused);
 }
 
 ZoneCut cutZone(const ToolShape& tool, const DeformationZone& zone, HeightGrid& grid) {
@@ -286,7 +287,7 @@ ExcavationStep GridExcavator::step(const ToolShape& tool, HeightGrid& grid, Mass
   out.cutMass = cut.mass;
   out.cellsCut = cut.cellsCut;
   depositAhead(tool, zone, cut, cut.taken, grid, ledger);
-  out.load = resistance(tool, grid, zone.frame, cut.sigma, true, out);
+  out.load = resistance(tool, grid, zone.frame, cut.sigma, true, nullptr, out);
   return out;
 }
 
@@ -414,7 +415,8 @@ void GridExcavator::cascade(const ToolShape& tool, HeightGrid& grid, MassLedger&
 }
 
 ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid, const PushFrame& frame,
-                                   double sigma, bool withBerm, ExcavationStep& out) const {
+                                   double sigma, bool withBerm, const DemState* particles,
+                                   ExcavationStep& out) const {
   ToolLoad load;
   const double dx = grid.dx();
   const Eigen::Vector3d& e = tool.halfExtents;
@@ -440,6 +442,9 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
     double gamma = 0.0;       // N/m^3, unit weight of that soil
     double berm = 0.0;        // kg, loose soil in the push zone ahead of the strip
     double bermHeight = 0.0;  // m, loose soil against the face
+    double s = 0.0;           // m, the edge's coordinate along the push, from the frame's origin
+    double surcharge = 0.0;   // kg, resting on the failure wedge's surface ahead of the strip
+    double q = 0.0;           // Pa, weight per area of that
   };
   const int count = std::max(1, static_cast<int>(std::ceil(2.0 * e.y() / dx - 1e-9)));
   const double width = 2.0 * e.y() / count;
@@ -449,6 +454,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
   for (int k = 0; k < count; ++k) {
     Strip& st = strips[static_cast<std::size_t>(k)];
     st.edge = tool.pose * Eigen::Vector3d(sigma * e.x(), -e.y() + (k + 0.5) * width, -e.z());
+    st.s = (st.edge.head<2>() - frame.origin).dot(frame.along);
     const double across = (st.edge.head<2>() - frame.origin).dot(frame.across);
     // The bank is read in the berm row, the first row surely outside the (already cut) footprint.
     const Eigen::Vector2d ahead = frame.origin + (lead + sigma * dx) * frame.along + across * frame.across;
@@ -495,7 +501,72 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
     }
   }
 
-  const EarthmovingFactors nf = earthmovingFactors(rake, phi, delta, weightTerm, cohesionTerm);
+  EarthmovingFactors nf = earthmovingFactors(rake, phi, delta, weightTerm, cohesionTerm, 0.0);
+  if (particles != nullptr && std::fabs(tB - tA) > 1e-9 && nf.failureAngle > 0.0) {
+    // The surcharge (see the note in the header): what rests on each strip's wedge surface, from
+    // d cot(rake) behind its edge to d cot(b) ahead, at the failure angle b found without it.
+    const double cotA = 1.0 / std::tan(rake), cotB = 1.0 / std::tan(nf.failureAngle);
+    double reachBack = 0.0, reachAhead = 0.0;
+    for (const Strip& st : strips) {
+      reachBack = std::max(reachBack, st.depth * std::max(0.0, cotA));
+      reachAhead = std::max(reachAhead, st.depth * cotB);
+    }
+    // Share of a body spread over [a - half, a + half] along the push that lies over strip st's surface.
+    auto over = [&](const Strip& st, const Eigen::Vector2d& p, double half) {
+      const double a = sigma * ((p - frame.origin).dot(frame.along) - st.s);
+      const double lo = std::max(a - half, -st.depth * cotA), hi = std::min(a + half, st.depth * cotB);
+      return hi > lo ? (hi - lo) / (2.0 * half) : 0.0;
+    };
+    auto stripOf = [&](const Eigen::Vector2d& p) {
+      const double tau = ((p - frame.origin).dot(frame.across) - tA) / (tB - tA);
+      if (!(tau >= 0.0 && tau < 1.0)) return -1;
+      return std::min(count - 1, static_cast<int>(tau * count));
+    };
+    const DemState& ps = *particles;
+    for (std::size_t n = 0; n < ps.position.size(); ++n) {
+      const Eigen::Vector2d p = ps.position[n].head<2>();
+      const int k = stripOf(p);
+      if (k < 0) continue;
+      Strip& st = strips[static_cast<std::size_t>(k)];
+      if (st.depth > 0.0 && ps.position[n].z() > st.edge.z())
+        st.surcharge += ps.mass[n] * over(st, p, ps.radius[n]);
+    }
+    if (reachAhead > 0.0) {
+      Eigen::Vector2d lo = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+      Eigen::Vector2d hi = -lo;
+      for (const Strip& st : strips) {
+        for (double a : {-reachBack - dx, reachAhead + dx}) {
+          for (double t : {tA, tB}) {
+            const Eigen::Vector2d p = frame.origin + (st.s + sigma * a) * frame.along + t * frame.across;
+            lo = lo.cwiseMin(p);
+            hi = hi.cwiseMax(p);
+          }
+        }
+      }
+      const CellRect r = centresIn(grid, lo.x(), hi.x(), lo.y(), hi.y());
+      for (int j = r.jMin; j <= r.jMax; ++j) {
+        for (int i = r.iMin; i <= r.iMax; ++i) {
+          const Eigen::Vector2d p = grid.cellCenter(i, j);
+          const int k = stripOf(p);
+          if (k < 0) continue;
+          Strip& st = strips[static_cast<std::size_t>(k)];
+          if (!(st.depth > 0.0)) continue;
+          const double loose = std::min(
+              grid.mass(i, j), rhoLoose * grid.cellArea() * std::max(0.0, grid.height(i, j) - bankAt(i, j)));
+          if (loose > 0.0) st.surcharge += loose * over(st, p, 0.5 * dx);
+        }
+      }
+    }
+    double surchargeTerm = 0.0;
+    for (Strip& st : strips) {
+      const double length = st.depth * (std::max(0.0, cotA) + cotB);
+      if (!(length > 0.0)) continue;
+      st.q = st.surcharge * kGravity / (width * length);
+      surchargeTerm += st.q * width * st.depth;
+    }
+    if (surchargeTerm > 0.0)
+      nf = earthmovingFactors(rake, phi, delta, weightTerm, cohesionTerm, surchargeTerm);
+  }
   const double mu = std::tan(phi);
   const Eigen::Vector3d cutDir =
       std::sin(rake + delta) * push3 + std::cos(rake + delta) * Eigen::Vector3d::UnitZ();
@@ -510,6 +581,14 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
       // Triangular earth pressure: the cutting force acts a third of the way up the cut.
       const Eigen::Vector3d at = st.edge + Eigen::Vector3d(0.0, 0.0, st.depth / 3.0);
       const Eigen::Vector3d f = passive(-scale * p * cutDir, tool.velocityAt(at));
+      load.force += f;
+      load.torque += (at - centre).cross(f);
+    }
+    const double pq = width * st.q * st.depth * nf.nQ;
+    if (pq > 0.0) {
+      // A uniform surcharge loads the face uniformly: half way up the cut.
+      const Eigen::Vector3d at = st.edge + Eigen::Vector3d(0.0, 0.0, st.depth / 2.0);
+      const Eigen::Vector3d f = passive(-scale * pq * cutDir, tool.velocityAt(at));
       load.force += f;
       load.torque += (at - centre).cross(f);
     }

@@ -47,8 +47,8 @@
 //    friction phi and cohesion c, minimised over the angle b of the planar failure surface. The
 //    blade pushes the soil with P at delta from the face normal; it feels P sin(a + delta)
 //    horizontally against the push and P cos(a + delta) downwards (upwards when a + delta > 90 deg,
-//    the soil dragging up the face). The surcharge term q d N_q is left out because the only
-//    surcharge in a dozing scene is the berm, which the second term already carries;
+//    the soil dragging up the face). In grid mode the surcharge term q d N_q is left out: the
+//    second term carries the berm. In hybrid mode (cuttingLoad) it is in, see below;
 //  - pushing the berm: the loose soil piled against the face slides on the soil beneath it, a
 //    resistance mu M g with mu = tan(phi). The soil's internal friction angle (BekkerParams::
 //    frictionAngleDeg, 28 deg for dry sand) is used rather than material.frictionCoefficient
@@ -64,6 +64,19 @@
 // lowered by every cut and by whatever else it finds lowered). Soil above that level is loose (the
 // berm, spills); that is what the berm term weighs. A GridExcavator therefore belongs to one grid.
 //
+// The surcharge in hybrid mode. There the berm is particles, which push on the face through the
+// DEM but slide on the grid's smooth surface; their weight on the bank ahead, which in a bed of
+// spheres loads the failure wedge and so the passive resistance, would be lost. So cuttingLoad()
+// adds Reece's surcharge term, P = w (gamma d^2 N_gamma + c d N_c + q d N_q) with
+// N_q = (cot a + cot b) / D, where q (Pa) is the weight per area of what rests on the wedge's
+// surface ahead of each strip: the particles and the grid's loose soil above the bank whose
+// centres lie over the surface's length d (cot a + cot b), each spread over its own extent along
+// the push (a sphere's diameter, a cell) so that q does not jump as a sphere crosses the end. The
+// surface's length needs b: b is chosen first without q, q measured over that length, then b
+// chosen again with q (for a vertical smooth blade on level ground both minimise at the same b,
+// Coulomb's passive wedge with surcharge, P = K_p (gamma d^2 / 2 + q d) w). The q term acts at
+// half the cut's depth (a uniform pressure), the others at a third.
+//
 // Leading face. The tool cuts with the face it moves into: the working face (+x) normally, the back
 // face when the tool moves backwards (back-blading), so reversing out of a cut is free and a blade
 // dragged backwards through soil carries it behind.
@@ -75,6 +88,7 @@
 #include "soil/detail/SoilSettings.h"
 #include "soil/detail/StateArchive.h"
 #include "soil/detail/Tool.h"
+#include "soil/detail/dem/DemState.h"
 
 namespace soil {
 
@@ -129,13 +143,15 @@ ZoneCut cutZone(const ToolShape& tool, const DeformationZone& zone, HeightGrid& 
 struct EarthmovingFactors {
   double nGamma = 0.0;        ///< -, N_gamma
   double nC = 0.0;            ///< -, N_c
+  double nQ = 0.0;            ///< -, N_q
   double failureAngle = 0.0;  ///< rad, angle b of the failure plane from the horizontal
 };
 
-/// rake, phi, delta in rad; weightTerm = sum gamma w d^2 (N/m), cohesionTerm = sum c w d (N) weigh
-/// the two factors when choosing b; with both zero, b minimises N_gamma.
+/// rake, phi, delta in rad; weightTerm = sum gamma w d^2 (N/m), cohesionTerm = sum c w d (N) and
+/// surchargeTerm = sum q w d (N/m) weigh the three factors when choosing b; with all zero, b
+/// minimises N_gamma.
 EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, double weightTerm,
-                                      double cohesionTerm);
+                                      double cohesionTerm, double surchargeTerm);
 
 /// What one excavation step did.
 struct ExcavationStep {
@@ -158,9 +174,11 @@ class GridExcavator {
 
   /// Hybrid mode's share of the load: the bank-cutting term alone (the berm is particles there and
   /// loads the tool through the DEM), for the cut `tool` is about to make of `zone` (its
-  /// findDeformationZone on `grid`). Moves no mass; records the cut cells' new level (the tool's
-  /// lower boundary) as their bank.
-  ToolLoad cuttingLoad(const ToolShape& tool, const HeightGrid& grid, const DeformationZone& zone);
+  /// findDeformationZone on `grid`), with the surcharge of `particles` and of the grid's loose soil
+  /// on the failure wedge (see the note at the top). Moves no mass; records the cut cells' new
+  /// level (the tool's lower boundary) as their bank.
+  ToolLoad cuttingLoad(const ToolShape& tool, const HeightGrid& grid, const DeformationZone& zone,
+                       const DemState& particles);
 
   /// Puts share[c] (kg) of each zone cell into its cut's target at the loose density (a cell with no
   /// target on the grid: ledger.leftDomain), then rolls the berm row off (cascade()).
@@ -183,9 +201,10 @@ class GridExcavator {
   void trackBank(const HeightGrid& grid);
 
   // Load on the tool cutting with its leading face (sigma = +1 the working face, -1 the back):
-  // the cutting term, plus the berm term when withBerm.
+  // the cutting term, plus the berm term when withBerm, with the surcharge of `particles` and the
+  // loose grid soil on the wedge when particles is not null.
   ToolLoad resistance(const ToolShape& tool, const HeightGrid& grid, const PushFrame& frame, double sigma,
-                      bool withBerm, ExcavationStep& out) const;
+                      bool withBerm, const DemState* particles, ExcavationStep& out) const;
 
   SoilSettings settings_;
   std::vector<double> bank_;  // [nx*ny] m, top of the bank soil per cell as last seen

@@ -259,7 +259,7 @@ void HybridSoil::spawnTool(int t, const std::vector<ToolShape>& tools, const std
   }
   const DeformationZone zone = findDeformationZone(tool, grid, soil_.excavation.marginCells * grid.dx(), h);
   // The bank resists the cut whether or not the cut soil finds room as spheres.
-  gridLoads_[t] = excavator_.cuttingLoad(tool, grid, zone);
+  gridLoads_[t] = excavator_.cuttingLoad(tool, grid, zone, dem.state());
   if (zone.cells.empty()) return;
   const ZoneCut cut = cutZone(tool, zone, grid);
   if (!(cut.mass > 0.0)) return;

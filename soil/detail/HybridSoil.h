@@ -35,7 +35,10 @@
 // full speed with the edge 8 cm below the tracks, nose-dived to bedrock and pushed 178 t off the
 // site). So each cut adds grid mode's bank-cutting term (McKyes' earthmoving equation for the
 // bank soil ahead of the edge, GridExcavator::cuttingLoad) to gridLoad(); the berm term is left
-// to the particles.
+// to the particles. That term takes the weight of the particles (and of loose grid soil) resting
+// on the bank's failure wedge as Reece's surcharge: a berm of spheres sliding on the grid's smooth
+// surface would otherwise load the face only, where in a bed of spheres its weight also loads the
+// wedge ahead of the edge (Excavation.h, "The surcharge in hybrid mode").
 //
 // The particle cap. A tool that starts its cut with the DEM at the cap works in grid mode for the
 // step (GridExcavator: berm, cascade and the grid-mode load, which gridLoad() returns); a cut that
