@@ -68,10 +68,12 @@ TEST(DemOracles, PlaneWallGivesTheSameRestingOverlap) {
 
 // Runs a column of `count` spheres on the grid to rest at h = 1/60 and returns the mean PGS
 // sweeps per step over the last second; overlaps are checked when `check` is set.
-double settleColumn(int count, bool warmStart, bool check) {
+double settleColumn(int count, bool warmStart, bool check,
+                    soil::DemSolver solver = soil::DemSolver::ProjectedGaussSeidel) {
   const double m = sphereMass(kR);
   const soil::HeightGrid grid = makeGrid(10);
   soil::DemSettings s = sand();
+  s.solver = solver;
   s.warmStart = warmStart;
   s.iterations = 5000;
   s.residualTolerance = 1e-6;
@@ -109,6 +111,18 @@ TEST(DemOracles, ColumnOfTenHasHertzOverlapAtEveryContact) {
         "cold %.1f\n",
         count, warm, cold);
   }
+}
+
+// The nonsmooth CG solves the same rows: the same Hertz overlaps at rest; on the column's chain of
+// contacts (a tridiagonal system once they all press) it needs far fewer sweeps than PGS from a
+// cold start (docs/dem.md, "Solvers compared").
+TEST(DemOracles, NonsmoothCGGivesTheHertzColumnInFewerSweeps) {
+  settleColumn(10, true, true, soil::DemSolver::NonsmoothCG);
+  const double pgs = settleColumn(10, false, false);
+  const double cg = settleColumn(10, false, false, soil::DemSolver::NonsmoothCG);
+  std::printf("column of 10, cold start, sweeps per step at rest (residual < 1e-6 m/s): PGS %.1f, CG %.1f\n",
+              pgs, cg);
+  EXPECT_LT(cg, 0.6 * pgs);  // measured: 221 against 457
 }
 
 TEST(DemOracles, HertzImpactContactTimeAndPeakOverlap) {

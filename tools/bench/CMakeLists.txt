@@ -11,6 +11,10 @@ endforeach()
 add_executable(dem-stability ${PROJECT_SOURCE_DIR}/tools/dem-stability/main.cpp)
 target_link_libraries(dem-stability PRIVATE soil soilbox_flags)
 
+# The DEM's solvers side by side on the pile and the column (docs/dem.md, "Solvers compared").
+add_executable(dem-solvers ${PROJECT_SOURCE_DIR}/tools/dem-solvers/main.cpp)
+target_link_libraries(dem-solvers PRIVATE soil soilbox_flags)
+
 # Per-step cost and memory of scenes run side by side (tools/bench-site, tools/scaling).
 add_executable(scaling-probe ${PROJECT_SOURCE_DIR}/tools/scaling-probe/main.cpp)
 target_link_libraries(scaling-probe PRIVATE soilbox_core soilbox_flags)

@@ -172,9 +172,18 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
   auto& bodies = scratch.bodies;
   const auto& motions = scratch.motions;
   const double mu = settings.friction;
+  const double omega = settings.relaxation;
+  const bool cg = settings.solver == DemSolver::NonsmoothCG;
+  double stepNorm = 0.0, stepNormPrev = 0.0;  // nonsmooth CG: |s_k|^2 of this and the last sweep
   SolveResult result;
   const std::ptrdiff_t n = static_cast<std::ptrdiff_t>(rows.size());
-  auto solveContact = [&](ContactRows& r, double& residual) {
+  if (cg) {
+    scratch.step.resize(rows.size());
+    scratch.direction.resize(rows.size());
+  }
+  scratch.residuals.clear();
+  auto solveContact = [&](std::ptrdiff_t k, double& residual) {
+    ContactRows& r = rows[k];
     SolverBody& a = bodies[r.a];
     SolverBody* b = r.b >= 0 ? &bodies[r.b] : nullptr;
     const BoundaryMotion* m = r.motion >= 0 ? &motions[r.motion] : nullptr;
@@ -182,7 +191,7 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     if (b) jv -= r.n.dot(b->v);
     double lambdaN;
     if (r.gap < 0.0) {
-      lambdaN = std::max(0.0, r.lambdaN + (r.rhsN - jv - r.sigma * r.lambdaN) * r.massN);
+      lambdaN = std::max(0.0, r.lambdaN + omega * ((r.rhsN - jv - r.sigma * r.lambdaN) * r.massN));
     } else {
       // Overlap at the end of the step without this row's impulse; then the root x of
       // x + h^2 K k_n x^(3/2) = delta0 (K = G M^-1 G^T = 1 / massN) is the end overlap with it.
@@ -193,12 +202,13 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
         const double c = h * r.hertzImpulse / r.massN;
         // Start above the root: the smaller of delta0 and (delta0 / c)^(2/3).
         double x = std::min(delta0, std::cbrt((delta0 / c) * (delta0 / c)));
-        for (int k = 0; k < 6; ++k) {
+        for (int i = 0; i < 6; ++i) {
           const double sq = std::sqrt(x);
           x -= (x + c * x * sq - delta0) / (1.0 + 1.5 * c * sq);
         }
         lambdaN = r.hertzImpulse * x * std::sqrt(std::max(x, 0.0));
       }
+      if (omega != 1.0) lambdaN = std::max(0.0, r.lambdaN + omega * (lambdaN - r.lambdaN));
     }
     const double dN = lambdaN - r.lambdaN;
     if (dN != 0.0) {
@@ -211,6 +221,10 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     // projected on its disk, from the velocities after the normal update. Without a normal
     // impulse both disks are points: the impulses go to zero whatever the slip.
     if (!(lambdaN > 0.0)) {
+      if (cg) {
+        scratch.step[k] = RowImpulse{dN, -r.lambdaT, -r.lambdaR};
+        stepNorm += dN * dN / r.massN + r.lambdaT.squaredNorm() / r.massT + r.lambdaR.squaredNorm() / r.massR;
+      }
       if (r.lambdaT.squaredNorm() > 0.0 || r.lambdaR.squaredNorm() > 0.0) {
         applyTangent(r, a, b, -r.lambdaT, -r.lambdaR);
         r.lambdaT.setZero();
@@ -234,17 +248,59 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     a.w += a.invInertia * dR;
     if (b) b->w -= b->invInertia * dR;
     r.lambdaR = q;
+    if (cg) {
+      scratch.step[k] = RowImpulse{dN, dT, dR};
+      stepNorm += dN * dN / r.massN + dT.squaredNorm() / r.massT + dR.squaredNorm() / r.massR;
+    }
+  };
+  // Nonsmooth CG: moves every row by beta times its direction, projected, and the bodies with it.
+  auto accelerate = [&](int it) {
+    double beta = it > 0 && stepNormPrev > 0.0 ? stepNorm / stepNormPrev : 0.0;
+    stepNormPrev = stepNorm;
+    stepNorm = 0.0;
+    if (beta > 1.0) {
+      beta = 0.0;
+      ++result.restarts;
+    }
+    if (beta == 0.0) {
+      std::copy(scratch.step.begin(), scratch.step.end(), scratch.direction.begin());
+      return;
+    }
+    for (std::ptrdiff_t k = 0; k < n; ++k) {
+      ContactRows& r = rows[k];
+      RowImpulse& p = scratch.direction[k];
+      const RowImpulse& d = scratch.step[k];
+      p.n *= beta;
+      p.t *= beta;
+      p.r *= beta;
+      const double lambdaN = std::max(0.0, r.lambdaN + p.n);
+      Vector3d t = r.lambdaT + p.t;
+      projectDisk(t, mu * lambdaN);
+      Vector3d q = r.lambdaR + p.r;
+      projectDisk(q, r.rollingLimit * lambdaN);
+      SolverBody* b = r.b >= 0 ? &bodies[r.b] : nullptr;
+      applyNormal(r, bodies[r.a], b, lambdaN - r.lambdaN);
+      applyTangent(r, bodies[r.a], b, t - r.lambdaT, q - r.lambdaR);
+      r.lambdaN = lambdaN;
+      r.lambdaT = t;
+      r.lambdaR = q;
+      p.n += d.n;
+      p.t += d.t;
+      p.r += d.r;
+    }
   };
   for (int it = 0; it < settings.iterations; ++it) {
     double residual = 0.0;
     if (it % 2 == 0) {
-      for (std::ptrdiff_t k = 0; k < n; ++k) solveContact(rows[k], residual);
+      for (std::ptrdiff_t k = 0; k < n; ++k) solveContact(k, residual);
     } else {
-      for (std::ptrdiff_t k = n - 1; k >= 0; --k) solveContact(rows[k], residual);
+      for (std::ptrdiff_t k = n - 1; k >= 0; --k) solveContact(k, residual);
     }
     result.residual = residual;
     result.iterations = it + 1;
+    if (scratch.recordResiduals) scratch.residuals.push_back(residual);
     if (settings.residualTolerance > 0.0 && residual < settings.residualTolerance) break;
+    if (cg && it + 1 < settings.iterations) accelerate(it);
   }
 
   for (std::size_t i = 0; i < bodies.size(); ++i) {

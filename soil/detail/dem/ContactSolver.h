@@ -44,6 +44,15 @@
 //
 // PGS: rows in contact order (sorted by key, see Narrowphase.h); per contact normal, friction,
 // rolling; sweeps alternate direction; warm start from last step's impulses matched by key.
+// Optional successive over-relaxation of the normal rows (settings.relaxation).
+//
+// Nonsmooth nonlinear conjugate gradient (Silcowitz, Niebe and Erleben 2010, "A nonsmooth
+// nonlinear conjugate gradient method for interactive contact force problems"): the PGS sweep is
+// the nonlinear map x_{k+1} = PGS(x_k); with its step s_k = x_{k+1} - x_k, the iterate moves on by
+// beta p_k, beta = |s_{k+1}|^2 / |s_k|^2 (Fletcher-Reeves), p_{k+1} = beta p_k + s_{k+1}, and the
+// direction is dropped (restart) where beta > 1. The norm weighs each row by its effective mass
+// (|ds|^2 / m: an energy), so normal, friction and rolling rows count alike. The moved iterate is
+// projected back on lambda_n >= 0 and the disks, and the bodies take the projected change.
 //
 // Layout. Every contact is a sphere's: its point lies on the normal through the sphere's centre,
 // x_a - l_a n (and x_b - l_b n), so the normal row has no angular part and the tangent and
@@ -98,16 +107,28 @@ struct alignas(64) SolverBody {
   double invInertia;  // 1/(kg m^2)
 };
 
+/// One contact's impulses as a vector of the nonsmooth CG (normal, friction, rolling).
+struct RowImpulse {
+  double n = 0.0;                               // N s
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();  // N s
+  Eigen::Vector3d r = Eigen::Vector3d::Zero();  // N m s
+};
+
 /// Per-step solver storage, kept by the world to reuse its memory (rebuilt every step).
 struct SolverScratch {
   std::vector<ContactRows> rows;        // [contacts]
   std::vector<BoundaryMotion> motions;  // [tool contacts]
   std::vector<SolverBody> bodies;       // [N]
+  std::vector<RowImpulse> step;         // [contacts] nonsmooth CG: the last sweep's change
+  std::vector<RowImpulse> direction;    // [contacts] nonsmooth CG: the search direction
+  bool recordResiduals = false;         // fill `residuals` (studies only)
+  std::vector<double> residuals;        // [sweeps] each sweep's residual, when recorded
 };
 
 struct SolveResult {
   double residual = 0.0;  ///< m/s, largest normal-row velocity change of the last sweep
   int iterations = 0;
+  int restarts = 0;  ///< nonsmooth CG: sweeps whose step grew (direction dropped)
 };
 
 /// Builds rows from contacts (velocities in `state` are the start-of-step ones; gravity is not yet

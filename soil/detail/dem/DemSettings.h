@@ -21,6 +21,12 @@ struct DemMaterial {
   double poissonRatio = 0.33;  ///< -, nu, in [0, 0.5)
 };
 
+/// How the contact rows are solved (docs/dem.md, "Solvers compared").
+enum class DemSolver {
+  ProjectedGaussSeidel,  ///< plain PGS sweeps
+  NonsmoothCG,           ///< PGS sweeps accelerated by nonsmooth nonlinear conjugate gradient
+};
+
 struct DemSettings {
   DemMaterial particle;             ///< material of the spheres
   DemMaterial boundary;             ///< material of the grid, bedrock, tools and walls
@@ -33,6 +39,9 @@ struct DemSettings {
   /// m/s; the PGS stops early once the largest normal-row velocity change of a sweep falls below
   /// it. 0 runs every sweep.
   double residualTolerance = 0.0;
+  DemSolver solver = DemSolver::ProjectedGaussSeidel;
+  /// -, successive over-relaxation factor omega on the normal rows (1: plain Gauss-Seidel).
+  double relaxation = 1.0;
   bool warmStart = true;       ///< start each row from last step's impulse on the same pair
   double overlapFloor = 1e-7;  ///< m, delta_f: the compliance is evaluated at max(delta, delta_f)
   double skin = 1e-3;          ///< m, broadphase margin added to v_max * h
@@ -55,6 +64,7 @@ inline constexpr Parameter kSkin{"skin", nonNegativeRange("m")};
 // Not scene keys: set by the library's users.
 inline constexpr Parameter kGravityField{"gravity", finiteRange("m/s^2")};
 inline constexpr Parameter kOverlapFloor{"overlap_floor", positiveRange("m")};
+inline constexpr Parameter kRelaxation{"relaxation", intervalRange(0.0, true, 2.0, true, "-")};
 }  // namespace params
 
 /// Empty when the settings are usable, else what is wrong (one message naming the field).

@@ -76,6 +76,9 @@ class DemWorld {
   double potentialEnergy() const;  ///< J, gravity, relative to z = 0
   /// J, Hertz energy 2/5 k_n delta^(5/2) stored in the overlaps of the current configuration.
   double elasticEnergy(const HeightGrid* grid) const;
+  /// Studies: keep each sweep's residual of the steps to come (sweepResiduals(), last step's).
+  void recordResiduals(bool on) { solver_.recordResiduals = on; }
+  const std::vector<double>& sweepResiduals() const { return solver_.residuals; }
   /// 64-bit FNV-1a digest of the whole state, warm-start impulses included.
   std::uint64_t hash() const;
 
