@@ -1,6 +1,6 @@
 // Compares the DEM's solvers (docs/dem.md, "Solvers compared"): one scene, one solver per run.
 //
-// Usage: dem-solvers CASE [--solver pgs|nncg] [--sweeps N] [--relaxation W] [--damping D]
+// Usage: dem-solvers CASE [--solver pgs|nncg] [--sweeps N] [--damping D]
 //                         [--h S] [--vtk FILE] [--curve FILE]
 //   pile     the benchmark's 10,000-sphere pile (r = 0.05 m, HCP, ten layers in a bin; bench_dem),
 //            settled for 2.5 s at 40 PGS sweeps; then one cold step (warm start cleared) from the
@@ -198,10 +198,9 @@ void column(const Options& o) {
 }
 
 [[noreturn]] void usage() {
-  std::fprintf(
-      stderr,
-      "usage: dem-solvers pile|column [--solver pgs|nncg] [--sweeps N] [--tolerance V] [--relaxation W] "
-      "[--damping D] [--h S] [--vtk FILE] [--curve FILE]\n");
+  std::fprintf(stderr,
+               "usage: dem-solvers pile|column [--solver pgs|nncg] [--sweeps N] [--tolerance V] "
+               "[--damping D] [--h S] [--vtk FILE] [--curve FILE]\n");
   std::exit(2);
 }
 
@@ -227,8 +226,6 @@ int main(int argc, char** argv) {
       o.dem.iterations = std::atoi(v);
     } else if (k == "--tolerance") {
       o.dem.residualTolerance = std::atof(v);
-    } else if (k == "--relaxation") {
-      o.dem.relaxation = std::atof(v);
     } else if (k == "--damping") {
       o.dem.damping = std::atof(v);
     } else if (k == "--h") {

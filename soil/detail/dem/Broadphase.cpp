@@ -30,6 +30,37 @@ int cellIndex(double v) {
 
 void Broadphase::findPairs(const std::vector<Eigen::Vector3d>& position, const std::vector<double>& radius,
                            double margin, std::vector<std::pair<int, int>>& pairs) {
+  // A pair closer than r_i + r_j + margin now was closer than that plus the two displacements
+  // when the list was made, so the list holds it while margin + 2 max|x - x_list| stays below
+  // the list's margin (a relative guard of 1e-9 covers the rounding of the comparisons).
+  const std::size_t n = position.size();
+  bool valid = candidateMargin_ >= 0.0 && n == candidatePosition_.size() && radius == candidateRadius_;
+  if (valid) {
+    double moved = 0.0;
+    for (std::size_t i = 0; i < n; ++i)
+      moved = std::max(moved, (position[i] - candidatePosition_[i]).squaredNorm());
+    const double reach = (margin + 2.0 * std::sqrt(moved)) * (1.0 + 1e-9) + 1e-12;
+    valid = reach < candidateMargin_;
+  }
+  if (!valid) {
+    // Wider by a tenth of the largest diameter: a settled pile keeps its list for many steps.
+    double rMax = 0.0;
+    for (double r : radius) rMax = std::max(rMax, r);
+    candidateMargin_ = margin + 0.2 * rMax;
+    search(position, radius, candidateMargin_, candidates_);
+    candidatePosition_ = position;
+    candidateRadius_ = radius;
+  }
+  // The fresh search's own test, so the result does not depend on when the list was made.
+  pairs.clear();
+  for (const auto& [i, j] : candidates_) {
+    const double reach = radius[i] + radius[j] + margin;
+    if ((position[j] - position[i]).squaredNorm() < reach * reach) pairs.emplace_back(i, j);
+  }
+}
+
+void Broadphase::search(const std::vector<Eigen::Vector3d>& position, const std::vector<double>& radius,
+                        double margin, std::vector<std::pair<int, int>>& pairs) {
   pairs.clear();
   const int n = static_cast<int>(position.size());
   if (n < 2) return;

@@ -15,10 +15,22 @@ namespace soil {
 class Broadphase {
  public:
   /// Pairs (i, j), i < j, whose gap r_i + r_j - |x_i - x_j| exceeds -margin; sorted by (i, j).
+  /// Kept between calls (a Verlet list): the grid is searched with a wider margin, and while no
+  /// particle has moved far enough since for a pair to enter it, the next calls only filter
+  /// that list with the same test, so the pairs are those a fresh search gives, bit for bit.
   void findPairs(const std::vector<Eigen::Vector3d>& position, const std::vector<double>& radius,
                  double margin, std::vector<std::pair<int, int>>& pairs);
 
  private:
+  void search(const std::vector<Eigen::Vector3d>& position, const std::vector<double>& radius, double margin,
+              std::vector<std::pair<int, int>>& pairs);
+
+  // The list's search: its margin, and the positions and radii it was made for.
+  std::vector<std::pair<int, int>> candidates_;
+  double candidateMargin_ = -1.0;
+  std::vector<Eigen::Vector3d> candidatePosition_;
+  std::vector<double> candidateRadius_;
+
   std::vector<Eigen::Vector3i> cell_;  // [N] integer cell of each particle
   std::vector<std::uint32_t> bucket_;  // [N] hash bucket of each particle
   std::vector<int> bucketStart_;       // [buckets + 1] offsets into order_

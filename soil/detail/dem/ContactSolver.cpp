@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 namespace soil {
 
@@ -172,7 +173,6 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
   auto& bodies = scratch.bodies;
   const auto& motions = scratch.motions;
   const double mu = settings.friction;
-  const double omega = settings.relaxation;
   const bool cg = settings.solver == DemSolver::NonsmoothCG;
   double stepNorm = 0.0, stepNormPrev = 0.0;  // nonsmooth CG: |s_k|^2 of this and the last sweep
   SolveResult result;
@@ -182,7 +182,9 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     scratch.direction.resize(rows.size());
   }
   scratch.residuals.clear();
-  auto solveContact = [&](std::ptrdiff_t k, double& residual) {
+  // withCg (std::true_type or std::false_type) keeps the CG's bookkeeping out of plain PGS.
+  auto solveContact = [&](std::ptrdiff_t k, double& residual, auto withCg) __attribute__((always_inline)) {
+    constexpr bool cgOn = decltype(withCg)::value;
     ContactRows& r = rows[k];
     SolverBody& a = bodies[r.a];
     SolverBody* b = r.b >= 0 ? &bodies[r.b] : nullptr;
@@ -191,7 +193,7 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     if (b) jv -= r.n.dot(b->v);
     double lambdaN;
     if (r.gap < 0.0) {
-      lambdaN = std::max(0.0, r.lambdaN + omega * ((r.rhsN - jv - r.sigma * r.lambdaN) * r.massN));
+      lambdaN = std::max(0.0, r.lambdaN + (r.rhsN - jv - r.sigma * r.lambdaN) * r.massN);
     } else {
       // Overlap at the end of the step without this row's impulse; then the root x of
       // x + h^2 K k_n x^(3/2) = delta0 (K = G M^-1 G^T = 1 / massN) is the end overlap with it.
@@ -208,7 +210,6 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
         }
         lambdaN = r.hertzImpulse * x * std::sqrt(std::max(x, 0.0));
       }
-      if (omega != 1.0) lambdaN = std::max(0.0, r.lambdaN + omega * (lambdaN - r.lambdaN));
     }
     const double dN = lambdaN - r.lambdaN;
     if (dN != 0.0) {
@@ -221,7 +222,7 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     // projected on its disk, from the velocities after the normal update. Without a normal
     // impulse both disks are points: the impulses go to zero whatever the slip.
     if (!(lambdaN > 0.0)) {
-      if (cg) {
+      if constexpr (cgOn) {
         scratch.step[k] = RowImpulse{dN, -r.lambdaT, -r.lambdaR};
         stepNorm += dN * dN / r.massN + r.lambdaT.squaredNorm() / r.massT + r.lambdaR.squaredNorm() / r.massR;
       }
@@ -248,7 +249,7 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     a.w += a.invInertia * dR;
     if (b) b->w -= b->invInertia * dR;
     r.lambdaR = q;
-    if (cg) {
+    if constexpr (cgOn) {
       scratch.step[k] = RowImpulse{dN, dT, dR};
       stepNorm += dN * dN / r.massN + dT.squaredNorm() / r.massT + dR.squaredNorm() / r.massR;
     }
@@ -291,11 +292,17 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
   };
   for (int it = 0; it < settings.iterations; ++it) {
     double residual = 0.0;
-    if (it % 2 == 0) {
-      for (std::ptrdiff_t k = 0; k < n; ++k) solveContact(k, residual);
-    } else {
-      for (std::ptrdiff_t k = n - 1; k >= 0; --k) solveContact(k, residual);
-    }
+    auto sweep = [&](auto withCg) {
+      if (it % 2 == 0) {
+        for (std::ptrdiff_t k = 0; k < n; ++k) solveContact(k, residual, withCg);
+      } else {
+        for (std::ptrdiff_t k = n - 1; k >= 0; --k) solveContact(k, residual, withCg);
+      }
+    };
+    if (cg)
+      sweep(std::true_type{});
+    else
+      sweep(std::false_type{});
     result.residual = residual;
     result.iterations = it + 1;
     if (scratch.recordResiduals) scratch.residuals.push_back(residual);

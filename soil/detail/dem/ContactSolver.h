@@ -44,7 +44,6 @@
 //
 // PGS: rows in contact order (sorted by key, see Narrowphase.h); per contact normal, friction,
 // rolling; sweeps alternate direction; warm start from last step's impulses matched by key.
-// Optional successive over-relaxation of the normal rows (settings.relaxation).
 //
 // Nonsmooth nonlinear conjugate gradient (Silcowitz, Niebe and Erleben 2010, "A nonsmooth
 // nonlinear conjugate gradient method for interactive contact force problems"): the PGS sweep is

@@ -20,7 +20,6 @@ std::string validate(const DemSettings& s) {
       {kSpookDamping, s.damping},
       {kResidualTolerance, s.residualTolerance},
       {kSkin, s.skin},
-      {kRelaxation, s.relaxation},
       {kGravityField, s.gravity},
       {kOverlapFloor, s.overlapFloor},
   };

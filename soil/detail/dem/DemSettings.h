@@ -40,8 +40,6 @@ struct DemSettings {
   /// it. 0 runs every sweep.
   double residualTolerance = 0.0;
   DemSolver solver = DemSolver::ProjectedGaussSeidel;
-  /// -, successive over-relaxation factor omega on the normal rows (1: plain Gauss-Seidel).
-  double relaxation = 1.0;
   bool warmStart = true;       ///< start each row from last step's impulse on the same pair
   double overlapFloor = 1e-7;  ///< m, delta_f: the compliance is evaluated at max(delta, delta_f)
   double skin = 1e-3;          ///< m, broadphase margin added to v_max * h
@@ -64,7 +62,6 @@ inline constexpr Parameter kSkin{"skin", nonNegativeRange("m")};
 // Not scene keys: set by the library's users.
 inline constexpr Parameter kGravityField{"gravity", finiteRange("m/s^2")};
 inline constexpr Parameter kOverlapFloor{"overlap_floor", positiveRange("m")};
-inline constexpr Parameter kRelaxation{"relaxation", intervalRange(0.0, true, 2.0, true, "-")};
 }  // namespace params
 
 /// Empty when the settings are usable, else what is wrong (one message naming the field).
