@@ -15,6 +15,10 @@ target_link_libraries(dem-stability PRIVATE soil soilbox_flags)
 add_executable(dem-solvers ${PROJECT_SOURCE_DIR}/tools/dem-solvers/main.cpp)
 target_link_libraries(dem-solvers PRIVATE soil soilbox_flags)
 
+# The DEM step's cost for same-run comparisons of two builds (docs/benchmarks.md, "DEM hot loop").
+add_executable(dem-hotloop ${PROJECT_SOURCE_DIR}/tools/dem-hotloop/main.cpp)
+target_link_libraries(dem-hotloop PRIVATE soil soilbox_flags)
+
 # Per-step cost and memory of scenes run side by side (tools/bench-site, tools/scaling).
 add_executable(scaling-probe ${PROJECT_SOURCE_DIR}/tools/scaling-probe/main.cpp)
 target_link_libraries(scaling-probe PRIVATE soilbox_core soilbox_flags)
