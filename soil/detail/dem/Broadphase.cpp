@@ -43,10 +43,13 @@ void Broadphase::findPairs(const std::vector<Eigen::Vector3d>& position, const s
     valid = reach < candidateMargin_;
   }
   if (!valid) {
-    // Wider by a tenth of the largest diameter: a settled pile keeps its list for many steps.
+    // Wider by a tenth of the largest diameter, so that a settled pile keeps its list for many
+    // steps; not while particles come and go (hybrid spawning), where the next step would search
+    // again anyway and the wider search would only cost.
     double rMax = 0.0;
     for (double r : radius) rMax = std::max(rMax, r);
-    candidateMargin_ = margin + 0.2 * rMax;
+    const bool sameCount = n == candidatePosition_.size();
+    candidateMargin_ = margin + (sameCount ? 0.2 * rMax : 0.0);
     search(position, radius, candidateMargin_, candidates_);
     candidatePosition_ = position;
     candidateRadius_ = radius;
