@@ -21,6 +21,12 @@ struct DemMaterial {
   double poissonRatio = 0.33;  ///< -, nu, in [0, 0.5)
 };
 
+/// How the contact rows are solved (docs/dem.md, "Solvers compared").
+enum class DemSolver {
+  ProjectedGaussSeidel,  ///< plain PGS sweeps
+  NonsmoothCG,           ///< PGS sweeps accelerated by nonsmooth nonlinear conjugate gradient
+};
+
 struct DemSettings {
   DemMaterial particle;             ///< material of the spheres
   DemMaterial boundary;             ///< material of the grid, bedrock, tools and walls
@@ -33,6 +39,7 @@ struct DemSettings {
   /// m/s; the PGS stops early once the largest normal-row velocity change of a sweep falls below
   /// it. 0 runs every sweep.
   double residualTolerance = 0.0;
+  DemSolver solver = DemSolver::ProjectedGaussSeidel;
   bool warmStart = true;       ///< start each row from last step's impulse on the same pair
   double overlapFloor = 1e-7;  ///< m, delta_f: the compliance is evaluated at max(delta, delta_f)
   double skin = 1e-3;          ///< m, broadphase margin added to v_max * h
