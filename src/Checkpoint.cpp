@@ -15,7 +15,7 @@ namespace soilbox {
 
 namespace {
 constexpr char kMagic[] = "SOILBOX CHECKPOINT\n";
-constexpr std::uint32_t kFormatVersion = 1;
+constexpr std::uint32_t kFormatVersion = 2;
 
 std::string buildName() { return std::string("soilbox ") + SOILBOX_VERSION; }
 

@@ -98,7 +98,7 @@ TEST(Checkpoint, DefaultPushGoldenHashes) {
   const struct {
     Preset preset;
     std::uint64_t golden;
-  } cases[] = {{Preset::Grid, 0x3bcb6f68c8ec6d20ull}, {Preset::Balanced, 0xc4bec52020fca3b9ull}};
+  } cases[] = {{Preset::Grid, 0x429fde577a88928full}, {Preset::Balanced, 0x3945776962461f2aull}};
   for (const auto& c : cases) {
     Simulation sim(pushScene(c.preset), pushReplay());
     runSteps(sim, 180);

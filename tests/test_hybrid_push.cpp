@@ -80,13 +80,15 @@ TEST(HybridPush, LedgerHoldsAndEveryParticleMergesOnceParked) {
 }
 
 // Two-way coupling: at full throttle the dozer cuts in at its top speed, then the berm the DEM
-// carries on the blade (plus the bank's cutting load) slows it and its tracks slip more, until it
-// stalls (measured 2026-12-13: 2.93 m/s and slip 0.001 over 1-2 s; 0.05 m/s and slip 0.96 over
-// 8-9 s with about 1,000 particles on the blade).
+// carries on the blade (plus the bank's cutting load) loads the blade, slows the machine and
+// makes its tracks slip more (measured 2026-12-17: 2.93 m/s, slip 0.001 and 3.7 kN on the blade
+// over 1-2 s; 2.15 m/s, slip 0.12 and 16.0 kN over 8-9 s with about 840 particles alive).
+// Until issue 11 the machine stalled there (0.05 m/s, slip 0.96), riding on the sinkage that soil
+// falling into its ruts and pressed out again had ratcheted up (HeightGrid::addMass).
 TEST(HybridPush, DozerSlowsAndSlipsMoreAsTheBermGrows) {
   Simulation sim(hybridScene(), pushReplay());
   struct Window {
-    double speed = 0, slip = 0, alive = 0;
+    double speed = 0, slip = 0, alive = 0, blade = 0;
     int n = 0;
   };
   Window early, late;
@@ -100,16 +102,19 @@ TEST(HybridPush, DozerSlowsAndSlipsMoreAsTheBermGrows) {
     w->speed += d.forwardSpeed;
     w->slip += 0.5 * (d.tracks[0].slip + d.tracks[1].slip);
     w->alive += sim.dem()->particleCount();
+    w->blade -= d.budget.blade;
     ++w->n;
   }
-  for (Window* w : {&early, &late}) w->speed /= w->n, w->slip /= w->n, w->alive /= w->n;
+  for (Window* w : {&early, &late}) w->speed /= w->n, w->slip /= w->n, w->alive /= w->n, w->blade /= w->n;
   std::printf(
-      "coupling: 1-2 s speed %.3f m/s slip %.3f, %.0f particles; 8-9 s speed %.3f m/s slip "
-      "%.3f, %.0f particles\n",
-      early.speed, early.slip, early.alive, late.speed, late.slip, late.alive);
+      "coupling: 1-2 s speed %.3f m/s slip %.3f, blade %.1f kN, %.0f particles; 8-9 s speed %.3f m/s slip "
+      "%.3f, blade %.1f kN, %.0f particles\n",
+      early.speed, early.slip, early.blade / 1e3, early.alive, late.speed, late.slip, late.blade / 1e3,
+      late.alive);
   EXPECT_GT(early.speed, 2.5);
-  EXPECT_LT(late.speed, 0.5 * early.speed);
-  EXPECT_GT(late.slip, early.slip + 0.3);
+  EXPECT_GT(late.blade, 3.0 * early.blade);
+  EXPECT_LT(late.speed, 0.85 * early.speed);
+  EXPECT_GT(late.slip, early.slip + 0.05);
   EXPECT_GT(late.alive, 100.0);
 }
 

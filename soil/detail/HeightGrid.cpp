@@ -148,21 +148,15 @@ double HeightGrid::squeezeOut(int i, int j, double kg) {
   return taken;
 }
 
-void HeightGrid::fillRut(int i, int j, double dz) {
-  const int k = index(i, j);
-  if (!(dz > 0.0) || !(reference_[k] > height_[k])) return;
-  reference_[k] = std::max(height_[k], reference_[k] - dz);
-}
-
 void HeightGrid::addMass(int i, int j, double kg, double arrivingDensity) {
   if (!(kg > 0.0)) return;
   const int k = index(i, j);
-  const double before = height_[k];
   const double volume = mass_[k] / density_[k] + kg / arrivingDensity;
   setMass(k, mass_[k] + kg);
   density_[k] = mass_[k] / volume;
   refresh(k);
-  reference_[k] += height_[k] - before;
+  // Soil arriving on a rut fills it: the reference rises only where the new surface tops it.
+  reference_[k] = std::max(reference_[k], height_[k]);
   touch(i, j);
 }
 

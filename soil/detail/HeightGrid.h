@@ -56,7 +56,8 @@ class HeightGrid {
   double density(int i, int j) const { return density_[index(i, j)]; }  ///< kg/m^3
   double mass(int i, int j) const { return mass_[index(i, j)]; }        ///< kg above bedrock
   /// m, the level Bekker sinkage is measured from; reference - height is the plastic sinkage the
-  /// column has taken. Transfers move it with the surface; only compact() opens a gap.
+  /// column has taken. Removals move it down with the surface and addMass raises it only above
+  /// the old reference; compact() and squeezeOut() open a gap.
   double bekkerReference(int i, int j) const { return reference_[index(i, j)]; }
   /// True once the cell has been cut, filled, pressed or avalanched (for rendering and stats).
   bool disturbed(int i, int j) const { return disturbed_[index(i, j)] != 0; }
@@ -80,13 +81,13 @@ class HeightGrid {
   /// reference where it stands: soil squeezed out sideways from under a load, whose drop is plastic
   /// sinkage the column has taken as much as compaction's is. Returns what was removed (kg).
   double squeezeOut(int i, int j, double kg);
-  /// Lowers the Bekker reference of cell (i, j) by up to `dz` (m), never below the surface: soil
-  /// that fell into a rut a load is pressing fills that rut, it is no new ground above the
-  /// reference (addMass, which raises the reference with the surface, would make the load's
-  /// sinkage grow by every fill it presses out again). No mass moves.
-  void fillRut(int i, int j, double dz);
   /// Adds `kg` of soil that arrives at `arrivingDensity` (kg/m^3) on top of the column; the
-  /// column's density becomes the mass-weighted mix (total mass / total volume).
+  /// column's density becomes the mass-weighted mix (total mass / total volume). Soil that
+  /// arrives on a rut (reference above the surface) fills it: the reference rises only where the
+  /// new surface tops it. Raised with the fill, the rut's sinkage would carry over onto the fresh
+  /// soil above it, and a load pressing that soil out again (squeezeOut keeps the reference) would
+  /// add the fill to its sinkage every time: under a stalled dozer's track edges that ratchet
+  /// reached 1.5 m of sinkage and 2.5 MPa of yield pressure (docs/physics.md).
   void addMass(int i, int j, double kg, double arrivingDensity);
   /// Compacts the column to `newDensity` (kg/m^3, >= current) at constant mass: height drops.
   void compact(int i, int j, double newDensity);

@@ -205,10 +205,8 @@ TrackContactResult TrackSoilContact::step(const TrackState& track, double h, Hei
   TrackContactResult out;
   const Frame f = frameOf(track, h);
   locatePatches(track, grid);
-  fillRuts(grid);
   pressPatches(track, f, grid, ledger, out);
   transportShear(slipVelocity_, rowInContact_, track.beltSpeed, h);
-  recordPressed(grid);
   const Eigen::Vector3d localShear = applyShear(track, f, out);
   applyCompactionResistance(track, f, h, grid, out);
 
@@ -271,31 +269,6 @@ void TrackSoilContact::locatePatches(const TrackState& track, const HeightGrid& 
     if (k >= 0) cells_.push_back(k);
   std::sort(cells_.begin(), cells_.end());
   cells_.erase(std::unique(cells_.begin(), cells_.end()), cells_.end());
-}
-
-void TrackSoilContact::fillRuts(HeightGrid& grid) const {
-  // Soil that fell into the rut since the last substep (avalanche off the rut's walls, the blade's
-  // spill) fills it: it makes the rut shallower and leaves the load's sinkage, measured from the
-  // reference, where it was. addMass raises the reference with the fill instead, and the plate
-  // pressing that soil out again (squeezed sideways, reference kept) would add the fill to the
-  // sinkage every substep: the yield pressure would ratchet up under a plate that does not move.
-  for (int k : cells_) {
-    const auto it = std::lower_bound(pressed_.begin(), pressed_.end(), std::make_pair(k, -1e300));
-    if (it == pressed_.end() || it->first != k) continue;
-    const int i = k % grid.nx(), j = k / grid.nx();
-    grid.fillRut(i, j, grid.height(i, j) - it->second);
-  }
-}
-
-void TrackSoilContact::recordPressed(const HeightGrid& grid) {
-  pressed_.clear();
-  for (std::size_t q = 0; q < patchCell_.size(); ++q) {
-    const int k = patchCell_[q];
-    if (k >= 0 && patchPressure_[q] >= 0.0)
-      pressed_.emplace_back(k, grid.height(k % grid.nx(), k / grid.nx()));
-  }
-  std::sort(pressed_.begin(), pressed_.end());
-  pressed_.erase(std::unique(pressed_.begin(), pressed_.end()), pressed_.end());
 }
 
 Eigen::Vector3d TrackSoilContact::sidePointOf(const TrackState& track, const HeightGrid& grid, double xr,
@@ -515,27 +488,12 @@ void TrackSoilContact::save(StateWriter& out) const {
   out.tag("TRAK");
   out.put(shear_);
   out.put(shearRate_);
-  // Index and height apart: a pair's padding bytes are no state and must not reach the hash.
-  std::vector<int> cells(pressed_.size());
-  std::vector<double> heights(pressed_.size());
-  for (std::size_t k = 0; k < pressed_.size(); ++k) {
-    cells[k] = pressed_[k].first;
-    heights[k] = pressed_[k].second;
-  }
-  out.put(cells);
-  out.put(heights);
 }
 
 void TrackSoilContact::restore(StateReader& in) {
   in.expectTag("TRAK");
   in.getSized(shear_, static_cast<std::size_t>(rows_), "track shear rows");
   in.getSized(shearRate_, static_cast<std::size_t>(rows_), "track shear-rate rows");
-  std::vector<int> cells;
-  std::vector<double> heights;
-  in.get(cells);
-  in.getSized(heights, cells.size(), "pressed-cell heights");
-  pressed_.clear();
-  for (std::size_t k = 0; k < cells.size(); ++k) pressed_.emplace_back(cells[k], heights[k]);
 }
 
 }  // namespace soil

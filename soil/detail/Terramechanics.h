@@ -40,16 +40,15 @@
 //     leading wall is vertical), capped at the force that stops the supported mass in the substep.
 //   - soil squeezed out sideways keeps the column's Bekker reference (HeightGrid::squeezeOut), so
 //     sinkage counts it and the yield pressure keeps rising with depth. It goes to the first cell
-//     beside the track that no patch presses, and soil that falls into the rut under the track
-//     fills the rut (HeightGrid::fillRut) rather than raising the reference: either way round, a
-//     mass cycled through a pressed column would ratchet its sinkage up by the cycled amount each
-//     substep, and with it the yield pressure, under a plate that does not move.
+//     beside the track that no patch presses; soil that arrives on a rut, the track's own or a
+//     neighbour's, fills it (HeightGrid::addMass) rather than raising the reference: either way
+//     round, a mass cycled through a pressed column would ratchet its sinkage up by the cycled
+//     amount each substep, and with it the yield pressure, under a plate that does not move.
 // Patches are processed in a fixed order; the state (shear displacement per row) is a flat array.
 //
 // Frames: track frame x forward, y left, z up, origin at the centre of the bottom face. Forces
 // and torques are world frame; the torque is about the track frame origin.
 #include <Eigen/Geometry>
-#include <utility>
 #include <vector>
 
 #include "soil/detail/HeightGrid.h"
@@ -107,8 +106,7 @@ class TrackSoilContact {
   /// m, shear displacement (longitudinal, lateral) of row r (0 = front), track frame.
   const Eigen::Vector2d& shearDisplacement(int r) const { return shear_[r]; }
 
-  /// The shear memory and the cells pressed in the last substep; restore() expects a contact
-  /// built from the same settings. Throws std::runtime_error on mismatched data.
+  /// The shear memory; restore() expects a contact built from the same settings. Throws std::runtime_error on mismatched data.
   void save(StateWriter& out) const;
   void restore(StateReader& in);
 
@@ -141,8 +139,6 @@ class TrackSoilContact {
   Eigen::Vector3d patchPoint(const TrackState& track, int r, int c) const;  // world, sample point
   // The cell under each patch (patchCell_) and their sorted set (cells_).
   void locatePatches(const TrackState& track, const HeightGrid& grid);
-  // Soil that fell into the rut since the last substep fills it (see the design note).
-  void fillRuts(HeightGrid& grid) const;
   // Normal pass: pressure, plastic flow and the normal force of every patch; the slip velocity
   // of every row in contact.
   void pressPatches(const TrackState& track, const Frame& f, HeightGrid& grid, MassLedger& ledger,
@@ -154,8 +150,6 @@ class TrackSoilContact {
   // World point beside the track where soil squeezed out of a patch's column goes.
   Eigen::Vector3d sidePointOf(const TrackState& track, const HeightGrid& grid, double xr, double yc,
                               const Eigen::Vector3d& p) const;
-  // Remembers the surface of every pressed cell (pressed_) for the next substep's rut fill.
-  void recordPressed(const HeightGrid& grid);
   // Janosi-Hanamoto shear of every patch in contact; returns the shear's sum in the track frame.
   Eigen::Vector3d applyShear(const TrackState& track, const Frame& f, TrackContactResult& out) const;
   // Bekker's compaction resistance, the plastic work of the rut per metre travelled.
@@ -174,9 +168,6 @@ class TrackSoilContact {
   double colPitch_;                         // m, width of a sub-patch
   std::vector<Eigen::Vector2d> shear_;      // [rows] m, (longitudinal, lateral) shear displacement
   std::vector<Eigen::Vector2d> shearRate_;  // [rows] m/s, change of shear_ over the last substep / h
-  // (cell index, surface height in m) of every cell the track pressed in the last substep, sorted
-  // by index: soil found above that height has fallen into the rut since (see step()).
-  std::vector<std::pair<int, double>> pressed_;
   // Scratch of one substep (rebuilt by every step(), not state).
   std::vector<int> patchCell_;                 // [rows * cols] cell index under each patch, -1: off the grid
   std::vector<int> cells_;                     // sorted distinct cells of patchCell_
