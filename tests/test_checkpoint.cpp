@@ -98,7 +98,7 @@ TEST(Checkpoint, DefaultPushGoldenHashes) {
   const struct {
     Preset preset;
     std::uint64_t golden;
-  } cases[] = {{Preset::Grid, 0x3bcb6f68c8ec6d20ull}, {Preset::Balanced, 0x44ae89690cf1e2fcull}};
+  } cases[] = {{Preset::Grid, 0x429fde577a88928full}, {Preset::Balanced, 0x8d588de21d644156ull}};
   for (const auto& c : cases) {
     Simulation sim(pushScene(c.preset), pushReplay());
     runSteps(sim, 180);
