@@ -481,6 +481,45 @@ void readExcavation(TableReader& r, soil::ExcavationSettings& e) {
   r.finish();
 }
 
+// A material preset (tools/calibrate writes one): the grid parameters that one DEM material implies,
+// the defaults that the scene's own keys override. Every key is required: a preset is one material.
+void readMaterialPreset(const std::string& path, SceneConfig& sc) {
+  toml::table root;
+  try {
+    root = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    throw InputError(path, sourceLine(e.source()), "malformed TOML: " + std::string(e.description()));
+  }
+  const Context ctx{path, nullptr};
+  TableReader top(ctx, &root, "", 1);
+  TableReader r = top.table("material_preset");
+  top.finish();
+  if (!top.has("material_preset"))
+    top.fail(1, "expected a [material_preset] table (a soil material preset, as tools/calibrate writes)");
+  static constexpr const char* kKeys[] = {
+      "friction_angle_deg", "cohesion",      "repose_angle_deg", "grain_density",
+      "solid_fraction",     "loose_density", "bank_density",     "tool_friction_angle_deg"};
+  for (const char* key : kKeys)
+    if (!r.has(key)) r.fail(r.line(), "[material_preset]: expected the key '" + std::string(key) + "'");
+  double solidFraction = 0.0;  // 0 is refused below: a preset names its packing
+  r.number(soil::params::kFrictionAngle, sc.soil.bekker.frictionAngleDeg);
+  r.number(soil::params::kCohesion, sc.soil.bekker.cohesion);
+  r.number(soil::params::kReposeAngle, sc.soil.material.reposeAngleDeg);
+  r.number("grain_density", sc.particles.dem.particleDensity, positive("kg/m^3"));
+  r.number(soil::params::kSolidFraction, solidFraction);
+  r.number(soil::params::kLooseDensity, sc.soil.material.looseDensity);
+  r.number("bank_density", sc.terrain.density, positive("kg/m^3"));
+  r.number(soil::params::kToolFrictionAngle, sc.soil.excavation.toolFrictionAngleDeg);
+  r.finish();
+  sc.particles.hybrid.solidFraction = solidFraction;
+  // One material: the grid's loose soil is the grains at the DEM's packing (to the 6 digits written).
+  const double implied = sc.particles.dem.particleDensity * solidFraction;
+  if (!(solidFraction > 0.0)) r.failKey("solid_fraction", "expected a solid fraction in (0, 0.7405], got 0");
+  if (!(std::fabs(sc.soil.material.looseDensity - implied) <= 1e-5 * implied))
+    r.failKey("loose_density", "expected grain_density x solid_fraction = " + fmt(implied) + " kg/m^3, got " +
+                                   fmt(sc.soil.material.looseDensity));
+}
+
 void readSoil(TableReader& r, soil::SoilSettings& s) {
   r.number(soil::params::kAvalancheFraction, s.avalancheFraction);
   TableReader material = r.table("material");
@@ -580,6 +619,7 @@ void readParticles(TableReader& r, const soil::SoilMaterial& soil, const std::st
   r.flag("warm_start", d.warmStart);
   r.number(soil::params::kSkin, d.skin);
   r.integer(soil::params::kParticleCap, h.particleCap);
+  r.number(soil::params::kSolidFraction, h.solidFraction);
   r.number(soil::params::kSettleSpeed, h.settleSpeed);
   r.number(soil::params::kSettleTime, h.settleTime);
   r.number(soil::params::kToolMargin, h.toolMargin);
@@ -794,9 +834,20 @@ SceneConfig readScene(const toml::table& root, const std::string& sourceName,
   sc.terrain.cellSize = knobs.cellSize;
   sc.particles.dem.iterations = knobs.iterations;
   sc.particles.hybrid.particleRadius = knobs.particleRadius;
+  TableReader soilReader = top.table("soil");
+  std::string preset;
+  if (soilReader.text("material_preset", preset)) {
+    const std::string path = resolvePath(sourceName, preset);
+    std::error_code ec;
+    if (!fs::is_regular_file(path, ec))
+      soilReader.failKey("material_preset",
+                         "file '" + path +
+                             "' not found (expected a material preset TOML file, as tools/calibrate writes; "
+                             "relative paths are resolved against the scene file's folder)");
+    readMaterialPreset(path, sc);
+  }
   TableReader terrain = top.table("terrain");
   readTerrain(terrain, sc.terrain, sourceName);
-  TableReader soilReader = top.table("soil");
   readSoil(soilReader, sc.soil);
   TableReader vehicleReader = top.table("vehicle");
   readVehicle(vehicleReader, sc.dozer);

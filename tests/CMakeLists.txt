@@ -24,3 +24,8 @@ set_tests_properties(install_package PROPERTIES TIMEOUT 600)
 add_test(NAME sweep COMMAND ${SOILBOX_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/sweep_test.py ${PROJECT_SOURCE_DIR}
                             $<TARGET_FILE:soilbox>)
 set_tests_properties(sweep PROPERTIES TIMEOUT 600)
+
+# tools/calibrate: its measures on synthetic data (a known Mohr-Coulomb line from generated shear
+# curves, lattice solid fractions, a 30-degree cone) and the preset's round trip.
+add_test(NAME calibrate_self_test COMMAND ${SOILBOX_PYTHON} ${PROJECT_SOURCE_DIR}/tools/calibrate --self-test)
+set_tests_properties(calibrate_self_test PROPERTIES TIMEOUT 60)

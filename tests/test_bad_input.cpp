@@ -24,7 +24,7 @@ using namespace soilbox;
 
 namespace {
 
-enum class Names { Scene, Replay };
+enum class Names { Scene, Replay, Extra };  // Extra: the file written beside the scene
 
 /// A scene that loads: small, no vehicle, so replay cases fail only on their replay.
 const char* const kGoodScene = "[vehicle]\nenabled = false\n[terrain]\nsize_x = 4.0\nsize_y = 4.0\n";
@@ -132,6 +132,29 @@ const std::vector<BadCase>& cases() {
        "expected '<time_s> <KEY> <down|up>'"},
       {"ReplayNegativeTime", kGoodScene, "-1.0 W down\n", Names::Replay, 1, "time must be >= 0"},
       {"ReplayFileMissing", kGoodScene, kMissing, Names::Replay, 0, "cannot open the replay file"},
+      // Material presets (tools/calibrate): the message names the preset file and its line.
+      {"PresetMissingFile", "[vehicle]\nenabled = false\n[soil]\nmaterial_preset = \"none.toml\"\n", "",
+       Names::Scene, 4, "not found (expected a material preset TOML file"},
+      {"PresetMalformed", "[vehicle]\nenabled = false\n[soil]\nmaterial_preset = \"p.toml\"\n", "",
+       Names::Extra, 2, "malformed TOML", "p.toml", "[material_preset]\nfriction_angle_deg = = 30\n"},
+      {"PresetMissingKey", "[vehicle]\nenabled = false\n[soil]\nmaterial_preset = \"p.toml\"\n", "",
+       Names::Extra, 2, "[material_preset]: expected the key 'cohesion'", "p.toml",
+       "# a preset\n[material_preset]\nfriction_angle_deg = 30.0\n"},
+      {"PresetOutOfRange", "[vehicle]\nenabled = false\n[soil]\nmaterial_preset = \"p.toml\"\n", "",
+       Names::Extra, 6, "'solid_fraction' in [material_preset]: expected", "p.toml",
+       "[material_preset]\nfriction_angle_deg = 30.0\ncohesion = 0.0\nrepose_angle_deg = 27.0\ngrain_density "
+       "= 2650.0\nsolid_fraction = 0.8\nloose_density = 1325.0\nbank_density = "
+       "1325.0\ntool_friction_angle_deg = 30.0\n"},
+      {"PresetUnknownKey", "[vehicle]\nenabled = false\n[soil]\nmaterial_preset = \"p.toml\"\n", "",
+       Names::Extra, 10, "unknown key 'rolling' in [material_preset]", "p.toml",
+       "[material_preset]\nfriction_angle_deg = 30.0\ncohesion = 0.0\nrepose_angle_deg = 27.0\ngrain_density "
+       "= 2650.0\nsolid_fraction = 0.5\nloose_density = 1325.0\nbank_density = "
+       "1325.0\ntool_friction_angle_deg = 30.0\nrolling = 0.3\n"},
+      {"PresetInconsistentDensity", "[vehicle]\nenabled = false\n[soil]\nmaterial_preset = \"p.toml\"\n", "",
+       Names::Extra, 7, "expected grain_density x solid_fraction = 1325 kg/m^3, got 1800", "p.toml",
+       "[material_preset]\nfriction_angle_deg = 30.0\ncohesion = 0.0\nrepose_angle_deg = 27.0\ngrain_density "
+       "= 2650.0\nsolid_fraction = 0.5\nloose_density = 1800.0\nbank_density = "
+       "1325.0\ntool_friction_angle_deg = 30.0\n"},
   };
   return kCases;
 }
@@ -157,8 +180,13 @@ CaseFiles writeCase(const BadCase& c, const fs::path& dir) {
   return f;
 }
 
+std::string named(const BadCase& c, const CaseFiles& f) {
+  if (c.names == Names::Extra) return (f.dir / c.extraName).string();
+  return c.names == Names::Replay ? f.replay : f.scene;
+}
+
 std::string where(const BadCase& c, const CaseFiles& f) {
-  const std::string file = c.names == Names::Replay ? f.replay : f.scene;
+  const std::string file = named(c, f);
   return c.line > 0 ? file + ":" + std::to_string(c.line) + ": " : file + ": ";
 }
 
@@ -176,8 +204,7 @@ TEST_P(BadInput, LoaderThrowsInputErrorWithFileLineAndExpectation) {
     if (!f.replay.empty()) Replay::load(f.replay);
     FAIL() << "no InputError for " << c.name;
   } catch (const InputError& e) {
-    const std::string file = c.names == Names::Replay ? f.replay : f.scene;
-    EXPECT_EQ(e.file(), file);
+    EXPECT_EQ(e.file(), named(c, f));
     EXPECT_EQ(e.line(), c.line);
     const std::string message = e.what();
     EXPECT_EQ(message.rfind(where(c, f), 0), 0u) << message;

@@ -219,6 +219,20 @@ TEST(HybridSoil, DefaultRadiusIsHalfACellAndMassFillsOneLatticeSite) {
   EXPECT_DOUBLE_EQ(h.particleMass(), kRho * kDx * kDx * kDx);  // rho_loose (2r)^3 = 1.8 kg
 }
 
+// One material: a sphere at the packing's solid fraction carries its grain density, so the grid's
+// loose density is grain density x fraction (2650 x 0.5 = 1325 kg/m^3).
+TEST(HybridSoil, SolidFractionGivesTheSpheresTheGrainDensity) {
+  SoilSettings soil;
+  soil.material.looseDensity = 2650.0 * 0.5;
+  HybridSettings settings;
+  settings.solidFraction = 0.5;
+  HybridSoil h(soil, settings, kDx);
+  const double r = 0.5 * kDx;
+  EXPECT_NEAR(h.particleMass() / (4.0 / 3.0 * 3.14159265358979323846 * r * r * r), 2650.0, 1e-9);
+  settings.solidFraction = 0.75;  // denser than any packing of equal spheres
+  EXPECT_NE(soil::validate(settings).find("solid_fraction"), std::string::npos);
+}
+
 // The push: books every step, clearances at spawn, all merged once the tool has gone, and a
 // second identical run with identical hashes.
 TEST(HybridSoil, PushSpawnsClearSpheresKeepsTheBooksAndMergesEverythingAfterwards) {

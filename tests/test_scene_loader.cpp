@@ -228,6 +228,35 @@ TEST(SceneLoader, EmptySceneHasTheStructDefaults) {
   EXPECT_EQ(s.sourcePath, "empty.toml");
 }
 
+// A material preset as tools/calibrate writes it reaches every field it names; the scene's own
+// keys override it.
+TEST(SceneLoader, MaterialPresetRoundTripsAndSceneKeysOverrideIt) {
+  const test::ScratchDir scratch;
+  writeText(scratch.path() / "sand.toml",
+            "# written by tools/calibrate\n[material_preset]\nfriction_angle_deg = 31.5\ncohesion = 120\n"
+            "repose_angle_deg = 26.25\ngrain_density = 2650\nsolid_fraction = 0.5125\n"
+            "loose_density = 1358.12\nbank_density = 1358.12\ntool_friction_angle_deg = 31.5\n");
+  const std::string scene = (scratch.path() / "scene.toml").string();
+  writeText(scene, "[soil]\nmaterial_preset = \"sand.toml\"\n");
+  const SceneConfig s = loadScene(scene);
+  EXPECT_EQ(s.soil.bekker.frictionAngleDeg, 31.5);
+  EXPECT_EQ(s.soil.bekker.cohesion, 120.0);
+  EXPECT_EQ(s.soil.material.reposeAngleDeg, 26.25);
+  EXPECT_EQ(s.particles.dem.particleDensity, 2650.0);
+  EXPECT_EQ(s.particles.hybrid.solidFraction, 0.5125);
+  EXPECT_EQ(s.soil.material.looseDensity, 1358.12);
+  EXPECT_EQ(s.terrain.density, 1358.12);
+  EXPECT_EQ(s.soil.excavation.toolFrictionAngleDeg, 31.5);
+  writeText(scene,
+            "[terrain]\ndensity = 1500\n[soil]\nmaterial_preset = \"sand.toml\"\n[soil.bekker]\n"
+            "cohesion = 0\n[particles]\ndensity = 2600\n");
+  const SceneConfig o = loadScene(scene);
+  EXPECT_EQ(o.terrain.density, 1500.0);
+  EXPECT_EQ(o.soil.bekker.cohesion, 0.0);
+  EXPECT_EQ(o.particles.dem.particleDensity, 2600.0);
+  EXPECT_EQ(o.soil.bekker.frictionAngleDeg, 31.5);
+}
+
 TEST(SceneLoader, BuiltinDefaultIsTheAssetFile) {
   EXPECT_EQ(std::string(defaultSceneText()), readText(kScenesDir + "/default.toml"));
   EXPECT_EQ(std::string(builtinPushReplay()), readText(kSourceDir + "/assets/replays/push.keys"));
@@ -298,6 +327,8 @@ TEST(SceneLoader, EveryKeyReachesItsField) {
       {"terrain.bank_angle_deg", "45.0", [](const SceneConfig& s) { return s.terrain.bankAngleDeg == 45.0; }},
       {"terrain.soil_depth", "3.0", [](const SceneConfig& s) { return s.terrain.soilDepth == 3.0; }},
       {"terrain.density", "1900.0", [](const SceneConfig& s) { return s.terrain.density == 1900.0; }},
+      {"soil.material_preset", "\"../materials/thesis-sand.toml\"",
+       [](const SceneConfig& s) { return s.particles.hybrid.solidFraction > 0.0; }},
       {"soil.avalanche_fraction", "0.1",
        [](const SceneConfig& s) { return s.soil.avalancheFraction == 0.1; }},
       {"soil.material.loose_density", "1700.0",
@@ -331,6 +362,8 @@ TEST(SceneLoader, EveryKeyReachesItsField) {
        [](const SceneConfig& s) { return s.soil.excavation.pushSpeedEps == 0.1; }},
       {"particles.radius", "0.04",
        [](const SceneConfig& s) { return s.particles.hybrid.particleRadius == 0.04; }},
+      {"particles.solid_fraction", "0.55",
+       [](const SceneConfig& s) { return s.particles.hybrid.solidFraction == 0.55; }},
       {"particles.density", "1700",
        [](const SceneConfig& s) { return s.particles.dem.particleDensity == 1700.0; }},
       {"particles.young_modulus", "1e8",

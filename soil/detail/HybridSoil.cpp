@@ -187,7 +187,7 @@ std::string validate(const HybridSettings& s) {
   } fields[] = {
       {kParticleRadius, s.particleRadius}, {kSettleSpeed, s.settleSpeed}, {kSettleTime, s.settleTime},
       {kToolMargin, s.toolMargin},         {kRestGap, s.restGap},         {kMergeOverlap, s.mergeOverlap},
-      {kSpawnJitter, s.spawnJitter},       {kSpawnGap, s.spawnGap},
+      {kSpawnJitter, s.spawnJitter},       {kSpawnGap, s.spawnGap},       {kSolidFraction, s.solidFraction},
   };
   for (const auto& f : fields)
     if (std::string problem = check(f.p, f.v, "particles"); !problem.empty()) return problem;
@@ -202,7 +202,9 @@ HybridSoil::HybridSoil(const SoilSettings& soil, const HybridSettings& settings,
   if (problem.empty() && !(std::isfinite(dx) && dx > 0.0)) problem = "cell size must be > 0 (m)";
   if (!problem.empty()) throw std::invalid_argument("HybridSoil: " + problem);
   radius_ = settings.particleRadius > 0.0 ? settings.particleRadius : 0.5 * dx;
-  unitMass_ = soil.material.looseDensity * std::pow(2.0 * radius_, 3);
+  const double sphere = 4.0 / 3.0 * kPi * std::pow(radius_, 3);
+  unitMass_ = settings.solidFraction > 0.0 ? soil.material.looseDensity * sphere / settings.solidFraction
+                                           : soil.material.looseDensity * std::pow(2.0 * radius_, 3);
 }
 
 ToolLoad HybridSoil::gridLoad(int tool) const {

@@ -117,6 +117,12 @@ namespace soil {
 struct HybridSettings {
   /// m, particle radius; 0 means dx / 2 (docs/design.md, "DEM (hybrid mode)").
   double particleRadius = 0.0;
+  /// -, solid fraction of the spawned spheres' packing (one material: loose density = grain
+  /// density x this, docs/physics.md). Each sphere carries rho_loose (4/3 pi r^3) / fraction, so
+  /// its grain density is the material's and a pile of them at this packing fills the volume of
+  /// the grid soil it came from. 0: the simple-cubic lattice's pi / 6, i.e. the loose soil of one
+  /// (2r)^3 site (the default when no material preset names the packing).
+  double solidFraction = 0.0;
   /// m/s, a particle becomes slow when |v| is under this and stays slow while its mean speed since
   /// then is (see the note at the top). A resting particle jitters at the solver's residual (mm/s
   /// at h = 1/60, 10 sweeps); a falling one passes 0.05 m/s a third of a step after it starts to
@@ -165,6 +171,9 @@ inline constexpr Parameter kSettleSpeed{"settle_speed", positiveRange("m/s")};
 inline constexpr Parameter kSettleTime{"settle_time", nonNegativeRange("s")};
 inline constexpr Parameter kToolMargin{"tool_margin", nonNegativeRange("m")};
 inline constexpr IntParameter kParticleCap{"cap", 0, 100000000, "particles"};
+// pi / sqrt(18) = 0.7405: no packing of equal spheres is denser.
+inline constexpr Parameter kSolidFraction{"solid_fraction",
+                                          intervalRange(0.0, false, 0.7405, false, "-, 0: pi / 6")};
 // Not scene keys: numerical choices of the library (see the fields).
 inline constexpr Parameter kRestGap{"rest_gap", intervalRange(0.0, false, 1.0, false, "radii")};
 inline constexpr Parameter kMergeOverlap{"merge_overlap", intervalRange(0.0, false, 1.0, false, "radii")};
