@@ -5,8 +5,9 @@
 //   N spheres of r = 0.05 m (HCP, 5% jitter, ten layers in a bin), settled SETTLE steps at 40
 //   sweeps; then K timed steps at 10 sweeps, each from the settled state (as bench_dem), or with
 //   a fourth argument K consecutive steps from it. Prints the CPU time per step, contact-
-//   iterations per second and the hash after 5 more steps from the settled state (equal hashes:
-//   the two builds compute the same bits). Under valgrind --tool=callgrind
+//   iterations per second, the heap allocations a timed step makes after the first (counted by
+//   the operator new below) and the hash after 5 more steps from the settled state (equal
+//   hashes: the two builds compute the same bits). Under valgrind --tool=callgrind
 //   --collect-atstart=no --toggle-collect='timedStep*' it counts the timed steps' instructions.
 #include <time.h>
 
@@ -14,10 +15,27 @@
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
+#include <new>
 #include "soil/detail/HeightGrid.h"
 #include "soil/detail/dem/DemWorld.h"
 #include "soil/detail/dem/ParticleBlocks.h"
 using Eigen::Vector3d;
+static long allocations = 0;
+void* operator new(std::size_t bytes) {
+  ++allocations;
+  if (void* p = std::malloc(bytes ? bytes : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void* operator new(std::size_t bytes, std::align_val_t align) {
+  ++allocations;
+  const std::size_t a = static_cast<std::size_t>(align);
+  if (void* p = std::aligned_alloc(a, (bytes + a - 1) / a * a)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 static double cpu() {
   timespec t{};
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
@@ -55,18 +73,24 @@ int main(int argc, char** argv) {
   w.addWall(bin);
   const soil::DemState settled = settling.state();
   double t = 0, ci = 0;
+  long allocationsAfterFirst = 0;
   const bool cont = argc > 4;  // consecutive steps from the state reached, no restore
   w.restoreState(settled);
   for (int i = 0; i < k; ++i) {
     if (!cont) w.restoreState(settled);
+    const long a0 = allocations;
     const double t0 = cpu();
     const auto r = timedStep(w, grid);
     t += cpu() - t0;
+    if (i > 0) allocationsAfterFirst += allocations - a0;
     ci += double(r.contacts) * r.iterations;
   }
   // A few consecutive steps for the hash (moves, warm start).
   w.restoreState(settled);
   for (int i = 0; i < 5; ++i) w.step(kH, &grid);
-  std::printf("n=%d steps=%d cpu_ms_per_step=%.3f contact_iterations_per_s=%.4g hash=%016llx\n", n, k,
-              1e3 * t / k, ci / t, (unsigned long long)w.hash());
+  std::printf(
+      "n=%d steps=%d cpu_ms_per_step=%.3f contact_iterations_per_s=%.4g allocations_per_step=%.4g "
+      "hash=%016llx\n",
+      n, k, 1e3 * t / k, ci / t, k > 1 ? double(allocationsAfterFirst) / (k - 1) : 0.0,
+      (unsigned long long)w.hash());
 }

@@ -119,8 +119,9 @@ void buildContacts(const DemState& s, const DemSettings& settings, const std::ve
   const double particleScale = 4.0 / 3.0 * effectiveModulus(settings.particle, settings.particle);
   const BoundaryLaw boundaryLaw{4.0 / 3.0 * effectiveModulus(settings.particle, settings.boundary),
                                 settings.friction, settings.rollingResistance};
-  std::vector<BoundaryLaw> wallLaws;
-  wallLaws.reserve(walls.size());
+  // Kept between calls (one per thread), so that a step allocates nothing once it has grown.
+  thread_local std::vector<BoundaryLaw> wallLaws;
+  wallLaws.clear();
   for (const Wall& w : walls) wallLaws.push_back(wallLaw(w, settings, boundaryLaw));
   Emitter emit(s, out);
   const int n = static_cast<int>(s.position.size());
