@@ -133,9 +133,10 @@ int main(int argc, char** argv) {
     return 3;
   }
 
-  std::printf("# sizeof: Contact %zu, ContactRows %zu, SolverBody %zu, CachedImpulse %zu bytes\n",
-              sizeof(soil::Contact), sizeof(soil::ContactRows), sizeof(soil::SolverBody),
-              sizeof(soil::DemState::CachedImpulse));
+  std::printf(
+      "# sizeof: Contact %zu, ContactRows %zu + RowImpulse %zu, SolverBody %zu, CachedImpulse %zu bytes\n",
+      sizeof(soil::Contact), sizeof(soil::ContactRows), sizeof(soil::RowImpulse), sizeof(soil::SolverBody),
+      sizeof(soil::DemState::CachedImpulse));
   // Per-step figures are over the steps after the first, which is reported on its own.
   std::printf(
       "scene,cells,peak_particles,peak_contacts,steps,sim_s,wall_us_per_step,cpu_us_per_step,"

@@ -81,13 +81,15 @@ void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolSha
   auto& rows = scratch.rows;
   auto& motions = scratch.motions;
   rows.resize(contacts.size());
+  scratch.impulses.assign(contacts.size(), RowImpulse{});
+  scratch.others.resize(contacts.size());
   motions.clear();
   for (std::size_t k = 0; k < contacts.size(); ++k) {
     const Contact& c = contacts[k];
     ContactRows& r = rows[k];
     r.a = c.a;
     r.b = c.b;
-    r.other = static_cast<std::uint32_t>(c.key);
+    scratch.others[k] = static_cast<std::uint32_t>(c.key);
     r.n = c.normal;
     // Lever arms along the normal; a contact point off the normal line (a centre below a grid
     // edge) keeps only its normal component, so a normal force never spins a sphere.
@@ -96,7 +98,6 @@ void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolSha
     double kN = a.invMass, kT = a.invMass + a.invInertia * r.la * r.la, kR = a.invInertia;
     Vector3d rel = a.v + r.n.cross(r.la * a.w);
     double boundaryNormalSpeed = 0.0;
-    r.motion = -1;
     if (c.b >= 0) {
       const SolverBody& b = bodies[c.b];
       r.lb = -r.n.dot(c.point - x[c.b]);
@@ -112,7 +113,7 @@ void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolSha
         m.w = tools[c.tool].angularVelocity;
         m.normalSpeed = r.n.dot(m.v);
         m.tool = c.tool;
-        r.motion = static_cast<int>(motions.size());
+        r.b = -2 - static_cast<int>(motions.size());
         motions.push_back(m);
         rel -= m.v;
         boundaryNormalSpeed = m.normalSpeed;
@@ -134,18 +135,18 @@ void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolSha
       }
       target = std::max(settings.overlapFloor, target);
       const double epsD = 0.8 / (c.stiffness * std::sqrt(target));
-      r.sigma = 4.0 * epsD * ups / (h * h);
+      const double sigma = 4.0 * epsD * ups / (h * h);
+      r.massN = 1.0 / (kN + sigma);
+      r.sigmaOrHertz = sigma;
       r.rhsN = (4.0 / h) * ups * 0.8 * c.overlap + ups * gv + boundaryNormalSpeed;
       r.gap = -1.0;
-      r.hertzImpulse = 0.0;
     } else {
       // Speculative: backward Euler on the Hertz force, solved per sweep (header).
-      r.sigma = 0.0;
+      r.massN = 1.0 / kN;
+      r.sigmaOrHertz = h * c.stiffness;
       r.rhsN = boundaryNormalSpeed;
       r.gap = -c.overlap;
-      r.hertzImpulse = h * c.stiffness;
     }
-    r.massN = 1.0 / (kN + r.sigma);
     r.massT = 1.0 / kT;
     r.massR = 1.0 / kR;
     r.rollingLimit = c.rollingResistance * c.radiusStar;
@@ -155,9 +156,6 @@ void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolSha
     r.twistLimit = settings.twistingFriction && c.overlap > 0.0
                        ? (3.0 * M_PI / 16.0) * c.friction * std::sqrt(c.radiusStar * c.overlap)
                        : 0.0;
-    r.lambdaN = 0.0;
-    r.lambdaT.setZero();
-    r.lambdaR.setZero();
   }
 
   const Vector3d g(0.0, 0.0, -settings.gravity * h);
@@ -166,30 +164,33 @@ void prepareRows(const std::vector<Contact>& contacts, const std::vector<ToolSha
   if (!settings.warmStart) return;
   const auto& cache = state.warmStart;
   std::size_t q = 0;
-  for (ContactRows& r : rows) {
-    const std::uint64_t key = (static_cast<std::uint64_t>(state.id[r.a]) << 32) | r.other;
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const ContactRows& r = rows[k];
+    const std::uint64_t key = (static_cast<std::uint64_t>(state.id[r.a]) << 32) | scratch.others[k];
     while (q < cache.size() && cache[q].key < key) ++q;
     if (q == cache.size()) break;
     if (cache[q].key != key) continue;
     const auto& c = cache[q];
-    r.lambdaN = std::max(0.0, c.normal);
-    r.lambdaT = inPlane(c.tangent, r.n);
-    projectDisk(r.lambdaT, r.mu * r.lambdaN);
+    RowImpulse& p = scratch.impulses[k];
+    p.n = std::max(0.0, c.normal);
+    p.t = inPlane(c.tangent, r.n);
+    projectDisk(p.t, r.mu * p.n);
     if (r.twistLimit > 0.0) {
-      r.lambdaR = c.rolling;
-      projectRolling(r.lambdaR, r.n, r.rollingLimit * r.lambdaN, r.twistLimit * r.lambdaN);
+      p.r = c.rolling;
+      projectRolling(p.r, r.n, r.rollingLimit * p.n, r.twistLimit * p.n);
     } else {
-      r.lambdaR = inPlane(c.rolling, r.n);
-      projectDisk(r.lambdaR, r.rollingLimit * r.lambdaN);
+      p.r = inPlane(c.rolling, r.n);
+      projectDisk(p.r, r.rollingLimit * p.n);
     }
     SolverBody* b = r.b >= 0 ? &bodies[r.b] : nullptr;
-    applyNormal(r, bodies[r.a], b, r.lambdaN);
-    applyTangent(r, bodies[r.a], b, r.lambdaT, r.lambdaR);
+    applyNormal(r, bodies[r.a], b, p.n);
+    applyTangent(r, bodies[r.a], b, p.t, p.r);
   }
 }
 
 SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& settings, DemState& state) {
-  auto& rows = scratch.rows;
+  const auto& rows = scratch.rows;
+  auto& impulses = scratch.impulses;
   auto& bodies = scratch.bodies;
   const auto& motions = scratch.motions;
   const bool cg = settings.solver == DemSolver::NonsmoothCG;
@@ -201,38 +202,44 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     scratch.direction.resize(rows.size());
   }
   scratch.residuals.clear();
-  // withCg (std::true_type or std::false_type) keeps the CG's bookkeeping out of plain PGS.
-  auto solveContact = [&](std::ptrdiff_t k, double& residual, auto withCg) __attribute__((always_inline)) {
+  // withCg (std::true_type or std::false_type) keeps the CG's bookkeeping out of plain PGS;
+  // withPair (std::true_type for a row between two particles) compiles the pair's rows, the
+  // most, without the tests for a boundary.
+  auto solveContact = [&](std::ptrdiff_t k, double& residual, auto withCg, auto withPair)
+      __attribute__((always_inline)) {
     constexpr bool cgOn = decltype(withCg)::value;
-    ContactRows& r = rows[k];
+    constexpr bool pair = decltype(withPair)::value;
+    const ContactRows& r = rows[k];
+    RowImpulse& p = impulses[k];
     SolverBody& a = bodies[r.a];
-    SolverBody* b = r.b >= 0 ? &bodies[r.b] : nullptr;
-    const BoundaryMotion* m = r.motion >= 0 ? &motions[r.motion] : nullptr;
+    SolverBody* b = pair ? &bodies[r.b] : nullptr;
+    const BoundaryMotion* m = !pair && r.b < -1 ? &motions[-2 - r.b] : nullptr;
     double jv = r.n.dot(a.v);
     if (b) jv -= r.n.dot(b->v);
     double lambdaN;
     if (r.gap < 0.0) {
-      lambdaN = std::max(0.0, r.lambdaN + (r.rhsN - jv - r.sigma * r.lambdaN) * r.massN);
+      lambdaN = std::max(0.0, p.n + (r.rhsN - jv - r.sigmaOrHertz * p.n) * r.massN);
     } else {
       // Overlap at the end of the step without this row's impulse; then the root x of
       // x + h^2 K k_n x^(3/2) = delta0 (K = G M^-1 G^T = 1 / massN) is the end overlap with it.
-      const double free = jv - r.lambdaN / r.massN - r.rhsN;
+      const double hertzImpulse = r.sigmaOrHertz;
+      const double free = jv - p.n / r.massN - r.rhsN;
       const double delta0 = -r.gap - h * free;
       lambdaN = 0.0;
       if (delta0 > 0.0) {
-        const double c = h * r.hertzImpulse / r.massN;
+        const double c = h * hertzImpulse / r.massN;
         // Start above the root: the smaller of delta0 and (delta0 / c)^(2/3).
         double x = std::min(delta0, std::cbrt((delta0 / c) * (delta0 / c)));
         for (int i = 0; i < 6; ++i) {
           const double sq = std::sqrt(x);
           x -= (x + c * x * sq - delta0) / (1.0 + 1.5 * c * sq);
         }
-        lambdaN = r.hertzImpulse * x * std::sqrt(std::max(x, 0.0));
+        lambdaN = hertzImpulse * x * std::sqrt(std::max(x, 0.0));
       }
     }
-    const double dN = lambdaN - r.lambdaN;
+    const double dN = lambdaN - p.n;
     if (dN != 0.0) {
-      r.lambdaN = lambdaN;
+      p.n = lambdaN;
       applyNormal(r, a, b, dN);
       residual = std::max(residual, std::abs(dN) / r.massN);
     }
@@ -242,21 +249,21 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     // impulse both disks are points: the impulses go to zero whatever the slip.
     if (!(lambdaN > 0.0)) {
       if constexpr (cgOn) {
-        scratch.step[k] = RowImpulse{dN, -r.lambdaT, -r.lambdaR};
-        stepNorm += dN * dN / r.massN + r.lambdaT.squaredNorm() / r.massT + r.lambdaR.squaredNorm() / r.massR;
+        scratch.step[k] = RowImpulse{dN, -p.t, -p.r};
+        stepNorm += dN * dN / r.massN + p.t.squaredNorm() / r.massT + p.r.squaredNorm() / r.massR;
       }
-      if (r.lambdaT.squaredNorm() > 0.0 || r.lambdaR.squaredNorm() > 0.0) {
-        applyTangent(r, a, b, -r.lambdaT, -r.lambdaR);
-        r.lambdaT.setZero();
-        r.lambdaR.setZero();
+      if (p.t.squaredNorm() > 0.0 || p.r.squaredNorm() > 0.0) {
+        applyTangent(r, a, b, -p.t, -p.r);
+        p.t.setZero();
+        p.r.setZero();
       }
       return;
     }
-    Vector3d t = r.lambdaT - r.massT * slip(r, a, b, m);
+    Vector3d t = p.t - r.massT * slip(r, a, b, m);
     projectDisk(t, r.mu * lambdaN);
-    const Vector3d dT = t - r.lambdaT;
+    const Vector3d dT = t - p.t;
     applyTangent(r, a, b, dT, Vector3d::Zero());
-    r.lambdaT = t;
+    p.t = t;
     Vector3d spin = a.w;
     if (b)
       spin -= b->w;
@@ -265,16 +272,16 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     // Rolling (in the plane) and twisting (along n) rows share the effective mass 1 / (I_a^-1 + I_b^-1).
     Vector3d q;
     if (r.twistLimit > 0.0) {
-      q = r.lambdaR - r.massR * spin;
+      q = p.r - r.massR * spin;
       projectRolling(q, r.n, r.rollingLimit * lambdaN, r.twistLimit * lambdaN);
     } else {
-      q = r.lambdaR - r.massR * inPlane(spin, r.n);
+      q = p.r - r.massR * inPlane(spin, r.n);
       projectDisk(q, r.rollingLimit * lambdaN);
     }
-    const Vector3d dR = q - r.lambdaR;
+    const Vector3d dR = q - p.r;
     a.w += a.invInertia * dR;
     if (b) b->w -= b->invInertia * dR;
-    r.lambdaR = q;
+    p.r = q;
     if constexpr (cgOn) {
       scratch.step[k] = RowImpulse{dN, dT, dR};
       stepNorm += dN * dN / r.massN + dT.squaredNorm() / r.massT + dR.squaredNorm() / r.massR;
@@ -294,26 +301,27 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
       return;
     }
     for (std::ptrdiff_t k = 0; k < n; ++k) {
-      ContactRows& r = rows[k];
+      const ContactRows& r = rows[k];
+      RowImpulse& x = impulses[k];
       RowImpulse& p = scratch.direction[k];
       const RowImpulse& d = scratch.step[k];
       p.n *= beta;
       p.t *= beta;
       p.r *= beta;
-      const double lambdaN = std::max(0.0, r.lambdaN + p.n);
-      Vector3d t = r.lambdaT + p.t;
+      const double lambdaN = std::max(0.0, x.n + p.n);
+      Vector3d t = x.t + p.t;
       projectDisk(t, r.mu * lambdaN);
-      Vector3d q = r.lambdaR + p.r;
+      Vector3d q = x.r + p.r;
       if (r.twistLimit > 0.0)
         projectRolling(q, r.n, r.rollingLimit * lambdaN, r.twistLimit * lambdaN);
       else
         projectDisk(q, r.rollingLimit * lambdaN);
       SolverBody* b = r.b >= 0 ? &bodies[r.b] : nullptr;
-      applyNormal(r, bodies[r.a], b, lambdaN - r.lambdaN);
-      applyTangent(r, bodies[r.a], b, t - r.lambdaT, q - r.lambdaR);
-      r.lambdaN = lambdaN;
-      r.lambdaT = t;
-      r.lambdaR = q;
+      applyNormal(r, bodies[r.a], b, lambdaN - x.n);
+      applyTangent(r, bodies[r.a], b, t - x.t, q - x.r);
+      x.n = lambdaN;
+      x.t = t;
+      x.r = q;
       p.n += d.n;
       p.t += d.t;
       p.r += d.r;
@@ -324,10 +332,16 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
     auto sweep = [&](auto withCg) {
       const bool ascending = settings.sweepOrder == DemSweepOrder::Ascending ||
                              (settings.sweepOrder == DemSweepOrder::Alternating && it % 2 == 0);
+      auto one = [&](std::ptrdiff_t k) __attribute__((always_inline)) {
+        if (rows[k].b >= 0)
+          solveContact(k, residual, withCg, std::true_type{});
+        else
+          solveContact(k, residual, withCg, std::false_type{});
+      };
       if (ascending) {
-        for (std::ptrdiff_t k = 0; k < n; ++k) solveContact(k, residual, withCg);
+        for (std::ptrdiff_t k = 0; k < n; ++k) one(k);
       } else {
-        for (std::ptrdiff_t k = n - 1; k >= 0; --k) solveContact(k, residual, withCg);
+        for (std::ptrdiff_t k = n - 1; k >= 0; --k) one(k);
       }
     };
     if (cg)
@@ -347,13 +361,14 @@ SolveResult solveRows(SolverScratch& scratch, double h, const DemSettings& setti
   }
   auto& cache = state.warmStart;
   cache.clear();
-  for (const ContactRows& r : rows) {
-    if (!(r.lambdaN > 0.0)) continue;
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const RowImpulse& p = impulses[k];
+    if (!(p.n > 0.0)) continue;
     DemState::CachedImpulse c;
-    c.key = (static_cast<std::uint64_t>(state.id[r.a]) << 32) | r.other;
-    c.normal = r.lambdaN;
-    c.tangent = r.lambdaT;
-    c.rolling = r.lambdaR;
+    c.key = (static_cast<std::uint64_t>(state.id[rows[k].a]) << 32) | scratch.others[k];
+    c.normal = p.n;
+    c.tangent = p.t;
+    c.rolling = p.r;
     cache.push_back(c);
   }
   return result;

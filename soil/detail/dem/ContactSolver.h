@@ -62,10 +62,11 @@
 // x_a - l_a n (and x_b - l_b n), so the normal row has no angular part and the tangent and
 // rolling rows are 2-D vectors in the contact plane with equal, decoupled effective masses
 // (K = m_a^-1 + l_a^2 I_a^-1 + ...). A row therefore stores n and two lever arms instead of
-// tangent bases and nine angular Jacobians (184 bytes instead of 440), and the friction and
-// rolling impulses are world vectors in the plane, which is also how the warm start keeps them.
-// The sweeps read the bodies from one 64-byte record each (velocities and inverse masses), not
-// from four arrays. Both keep a sweep's memory traffic small enough for a 10,000-sphere pile.
+// tangent bases and nine angular Jacobians, and the friction and rolling impulses are world
+// vectors in the plane, which is also how the warm start keeps them. A sweep reads per contact
+// one 128-byte row (read-only: its cache lines are never written back) and one 56-byte impulse
+// record (read and written), and the bodies from one 64-byte record each (velocities and
+// inverse masses), not from four arrays; the key and the tools' motions lie apart.
 #include <vector>
 
 #include "soil/detail/Tool.h"
@@ -75,27 +76,31 @@
 
 namespace soil {
 
-/// One contact's rows, prepared for the sweeps.
-struct ContactRows {
-  int a = 0, b = -1;          // particle indices; b = -1 for a boundary
-  int motion = -1;            // index into SolverScratch::motions (a tool), -1 static
-  std::uint32_t other = 0;    // low half of the key (see Narrowphase.h)
+/// One contact's rows as the sweeps read them: written when the rows are built, read-only in
+/// the sweeps, two cache lines. The impulses the sweeps write are in SolverScratch::impulses and
+/// what only building and reporting need (the key) in SolverScratch::others.
+struct alignas(64) ContactRows {
   Eigen::Vector3d n;          // unit normal, towards a
   double la = 0.0, lb = 0.0;  // m, contact point = x_a - la n = x_b - lb n (signed)
   double massN = 0.0;         // kg, 1 / (G M^-1 G^T + Sigma) of the normal row
-  double sigma = 0.0;         // s/kg, Sigma (SPOOK rows)
+  // SPOOK rows (gap < 0): Sigma, s/kg. Speculative rows (gap >= 0) have Sigma = 0 and keep
+  // h k_n (N s / m^1.5) here instead.
+  double sigmaOrHertz = 0.0;
   double rhsN = 0.0;          // m/s, right side plus the boundary's own normal speed
   double gap = -1.0;          // m, gap g of a speculative row; < 0 for a SPOOK row
-  double hertzImpulse = 0.0;  // N s / m^1.5, h k_n (speculative rows)
   double massT = 0.0;         // kg, each tangent row
   double massR = 0.0;         // kg m^2, each rolling row
   double rollingLimit = 0.0;  // m, mu_r R*
   double mu = 0.0;            // -, the pair's Coulomb coefficient
   double twistLimit = 0.0;    // m, (3 pi / 16) mu a, a = sqrt(R* delta)
-  double lambdaN = 0.0;       // N s
-  Eigen::Vector3d lambdaT;    // N s, friction impulse, in the contact plane
-  Eigen::Vector3d lambdaR;    // N m s, rolling impulse in the contact plane, twisting along n
+  int a = 0;                  // particle index
+  int b = -1;                 // particle index; -1 a static boundary, -2 - i the tool of motions[i]
 };
+
+static_assert(sizeof(ContactRows) == 128, "a row is two cache lines");
+
+/// The index into SolverScratch::motions of a tool row, -1 for any other row.
+inline int motionOf(const ContactRows& r) { return r.b < -1 ? -2 - r.b : -1; }
 
 /// A moving boundary's velocity at one contact (tools only; static boundaries have none).
 struct BoundaryMotion {
@@ -113,16 +118,20 @@ struct alignas(64) SolverBody {
   double invInertia;  // 1/(kg m^2)
 };
 
-/// One contact's impulses as a vector of the nonsmooth CG (normal, friction, rolling).
+/// One contact's impulses (normal, friction, rolling): the solution, and as a vector of the
+/// nonsmooth CG.
 struct RowImpulse {
   double n = 0.0;                               // N s
   Eigen::Vector3d t = Eigen::Vector3d::Zero();  // N s
   Eigen::Vector3d r = Eigen::Vector3d::Zero();  // N m s
 };
 
-/// Per-step solver storage, kept by the world to reuse its memory (rebuilt every step).
+/// Per-step solver storage, kept by the world to reuse its memory (rebuilt every step, no
+/// allocation once the vectors have grown to the scene's size).
 struct SolverScratch {
   std::vector<ContactRows> rows;        // [contacts]
+  std::vector<RowImpulse> impulses;     // [contacts] the sweeps' solution
+  std::vector<std::uint32_t> others;    // [contacts] low half of each key (see Narrowphase.h)
   std::vector<BoundaryMotion> motions;  // [tool contacts]
   std::vector<SolverBody> bodies;       // [N]
   std::vector<RowImpulse> step;         // [contacts] nonsmooth CG: the last sweep's change

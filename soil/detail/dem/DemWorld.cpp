@@ -196,14 +196,17 @@ DemStepStats DemWorld::substep(double h, const HeightGrid* grid) {
   // Reactions on the tools (at the start-of-step contact points): the impulses on the
   // particles, reversed, divided by h.
   toolLoads_.assign(tools_.size(), ToolLoad{});
-  for (const ContactRows& r : solver_.rows) {
-    if (r.motion < 0) continue;
-    const int tool = solver_.motions[r.motion].tool;
-    const Eigen::Vector3d p = r.n * r.lambdaN + r.lambdaT;
+  for (std::size_t k = 0; k < solver_.rows.size(); ++k) {
+    const ContactRows& r = solver_.rows[k];
+    const int motion = motionOf(r);
+    if (motion < 0) continue;
+    const int tool = solver_.motions[motion].tool;
+    const RowImpulse& impulse = solver_.impulses[k];
+    const Eigen::Vector3d p = r.n * impulse.n + impulse.t;
     const Eigen::Vector3d point = s.position[r.a] - r.la * r.n;
     ToolLoad& load = toolLoads_[tool];
     load.force -= p / h;
-    load.torque -= ((point - tools_[tool].pose.translation()).cross(p) + r.lambdaR) / h;
+    load.torque -= ((point - tools_[tool].pose.translation()).cross(p) + impulse.r) / h;
   }
 
   // Integrate (symplectic Euler: positions move with the solved velocities).
