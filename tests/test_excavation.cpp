@@ -238,15 +238,52 @@ TEST(Excavation, EarthmovingFactorsReduceToRankineForASmoothVerticalBlade) {
     const soil::EarthmovingFactors f = soil::earthmovingFactors(kPi / 2.0, phi, 0.0, weight, 1.0, 0.0);
     EXPECT_NEAR(f.nGamma, kp / 2.0, 1e-9);
     EXPECT_NEAR(f.nC, 2.0 * std::sqrt(kp), 1e-9);
-    EXPECT_NEAR(f.failureAngle, kPi / 4.0 - phi / 2.0, 1e-6);
+    EXPECT_NEAR(f.reach, 1.0 / std::tan(kPi / 4.0 - phi / 2.0), 1e-6);
+    EXPECT_FALSE(f.logSpiral);
+    const soil::EarthmovingFactors q = soil::earthmovingFactors(kPi / 2.0, phi, 0.0, 0.0, 0.0, 1.0);
+    EXPECT_NEAR(q.nQ, kp, 1e-9);  // Rankine's surcharge term, K_p q d
   }
 }
 
-// A vertical blade in cohesionless soil: the earthmoving equation with a planar failure surface
-// is Coulomb's passive earth pressure, P = 1/2 gamma d^2 K_p w (N), inclined at delta to the face
-// normal, with (vertical wall, level surface)
+// With wall friction the least load comes from the log-spiral mechanism, checked against Caquot
+// and Kerisel's (1948) log-spiral passive coefficients for a vertical wall and level ground, as
+// tabulated (two figures) in Look, "Geotechnical Investigation and Design Tables" (2007), Table
+// 19.13. At delta = phi the planar wedge's Coulomb K_p is far too high (64 at 39 deg); the spiral
+// lies below it and above the delta = phi/2 value.
+TEST(Excavation, LogSpiralFactorsMatchCaquotKeriselAndStayBelowCoulomb) {
+  struct Row {
+    double phiDeg, deltaOverPhi, kp;
+  };
+  const Row rows[] = {{20, 1.0 / 3, 2.3}, {20, 0.5, 2.6}, {30, 1.0 / 3, 4.0}, {30, 0.5, 4.5},
+                      {35, 1.0 / 3, 5.4}, {35, 0.5, 6.0}, {40, 1.0 / 3, 7.5}, {40, 0.5, 9.0}};
+  for (const Row& row : rows) {
+    const double phi = row.phiDeg * kPi / 180.0, delta = row.deltaOverPhi * phi;
+    const soil::EarthmovingFactors f = soil::earthmovingFactors(kPi / 2.0, phi, delta, 1.0, 0.0, 0.0);
+    EXPECT_TRUE(f.logSpiral);
+    EXPECT_LE(rel(2.0 * f.nGamma, row.kp), 0.10) << row.phiDeg << " " << row.deltaOverPhi;
+    std::printf("[figures] phi %.0f, delta/phi %.2f: K_p %.2f against Caquot-Kerisel %.1f (%+.1f%%)\n",
+                row.phiDeg, row.deltaOverPhi, 2.0 * f.nGamma, row.kp,
+                100.0 * (2.0 * f.nGamma / row.kp - 1.0));
+  }
+  for (double phiDeg : {30.0, 39.0, 40.0}) {
+    const double phi = phiDeg * kPi / 180.0;
+    const double root = std::sqrt(std::sin(2.0 * phi) * std::sin(phi) / std::cos(phi));
+    const double coulomb = std::cos(phi) * std::cos(phi) / (std::cos(phi) * (1.0 - root) * (1.0 - root));
+    const soil::EarthmovingFactors f = soil::earthmovingFactors(kPi / 2.0, phi, phi, 1.0, 0.0, 0.0);
+    const soil::EarthmovingFactors half = soil::earthmovingFactors(kPi / 2.0, phi, 0.5 * phi, 1.0, 0.0, 0.0);
+    EXPECT_TRUE(f.logSpiral);
+    EXPECT_LT(2.0 * f.nGamma, coulomb);
+    EXPECT_GT(f.nGamma, half.nGamma);
+    std::printf("[figures] phi = delta = %.0f: K_p %.2f (Coulomb %.1f)\n", phiDeg, 2.0 * f.nGamma, coulomb);
+  }
+}
+
+// A vertical blade in cohesionless soil. With a smooth face (delta = 0) the earthmoving equation is
+// Coulomb's (= Rankine's) passive earth pressure, P = 1/2 gamma d^2 K_p w (N), with (vertical wall,
+// level surface)
 //   K_p = cos^2 phi / (cos delta (1 - sqrt(sin(phi + delta) sin phi / cos delta))^2),
-// which for delta = 0 is Rankine's tan^2(45 + phi/2).
+// = tan^2(45 + phi/2) at delta = 0, the oracle there; with friction the load is the log spiral's
+// (checked against Caquot-Kerisel above), inclined at delta to the face normal.
 namespace {
 double coulombPassive(const SoilSettings& s, double depth, double width) {
   const double phi = s.bekker.frictionAngleDeg * kPi / 180.0;
@@ -254,6 +291,21 @@ double coulombPassive(const SoilSettings& s, double depth, double width) {
   const double root = std::sqrt(std::sin(phi + delta) * std::sin(phi) / std::cos(delta));
   const double kp = std::cos(phi) * std::cos(phi) / (std::cos(delta) * (1.0 - root) * (1.0 - root));
   return 0.5 * s.material.looseDensity * soil::kGravity * depth * depth * kp * width;
+}
+
+// The load the mechanism's factors give (the log spiral where delta > 0), for a vertical tool under
+// a uniform surcharge q; at delta = 0 it must be Coulomb's (Rankine's).
+double mechanismPassive(const SoilSettings& s, double depth, double width, double q) {
+  const double phi = s.bekker.frictionAngleDeg * kPi / 180.0;
+  const double delta = s.excavation.toolFrictionAngleDeg * kPi / 180.0;
+  const double gamma = s.material.looseDensity * soil::kGravity;
+  const soil::EarthmovingFactors f =
+      soil::earthmovingFactors(kPi / 2.0, phi, delta, gamma * width * depth * depth, 0.0, q * width * depth);
+  const double p = width * (gamma * depth * depth * f.nGamma + q * depth * f.nQ);
+  if (delta == 0.0) {
+    EXPECT_LE(rel(p, coulombPassive(s, depth, width) * (1.0 + 2.0 * q / (gamma * depth))), 1e-9);
+  }
+  return p;
 }
 }  // namespace
 
@@ -268,7 +320,7 @@ TEST(Excavation, SteadyLoadMatchesPassiveEarthPressurePlusBermFriction) {
     const double depth = 0.2, width = 1.0;
     const PushRun r = push(g, ledger, s, depth, 0.5 * width, 60);
     const double phi = s.bekker.frictionAngleDeg * kPi / 180.0, delta = deltaDeg * kPi / 180.0;
-    const double p = coulombPassive(s, depth, width);
+    const double p = mechanismPassive(s, depth, width, 0.0);
     const double berm = std::tan(phi) * r.last.bermMass * soil::kGravity;
     EXPECT_LE(rel(-r.last.load.force.x(), p * std::cos(delta) + berm), 1e-6);
     EXPECT_LE(std::fabs(r.last.load.force.z() - p * std::sin(delta)), 1e-6 * p);
@@ -280,8 +332,7 @@ TEST(Excavation, SteadyLoadMatchesPassiveEarthPressurePlusBermFriction) {
 }
 
 // Hybrid mode's share of the load: the bank-cutting term alone (the particles carry the berm's),
-// for the cut the tool is about to make. Same oracle as above, Coulomb's passive earth pressure,
-// and no mass moves.
+// for the cut the tool is about to make. Same oracle as above, and no mass moves.
 TEST(Excavation, CuttingLoadIsThePassiveEarthPressureAloneAndMovesNoMass) {
   for (double deltaDeg : {0.0, 19.0}) {
     SoilSettings s;
@@ -297,7 +348,7 @@ TEST(Excavation, CuttingLoadIsThePassiveEarthPressureAloneAndMovesNoMass) {
     ASSERT_FALSE(zone.cells.empty());
     const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone, soil::DemState{});
     const double delta = deltaDeg * kPi / 180.0;
-    const double p = coulombPassive(s, depth, width);
+    const double p = mechanismPassive(s, depth, width, 0.0);
     EXPECT_LE(rel(-load.force.x(), p * std::cos(delta)), 1e-9);
     EXPECT_LE(std::fabs(load.force.z() - p * std::sin(delta)), 1e-9 * p);
     EXPECT_EQ(g.hash(), before);
@@ -321,10 +372,10 @@ soil::DemState sphereLayer(double x0, double xEnd, double r, double m) {
 }
 }  // namespace
 
-// Hybrid mode's surcharge: the weight of what rests on the failure wedge (Reece's q d N_q). For a
-// vertical wall in cohesionless soil under a uniform surcharge q, Coulomb's passive wedge gives
-// P = K_p (gamma d^2 / 2 + q d) w, inclined at delta to the face normal (the surcharge's and the
-// weight's wedge are the same, both proportional to cot b). Spheres beside the blade or behind its
+// Hybrid mode's surcharge: the weight of what rests on the failure surface (Reece's q d N_q). For a
+// vertical wall in cohesionless soil under a uniform surcharge q, the load is
+// P = w (gamma d^2 N_gamma + q d N_q), inclined at delta to the face normal; at delta = 0 it is
+// Rankine's K_p (gamma d^2 / 2 + q d) w. Spheres beside the blade or behind its
 // face add nothing; no mass moves.
 TEST(Excavation, CuttingLoadAddsTheSurchargeOfWhatRestsOnTheWedge) {
   for (double deltaDeg : {0.0, 19.0}) {
@@ -348,8 +399,8 @@ TEST(Excavation, CuttingLoadAddsTheSurchargeOfWhatRestsOnTheWedge) {
       }
       const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone, ps);
       const double q = m * soil::kGravity / (2.0 * r * 0.1);
-      const double p0 = coulombPassive(s, depth, width);
-      const double p = p0 * (1.0 + 2.0 * q / (s.material.looseDensity * soil::kGravity * depth));
+      const double p0 = mechanismPassive(s, depth, width, 0.0);
+      const double p = mechanismPassive(s, depth, width, q);
       const double delta = deltaDeg * kPi / 180.0;
       EXPECT_LE(rel(-load.force.x(), p * std::cos(delta)), 1e-9);
       EXPECT_LE(std::fabs(load.force.z() - p * std::sin(delta)), 1e-9 * p);

@@ -1,12 +1,14 @@
 // Scene tools ([[tools]], soil bins without a vehicle): the keyframed path, the loader's checks,
-// and a plate pushed through the bin feeling the soil as the blade does: Coulomb's passive earth
-// pressure plus the berm's friction at two cut depths, with the ledger exact.
+// and a plate pushed through the bin feeling the soil as the blade does: the passive earth pressure
+// plus the berm's friction at two cut depths, with the ledger exact.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "soil/detail/Constants.h"
+#include "soil/detail/Excavation.h"
 #include "src/InputError.h"
 #include "src/Replay.h"
 #include "src/SceneLoader.h"
@@ -24,10 +26,12 @@ SceneTool plateWithKeys() {
   return t;
 }
 
-std::string binScene(double edgeDepth, double speed) {
+// soilKeys: extra lines for [soil.bekker] (then any further soil tables).
+std::string binScene(double edgeDepth, double speed, const std::string& soilKeys = "") {
   const double centreZ = 0.6 - edgeDepth;  // the plate is 1.2 m tall, its frame at its centre
   return "name = \"bin\"\n[simulation]\nduration = 3.0\n[terrain]\nsize_x = 10.0\nsize_y = 5.0\n"
-         "origin_x = -2.0\norigin_y = -2.5\nsoil_depth = 1.0\n[soil.bekker]\ncohesion = 0.0\n"
+         "origin_x = -2.0\norigin_y = -2.5\nsoil_depth = 1.0\n[soil.bekker]\ncohesion = 0.0\n" +
+         soilKeys +
          "[vehicle]\nenabled = false\n[[tools]]\nname = \"plate\"\n[[tools.box]]\nsize = [0.05, 2.0, 1.2]\n"
          "[[tools.keyframe]]\nt = 0.0\nposition = [0.0, 0.0, " +
          std::to_string(centreZ) + "]\n[[tools.keyframe]]\nt = 10.0\nposition = [" +
@@ -99,33 +103,71 @@ TEST(SceneTools, LoaderRefusesBadTools) {
   }
 }
 
-// Oracle: the earthmoving equation for an upright plate in cohesionless soil is Coulomb's passive
-// earth pressure P = 1/2 gamma d^2 K_p w, inclined at delta to the face normal; the berm adds
-// tan(phi) M g (as tests/test_excavation.cpp checks for the excavator alone). A scene tool must
-// feel exactly that through the whole step, at both depths and speeds, and move no mass off the books.
+namespace {
+
+// Pushes the plate 120 steps with the ledger exact and checks the last step's load against the
+// least passive load of the two mechanisms (tests/test_excavation.cpp checks those factors against
+// Caquot and Kerisel's table) plus the berm's tan(phi) M g. Returns K_p = 2 N_gamma.
+double plateKp(const SceneConfig& scene, double depth) {
+  Simulation sim(scene, Replay{});
+  for (int k = 0; k < 120; ++k) {
+    sim.step();
+    EXPECT_LE(std::fabs(sim.lastStep().massDrift), 1e-9);
+  }
+  const soil::SoilSettings& s = scene.soil;
+  const double phi = soil::degToRad(s.bekker.frictionAngleDeg);
+  const double delta = soil::degToRad(s.excavation.toolFrictionAngleDeg);
+  const soil::EarthmovingFactors f = soil::earthmovingFactors(soil::kPi / 2.0, phi, delta, 1.0, 0.0, 0.0);
+  const double p = s.material.looseDensity * soil::kGravity * depth * depth * f.nGamma * 2.0;
+  const double berm = std::tan(phi) * sim.lastStep().excavation.bermMass * soil::kGravity;
+  const soil::ToolLoad& load = sim.lastStep().toolLoads.at(0);
+  EXPECT_NEAR(-load.force.x(), p * std::cos(delta) + berm, 1e-6 * p);
+  EXPECT_NEAR(load.force.z(), p * std::sin(delta), 1e-6 * p);
+  EXPECT_NEAR(load.force.y(), 0.0, 1e-9 * p);
+  EXPECT_GT(sim.lastStep().excavation.bermMass, 0.0);
+  return 2.0 * f.nGamma;
+}
+
+}  // namespace
+
+// Oracle: an upright plate in cohesionless soil feels the passive earth pressure
+// P = 1/2 gamma d^2 K_p w, inclined at delta to the face normal, plus the berm's tan(phi) M g, through
+// the whole step, at both depths and speeds, moving no mass off the books. With wall friction K_p
+// is the log spiral's, bracketed by two closed forms for a vertical wall and level ground:
+// Lancellotta's (2002, Geotechnique 52(8)) lower-bound stress field,
+//   K_p = cos d / (1 - sin phi) (cos d + sqrt(sin^2 phi - sin^2 d)) exp(2 theta tan phi),
+//   2 theta = asin(sin d / sin phi) + d,
+// and Coulomb's planar wedge above it (an upper bound the spiral lowers); on a row of Caquot and
+// Kerisel's table (phi 30, delta 15 deg: 4.5, to two figures) it must match that.
 TEST(SceneTools, PlateInABinFeelsPassivePressurePlusBermFriction) {
   for (const double depth : {0.15, 0.30})
     for (const double speed : {0.3, 1.0}) {
       SCOPED_TRACE("depth " + std::to_string(depth) + " speed " + std::to_string(speed));
       const SceneConfig scene = parseScene(binScene(depth, speed), "bin.toml");
-      Simulation sim(scene, Replay{});
-      for (int k = 0; k < 120; ++k) {
-        sim.step();
-        ASSERT_LE(std::fabs(sim.lastStep().massDrift), 1e-9);
-      }
-      const soil::SoilSettings& s = scene.soil;
-      const double phi = soil::degToRad(s.bekker.frictionAngleDeg);
-      const double delta = soil::degToRad(s.excavation.toolFrictionAngleDeg);
+      const double kp = plateKp(scene, depth);
+      const double phi = soil::degToRad(scene.soil.bekker.frictionAngleDeg);
+      const double delta = soil::degToRad(scene.soil.excavation.toolFrictionAngleDeg);
+      ASSERT_GT(delta, 0.0);
       const double root = std::sqrt(std::sin(phi + delta) * std::sin(phi) / std::cos(delta));
-      const double kp = std::cos(phi) * std::cos(phi) / (std::cos(delta) * (1.0 - root) * (1.0 - root));
-      const double p = 0.5 * s.material.looseDensity * soil::kGravity * depth * depth * kp * 2.0;
-      const double berm = std::tan(phi) * sim.lastStep().excavation.bermMass * soil::kGravity;
-      const soil::ToolLoad& load = sim.lastStep().toolLoads.at(0);
-      EXPECT_NEAR(-load.force.x(), p * std::cos(delta) + berm, 1e-6 * p);
-      EXPECT_NEAR(load.force.z(), p * std::sin(delta), 1e-6 * p);
-      EXPECT_NEAR(load.force.y(), 0.0, 1e-9 * p);
-      EXPECT_GT(sim.lastStep().excavation.bermMass, 0.0);
+      const double coulomb = std::cos(phi) * std::cos(phi) / (std::cos(delta) * (1.0 - root) * (1.0 - root));
+      const double twoTheta = std::asin(std::sin(delta) / std::sin(phi)) + delta;
+      const double lancellotta =
+          std::cos(delta) / (1.0 - std::sin(phi)) *
+          (std::cos(delta) + std::sqrt(std::pow(std::sin(phi), 2) - std::pow(std::sin(delta), 2))) *
+          std::exp(twoTheta * std::tan(phi));
+      EXPECT_GT(kp, lancellotta);
+      EXPECT_LT(kp, coulomb);
+      std::printf("[figures] phi %.0f, delta %.0f deg: K_p %.2f (Lancellotta %.2f, Coulomb %.2f)\n",
+                  scene.soil.bekker.frictionAngleDeg, scene.soil.excavation.toolFrictionAngleDeg, kp,
+                  lancellotta, coulomb);
     }
+  const double depth = 0.30;
+  const SceneConfig table = parseScene(
+      binScene(depth, 1.0, "friction_angle_deg = 30.0\n[soil.excavation]\ntool_friction_angle_deg = 15.0\n"),
+      "bin.toml");
+  const double kp = plateKp(table, depth);
+  EXPECT_LE(std::fabs(kp / 4.5 - 1.0), 0.10);
+  std::printf("[figures] phi 30, delta 15 deg: K_p %.2f against Caquot-Kerisel 4.5\n", kp);
 }
 
 TEST(SceneTools, CommittedBinSceneLoads) {

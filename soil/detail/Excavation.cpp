@@ -1,6 +1,7 @@
 #include "soil/detail/Excavation.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -147,52 +148,139 @@ DeformationZone findDeformationZone(const ToolShape& tool, const HeightGrid& gri
   return zoneOf(tool, grid, widenedX(tool, margin, h));
 }
 
+namespace {
+
+// Minimises p over x in (lo, hi): a coarse scan for the bracket, then golden-section refinement
+// inside it (the objectives here are smooth and unimodal on their physical range; the scan guards
+// against a start outside it). Returns x, or NaN where p is nowhere finite.
+template <class P>
+double minimise(double lo, double hi, int scan, const P& p) {
+  const double step = (hi - lo) / scan;
+  double best = std::numeric_limits<double>::quiet_NaN(), bestP = std::numeric_limits<double>::infinity();
+  for (int k = 1; k < scan; ++k) {
+    const double x = lo + k * step, v = p(x);
+    if (v < bestP) {
+      bestP = v;
+      best = x;
+    }
+  }
+  if (!std::isfinite(bestP)) return best;
+  double a = best - step, b = best + step;
+  const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+  for (int it = 0; it < 60; ++it) {
+    const double x1 = b - g * (b - a), x2 = a + g * (b - a);
+    if (p(x1) < p(x2)) {
+      b = x2;
+    } else {
+      a = x1;
+    }
+  }
+  return p(0.5 * (a + b)) < bestP ? 0.5 * (a + b) : best;
+}
+
+// Reece's planar wedge at failure angle b; false where the wedge does not exist (D <= 0 or no area).
+bool planarFactors(double rake, double phi, double delta, double b, EarthmovingFactors& f) {
+  const double ad = rake + delta;
+  const double cotBP = 1.0 / std::tan(b + phi);
+  const double d = std::cos(ad) + std::sin(ad) * cotBP;
+  const double wedge = 1.0 / std::tan(rake) + 1.0 / std::tan(b);
+  if (!(d > 1e-9) || !(wedge > 0.0)) return false;
+  f.nGamma = wedge / (2.0 * d);
+  f.nQ = wedge / d;
+  f.nC = std::max(0.0, (1.0 + cotBP / std::tan(b)) / d);
+  f.reach = 1.0 / std::tan(b);
+  f.logSpiral = false;
+  return true;
+}
+
+// Terzaghi's log-spiral mechanism (see the note in the header) for a unit depth, the face's top A at
+// the origin, x along the push, z up; the spiral's centre O = A - t u on the Rankine zone's slip
+// line u through A. False where the mechanism does not close.
+bool spiralFactors(double rake, double phi, double delta, double t, EarthmovingFactors& f) {
+  const double psi = 0.25 * kPi - 0.5 * phi, tanPhi = std::tan(phi);
+  const double kr = std::pow(std::tan(0.25 * kPi + 0.5 * phi), 2.0);
+  const Eigen::Vector2d u(std::cos(psi), -std::sin(psi));
+  const Eigen::Vector2d o = -t * u, b(1.0 / std::tan(rake), -1.0);
+  const Eigen::Vector2d ob = b - o;
+  const double thetaB = std::atan2(ob.y(), ob.x()), span = -psi - thetaB;
+  if (!(span > 0.0 && span < kPi)) return false;
+  const double rB = ob.norm(), rC = rB * std::exp(span * tanPhi);
+  const Eigen::Vector2d c = o + rC * u;
+  const double h = -c.y();  // depth of C, the Rankine zone's vertex
+  if (!(h > 1e-9 && c.x() > std::max(0.0, b.x()))) return false;
+  // Area and centroid of the block A, B, spiral, C, E = (C_x, 0) (shoelace over the traced outline).
+  constexpr int kSegments = 64;
+  std::array<Eigen::Vector2d, kSegments + 4> poly;
+  poly[0] = Eigen::Vector2d::Zero();
+  for (int k = 0; k <= kSegments; ++k) {
+    const double th = thetaB + span * k / kSegments;
+    poly[static_cast<std::size_t>(k + 1)] =
+        o + rB * std::exp((th - thetaB) * tanPhi) * Eigen::Vector2d(std::cos(th), std::sin(th));
+  }
+  poly[kSegments + 2] = Eigen::Vector2d(c.x(), 0.0);
+  poly[kSegments + 3] = poly[0];
+  double area2 = 0.0;
+  Eigen::Vector2d centroid6 = Eigen::Vector2d::Zero();
+  for (std::size_t k = 0; k + 1 < poly.size(); ++k) {
+    const double cr = poly[k].x() * poly[k + 1].y() - poly[k + 1].x() * poly[k].y();
+    area2 += cr;
+    centroid6 += cr * (poly[k] + poly[k + 1]);
+  }
+  const double area = 0.5 * std::fabs(area2);
+  const Eigen::Vector2d centroid = centroid6 / (3.0 * area2);
+  // Moments about O (counterclockwise positive) of unit forces; the spiral's friction passes
+  // through O, its cohesion c r^2 dtheta resists the motion.
+  auto moment = [&](const Eigen::Vector2d& at, const Eigen::Vector2d& force) {
+    const Eigen::Vector2d r = at - o;
+    return r.x() * force.y() - r.y() * force.x();
+  };
+  const Eigen::Vector2d push(std::sin(rake + delta), std::cos(rake + delta));
+  const Eigen::Vector2d face = -b;  // from the edge B up to A
+  const double armGamma = moment(b + face / 3.0, push), armHalf = moment(b + 0.5 * face, push);
+  if (!(armGamma > 1e-12 && armHalf > 1e-12)) return false;
+  const Eigen::Vector2d down(0.0, -1.0), back(-1.0, 0.0);
+  const double mGamma =
+      moment(centroid, area * down) + moment(c + Eigen::Vector2d(0.0, h / 3.0), 0.5 * kr * h * h * back);
+  const double mQ = moment(Eigen::Vector2d(0.5 * c.x(), 0.0), c.x() * down) +
+                    moment(c + Eigen::Vector2d(0.0, h / 2.0), kr * h * back);
+  const double spiralC =
+      tanPhi > 1e-9 ? rB * rB * std::expm1(2.0 * span * tanPhi) / (2.0 * tanPhi) : rB * rB * span;
+  const double mC = moment(c + Eigen::Vector2d(0.0, h / 2.0), 2.0 * std::sqrt(kr) * h * back) - spiralC;
+  f.nGamma = -mGamma / armGamma;
+  f.nQ = -mQ / armHalf;
+  f.nC = std::max(0.0, -mC / armHalf);
+  f.reach = c.x() + h / std::tan(psi) - b.x();
+  f.logSpiral = true;
+  return f.nGamma > 0.0 && f.nQ > 0.0;
+}
+
+}  // namespace
+
 EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, double weightTerm,
                                       double cohesionTerm, double surchargeTerm) {
-  const double ad = rake + delta;
   const bool weighted = weightTerm > 0.0 || cohesionTerm > 0.0 || surchargeTerm > 0.0;
-  // Factors at failure angle b; false where the wedge does not exist (D <= 0 or no area).
-  auto factors = [&](double b, EarthmovingFactors& f) {
-    const double cotBP = 1.0 / std::tan(b + phi);
-    const double d = std::cos(ad) + std::sin(ad) * cotBP;
-    const double wedge = 1.0 / std::tan(rake) + 1.0 / std::tan(b);
-    if (!(d > 1e-9) || !(wedge > 0.0)) return false;
-    f.nGamma = wedge / (2.0 * d);
-    f.nQ = wedge / d;
-    f.nC = std::max(0.0, (1.0 + cotBP / std::tan(b)) / d);
-    f.failureAngle = b;
-    return true;
-  };
   auto objective = [&](const EarthmovingFactors& f) {
     return weighted ? weightTerm * f.nGamma + cohesionTerm * f.nC + surchargeTerm * f.nQ : f.nGamma;
   };
-  // Coarse scan for the bracket, then golden-section refinement inside it: P(b) is smooth and
-  // unimodal on the physical range, the scan only guards against a start outside it.
-  constexpr double kStep = degToRad(0.5);
+  constexpr double kInf = std::numeric_limits<double>::infinity();
   EarthmovingFactors best, f;
-  double bestP = std::numeric_limits<double>::infinity();
-  for (double b = kStep; b < degToRad(90.0); b += kStep) {
-    if (factors(b, f) && objective(f) < bestP) {
+  double bestP = kInf;
+  auto consider = [&](bool ok) {
+    if (ok && objective(f) < bestP) {
       bestP = objective(f);
       best = f;
     }
-  }
-  if (!std::isfinite(bestP)) return {};
-  double lo = std::max(1e-6, best.failureAngle - kStep);
-  double hi = std::min(degToRad(90.0) - 1e-6, best.failureAngle + kStep);
-  const double g = 0.5 * (std::sqrt(5.0) - 1.0);
-  for (int it = 0; it < 60; ++it) {
-    const double b1 = hi - g * (hi - lo), b2 = lo + g * (hi - lo);
-    EarthmovingFactors f1, f2;
-    const double p1 = factors(b1, f1) ? objective(f1) : std::numeric_limits<double>::infinity();
-    const double p2 = factors(b2, f2) ? objective(f2) : std::numeric_limits<double>::infinity();
-    if (p1 < p2) {
-      hi = b2;
-    } else {
-      lo = b1;
-    }
-  }
-  if (factors(0.5 * (lo + hi), f) && objective(f) < bestP) best = f;
+  };
+  // The planar wedge over its failure angle b (the spiral's limit as its centre goes to infinity).
+  const double b = minimise(0.0, degToRad(90.0), 180, [&](double x) {
+    return planarFactors(rake, phi, delta, x, f) ? objective(f) : kInf;
+  });
+  if (std::isfinite(b)) consider(planarFactors(rake, phi, delta, b, f));
+  // The log spiral over its centre's distance t (per metre of depth, on a log scale: 1e-3 .. 1e3).
+  const double lt = minimise(-3.0, 3.0, 120, [&](double x) {
+    return spiralFactors(rake, phi, delta, std::pow(10.0, x), f) ? objective(f) : kInf;
+  });
+  if (std::isfinite(lt)) consider(spiralFactors(rake, phi, delta, std::pow(10.0, lt), f));
   return best;
 }
 
@@ -502,19 +590,19 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
   }
 
   EarthmovingFactors nf = earthmovingFactors(rake, phi, delta, weightTerm, cohesionTerm, 0.0);
-  if (particles != nullptr && std::fabs(tB - tA) > 1e-9 && nf.failureAngle > 0.0) {
-    // The surcharge (see the note in the header): what rests on each strip's wedge surface, from
-    // d cot(rake) behind its edge to d cot(b) ahead, at the failure angle b found without it.
-    const double cotA = 1.0 / std::tan(rake), cotB = 1.0 / std::tan(nf.failureAngle);
+  if (particles != nullptr && std::fabs(tB - tA) > 1e-9 && nf.reach > 0.0) {
+    // The surcharge (see the note in the header): what rests on each strip's failure surface, from
+    // d cot(rake) behind its edge to d reach ahead, for the mechanism found without it.
+    const double cotA = 1.0 / std::tan(rake), reach = nf.reach;
     double reachBack = 0.0, reachAhead = 0.0;
     for (const Strip& st : strips) {
       reachBack = std::max(reachBack, st.depth * std::max(0.0, cotA));
-      reachAhead = std::max(reachAhead, st.depth * cotB);
+      reachAhead = std::max(reachAhead, st.depth * reach);
     }
     // Share of a body spread over [a - half, a + half] along the push that lies over strip st's surface.
     auto over = [&](const Strip& st, const Eigen::Vector2d& p, double half) {
       const double a = sigma * ((p - frame.origin).dot(frame.along) - st.s);
-      const double lo = std::max(a - half, -st.depth * cotA), hi = std::min(a + half, st.depth * cotB);
+      const double lo = std::max(a - half, -st.depth * cotA), hi = std::min(a + half, st.depth * reach);
       return hi > lo ? (hi - lo) / (2.0 * half) : 0.0;
     };
     auto stripOf = [&](const Eigen::Vector2d& p) {
@@ -559,7 +647,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
     }
     double surchargeTerm = 0.0;
     for (Strip& st : strips) {
-      const double length = st.depth * (std::max(0.0, cotA) + cotB);
+      const double length = st.depth * (std::max(0.0, cotA) + reach);
       if (!(length > 0.0)) continue;
       st.q = st.surcharge * kGravity / (width * length);
       surchargeTerm += st.q * width * st.depth;

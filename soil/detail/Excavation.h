@@ -38,17 +38,32 @@
 // The load on the tool has two terms, computed per strip of the cutting edge so that a tool cutting
 // with one corner feels a yaw torque:
 //  - cutting the bank (undisturbed) soil at depth d: the fundamental earthmoving equation of
-//    Reece (1964, "The fundamental equation of earth-moving mechanics", Proc. IMechE 179), in the
-//    form given by McKyes, "Soil Cutting and Tillage", Elsevier 1985:
+//    Reece (1964, "The fundamental equation of earth-moving mechanics", Proc. IMechE 179),
 //      P = w (gamma d^2 N_gamma + c d N_c),
-//      N_gamma = (cot a + cot b) / (2 D),  N_c = (1 + cot b cot(b + phi)) / D,
-//      D = cos(a + delta) + sin(a + delta) cot(b + phi),
-//    for a flat blade at rake a (face angle from the horizontal), soil-blade friction delta, soil
-//    friction phi and cohesion c, minimised over the angle b of the planar failure surface. The
-//    blade pushes the soil with P at delta from the face normal; it feels P sin(a + delta)
-//    horizontally against the push and P cos(a + delta) downwards (upwards when a + delta > 90 deg,
-//    the soil dragging up the face). In grid mode the surcharge term q d N_q is left out: the
-//    second term carries the berm. In hybrid mode (cuttingLoad) it is in, see below;
+//    the least load over two families of failure mechanism for a flat blade at rake a (face angle
+//    from the horizontal), soil-blade friction delta, soil friction phi and cohesion c:
+//    * the planar wedge (McKyes, "Soil Cutting and Tillage", Elsevier 1985), minimised over the
+//      angle b of the failure plane: N_gamma = (cot a + cot b) / (2 D), N_c = (1 + cot b cot(b +
+//      phi)) / D, D = cos(a + delta) + sin(a + delta) cot(b + phi). With delta = 0 on a vertical
+//      face it is Rankine's K_p / 2 exactly; as delta nears phi it overstates the load badly
+//      (Coulomb's K_p = 2 N_gamma is 64 at phi = delta = 39 deg);
+//    * Terzaghi's log spiral plus Rankine zone (Terzaghi 1943, "Theoretical Soil Mechanics"; the
+//      mechanism of Caquot and Kerisel's tables): from the edge B a log spiral r = r_B exp(theta
+//      tan phi) about a centre O runs to C on the Rankine zone's slip line through the face's top
+//      A (at 45 - phi/2 below the horizontal), then a straight line at 45 - phi/2 up to the
+//      surface; O lies on that slip line above A (so spiral and line join smoothly), at a distance
+//      t, the free parameter. The spiral's friction passes through O, so moments about O of the
+//      block A, B, spiral, C and the vertical through C give P: the block's weight, Rankine's
+//      passive thrust on that vertical, the spiral's cohesion (c r^2 dtheta), P acting at a third
+//      of the face (weight) or half (surcharge, cohesion). Minimised over t on a log scale. Against
+//      Caquot and Kerisel's coefficients within -2..+9% (tests/test_excavation.cpp); the wedge is
+//      the spiral's limit as t grows, so at delta = 0 the least load stays Rankine's.
+//    Each term's factor is taken from the one mechanism (and b or t) that minimises the load
+//    weighted by the scene's terms. The blade pushes the soil with P at delta from the face
+//    normal; it feels P sin(a + delta) horizontally against the push and P cos(a + delta)
+//    downwards (upwards when a + delta > 90 deg, the soil dragging up the face). In grid mode the
+//    surcharge term q d N_q is left out: the second term carries the berm. In hybrid mode
+//    (cuttingLoad) it is in, see below;
 //  - pushing the berm: the loose soil piled against the face slides on the soil beneath it, a
 //    resistance mu M g with mu = tan(phi). The soil's internal friction angle (BekkerParams::
 //    frictionAngleDeg, 28 deg for dry sand) is used rather than material.frictionCoefficient
@@ -67,15 +82,16 @@
 // The surcharge in hybrid mode. There the berm is particles, which push on the face through the
 // DEM but slide on the grid's smooth surface; their weight on the bank ahead, which in a bed of
 // spheres loads the failure wedge and so the passive resistance, would be lost. So cuttingLoad()
-// adds Reece's surcharge term, P = w (gamma d^2 N_gamma + c d N_c + q d N_q) with
-// N_q = (cot a + cot b) / D, where q (Pa) is the weight per area of what rests on the wedge's
-// surface ahead of each strip: the particles and the grid's loose soil above the bank whose
-// centres lie over the surface's length d (cot a + cot b), each spread over its own extent along
-// the push (a sphere's diameter, a cell) so that q does not jump as a sphere crosses the end. The
-// surface's length needs b: b is chosen first without q, q measured over that length, then b
-// chosen again with q (for a vertical smooth blade on level ground both minimise at the same b,
-// Coulomb's passive wedge with surcharge, P = K_p (gamma d^2 / 2 + q d) w). The q term acts at
-// half the cut's depth (a uniform pressure), the others at a third.
+// adds Reece's surcharge term, P = w (gamma d^2 N_gamma + c d N_c + q d N_q) (the wedge's
+// N_q = (cot a + cot b) / D; the spiral's from q's moment on the block and on Rankine's thrust),
+// where q (Pa) is the weight per area of what rests on the mechanism's surface ahead of each
+// strip: the particles and the grid's loose soil above the bank whose centres lie over the
+// surface's length, d cot a behind the edge to d reach ahead (reach = cot b for the wedge), each
+// spread over its own extent along the push (a sphere's diameter, a cell) so that q does not jump
+// as a sphere crosses the end. The length needs the mechanism: it is chosen first without q, q
+// measured over that length, then chosen again with q (for a vertical smooth blade on level
+// ground both give Rankine's passive pressure with surcharge, P = K_p (gamma d^2 / 2 + q d) w).
+// The q term acts at half the cut's depth (a uniform pressure), the others at a third.
 //
 // Leading face. The tool cuts with the face it moves into: the working face (+x) normally, the back
 // face when the tool moves backwards (back-blading), so reversing out of a cut is free and a blade
@@ -138,18 +154,21 @@ struct ZoneCut {
 /// working face at rest). The berm row lies beyond the footprint, so no target is also cut.
 ZoneCut cutZone(const ToolShape& tool, const DeformationZone& zone, HeightGrid& grid);
 
-/// Bearing-capacity style factors of the earthmoving equation at the failure angle that minimises
-/// P = weightTerm * N_gamma + cohesionTerm * N_c (see the note at the top).
+/// Bearing-capacity style factors of the earthmoving equation for the failure mechanism (planar
+/// wedge or log spiral) that minimises P = weightTerm * N_gamma + cohesionTerm * N_c +
+/// surchargeTerm * N_q (see the note at the top).
 struct EarthmovingFactors {
-  double nGamma = 0.0;        ///< -, N_gamma
-  double nC = 0.0;            ///< -, N_c
-  double nQ = 0.0;            ///< -, N_q
-  double failureAngle = 0.0;  ///< rad, angle b of the failure plane from the horizontal
+  double nGamma = 0.0;  ///< -, N_gamma
+  double nC = 0.0;      ///< -, N_c
+  double nQ = 0.0;      ///< -, N_q
+  double reach =
+      0.0;  ///< -, the failure surface's length ahead of the edge along the surface, per m of depth
+  bool logSpiral = false;  ///< the log-spiral mechanism (else the planar wedge) gave the least load
 };
 
 /// rake, phi, delta in rad; weightTerm = sum gamma w d^2 (N/m), cohesionTerm = sum c w d (N) and
-/// surchargeTerm = sum q w d (N/m) weigh the three factors when choosing b; with all zero, b
-/// minimises N_gamma.
+/// surchargeTerm = sum q w d (N/m) weigh the three factors when choosing the mechanism; with all
+/// zero, it minimises N_gamma.
 EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, double weightTerm,
                                       double cohesionTerm, double surchargeTerm);
 
