@@ -477,6 +477,8 @@ void readBekker(TableReader& r, soil::BekkerParams& b) {
 void readExcavation(TableReader& r, soil::ExcavationSettings& e) {
   r.number(soil::params::kMarginCells, e.marginCells);
   r.number(soil::params::kToolFrictionAngle, e.toolFrictionAngleDeg);
+  r.choice("passive_failure", e.passiveFailure,
+           {{"planar", soil::PassiveFailure::Planar}, {"least", soil::PassiveFailure::Least}});
   r.number(soil::params::kPushSpeedEps, e.pushSpeedEps);
   r.number(soil::params::kCascadeReach, e.cascadeReachBladeHeights);
   r.finish();

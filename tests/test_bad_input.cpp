@@ -97,6 +97,8 @@ const std::vector<BadCase>& cases() {
       {"UnknownFidelity", "[simulation]\nfidelity = \"dem\"\n", "", Names::Scene, 2,
        "'fidelity' in [simulation]: expected one of \"grid\", \"fast\", \"balanced\", \"accurate\", "
        "\"hybrid\", got \"dem\""},
+      {"UnknownPassiveFailure", "[soil.excavation]\npassive_failure = \"spiral\"\n", "", Names::Scene, 2,
+       "'passive_failure' in [soil.excavation]: expected one of \"planar\", \"least\", got \"spiral\""},
       {"MaxBelowLooseDensity", "[soil.material]\nloose_density = 1800.0\nmax_density = 1500.0\n", "",
        Names::Scene, 3, "expected max_density >= loose_density, got 1500 < 1800 kg/m^3"},
       {"DensityAboveMax", "[terrain]\ndensity = 2500.0\n", "", Names::Scene, 2,

@@ -119,7 +119,7 @@ TEST(Checkpoint, DefaultPushGoldenHashes) {
   const struct {
     Preset preset;
     std::uint64_t golden;
-  } cases[] = {{Preset::Grid, 0x1c9f5f05834616f4ull}, {Preset::Balanced, 0x1b59e021fdd29ab6ull}};
+  } cases[] = {{Preset::Grid, 0x429fde577a88928full}, {Preset::Balanced, 0x8d588de21d644156ull}};
   for (const auto& c : cases) {
     Simulation sim(pushScene(c.preset), pushReplay());
     runSteps(sim, 180);

@@ -16,6 +16,7 @@ using soil::GridExcavator;
 using soil::GridSpec;
 using soil::HeightGrid;
 using soil::MassLedger;
+using soil::PassiveFailure;
 using soil::SoilSettings;
 using soil::ToolShape;
 
@@ -231,21 +232,30 @@ TEST(Excavation, LoadScalesLinearlyBelowTheRegularisationSpeed) {
   EXPECT_NEAR(slow / fast, 0.5, 1e-12);
 }
 
+namespace {
+constexpr PassiveFailure kMechanisms[] = {PassiveFailure::Planar, PassiveFailure::Least};
+const char* name(PassiveFailure m) { return m == PassiveFailure::Planar ? "planar" : "least"; }
+}  // namespace
+
+// Both settings: at delta = 0 the least load is the planar wedge's, Rankine's.
 TEST(Excavation, EarthmovingFactorsReduceToRankineForASmoothVerticalBlade) {
   const double phi = 28.0 * kPi / 180.0;
   const double kp = std::pow(std::tan(kPi / 4.0 + phi / 2.0), 2.0);
-  for (double weight : {1.0, 0.0}) {
-    const soil::EarthmovingFactors f = soil::earthmovingFactors(kPi / 2.0, phi, 0.0, weight, 1.0, 0.0);
-    EXPECT_NEAR(f.nGamma, kp / 2.0, 1e-9);
-    EXPECT_NEAR(f.nC, 2.0 * std::sqrt(kp), 1e-9);
-    EXPECT_NEAR(f.reach, 1.0 / std::tan(kPi / 4.0 - phi / 2.0), 1e-6);
-    EXPECT_FALSE(f.logSpiral);
-    const soil::EarthmovingFactors q = soil::earthmovingFactors(kPi / 2.0, phi, 0.0, 0.0, 0.0, 1.0);
-    EXPECT_NEAR(q.nQ, kp, 1e-9);  // Rankine's surcharge term, K_p q d
+  for (PassiveFailure m : kMechanisms) {
+    for (double weight : {1.0, 0.0}) {
+      SCOPED_TRACE(name(m));
+      const soil::EarthmovingFactors f = soil::earthmovingFactors(kPi / 2.0, phi, 0.0, weight, 1.0, 0.0, m);
+      EXPECT_NEAR(f.nGamma, kp / 2.0, 1e-9);
+      EXPECT_NEAR(f.nC, 2.0 * std::sqrt(kp), 1e-9);
+      EXPECT_NEAR(f.reach, 1.0 / std::tan(kPi / 4.0 - phi / 2.0), 1e-6);
+      EXPECT_FALSE(f.logSpiral);
+      const soil::EarthmovingFactors q = soil::earthmovingFactors(kPi / 2.0, phi, 0.0, 0.0, 0.0, 1.0, m);
+      EXPECT_NEAR(q.nQ, kp, 1e-9);  // Rankine's surcharge term, K_p q d
+    }
   }
 }
 
-// With wall friction the least load comes from the log-spiral mechanism, checked against Caquot
+// With wall friction (and PassiveFailure::Least) the least load comes from the log-spiral mechanism, checked against Caquot
 // and Kerisel's (1948) log-spiral passive coefficients for a vertical wall and level ground, as
 // tabulated (two figures) in Look, "Geotechnical Investigation and Design Tables" (2007), Table
 // 19.13. At delta = phi the planar wedge's Coulomb K_p is far too high (64 at 39 deg); the spiral
@@ -258,7 +268,8 @@ TEST(Excavation, LogSpiralFactorsMatchCaquotKeriselAndStayBelowCoulomb) {
                       {35, 1.0 / 3, 5.4}, {35, 0.5, 6.0}, {40, 1.0 / 3, 7.5}, {40, 0.5, 9.0}};
   for (const Row& row : rows) {
     const double phi = row.phiDeg * kPi / 180.0, delta = row.deltaOverPhi * phi;
-    const soil::EarthmovingFactors f = soil::earthmovingFactors(kPi / 2.0, phi, delta, 1.0, 0.0, 0.0);
+    const soil::EarthmovingFactors f =
+        soil::earthmovingFactors(kPi / 2.0, phi, delta, 1.0, 0.0, 0.0, PassiveFailure::Least);
     EXPECT_TRUE(f.logSpiral);
     EXPECT_LE(rel(2.0 * f.nGamma, row.kp), 0.10) << row.phiDeg << " " << row.deltaOverPhi;
     std::printf("[figures] phi %.0f, delta/phi %.2f: K_p %.2f against Caquot-Kerisel %.1f (%+.1f%%)\n",
@@ -269,8 +280,10 @@ TEST(Excavation, LogSpiralFactorsMatchCaquotKeriselAndStayBelowCoulomb) {
     const double phi = phiDeg * kPi / 180.0;
     const double root = std::sqrt(std::sin(2.0 * phi) * std::sin(phi) / std::cos(phi));
     const double coulomb = std::cos(phi) * std::cos(phi) / (std::cos(phi) * (1.0 - root) * (1.0 - root));
-    const soil::EarthmovingFactors f = soil::earthmovingFactors(kPi / 2.0, phi, phi, 1.0, 0.0, 0.0);
-    const soil::EarthmovingFactors half = soil::earthmovingFactors(kPi / 2.0, phi, 0.5 * phi, 1.0, 0.0, 0.0);
+    const soil::EarthmovingFactors f =
+        soil::earthmovingFactors(kPi / 2.0, phi, phi, 1.0, 0.0, 0.0, PassiveFailure::Least);
+    const soil::EarthmovingFactors half =
+        soil::earthmovingFactors(kPi / 2.0, phi, 0.5 * phi, 1.0, 0.0, 0.0, PassiveFailure::Least);
     EXPECT_TRUE(f.logSpiral);
     EXPECT_LT(2.0 * f.nGamma, coulomb);
     EXPECT_GT(f.nGamma, half.nGamma);
@@ -278,12 +291,12 @@ TEST(Excavation, LogSpiralFactorsMatchCaquotKeriselAndStayBelowCoulomb) {
   }
 }
 
-// A vertical blade in cohesionless soil. With a smooth face (delta = 0) the earthmoving equation is
-// Coulomb's (= Rankine's) passive earth pressure, P = 1/2 gamma d^2 K_p w (N), with (vertical wall,
-// level surface)
+// A vertical blade in cohesionless soil. With the planar wedge (the default), or with a smooth face
+// (delta = 0), the earthmoving equation is Coulomb's passive earth pressure, P = 1/2 gamma d^2 K_p w
+// (N), inclined at delta to the face normal, with (vertical wall, level surface)
 //   K_p = cos^2 phi / (cos delta (1 - sqrt(sin(phi + delta) sin phi / cos delta))^2),
-// = tan^2(45 + phi/2) at delta = 0, the oracle there; with friction the load is the log spiral's
-// (checked against Caquot-Kerisel above), inclined at delta to the face normal.
+// = Rankine's tan^2(45 + phi/2) at delta = 0: the oracle there; with the least of both mechanisms
+// and friction the load is the log spiral's (checked against Caquot-Kerisel above).
 namespace {
 double coulombPassive(const SoilSettings& s, double depth, double width) {
   const double phi = s.bekker.frictionAngleDeg * kPi / 180.0;
@@ -293,66 +306,74 @@ double coulombPassive(const SoilSettings& s, double depth, double width) {
   return 0.5 * s.material.looseDensity * soil::kGravity * depth * depth * kp * width;
 }
 
-// The load the mechanism's factors give (the log spiral where delta > 0), for a vertical tool under
-// a uniform surcharge q; at delta = 0 it must be Coulomb's (Rankine's).
+// The load the mechanism's factors give (with Least the log spiral's where delta > 0), for a vertical
+// tool under a uniform surcharge q; with the planar wedge or at delta = 0 it must be Coulomb's, whose
+// surcharge acts on the same wedge: K_p (gamma d^2 / 2 + q d) w.
 double mechanismPassive(const SoilSettings& s, double depth, double width, double q) {
   const double phi = s.bekker.frictionAngleDeg * kPi / 180.0;
   const double delta = s.excavation.toolFrictionAngleDeg * kPi / 180.0;
   const double gamma = s.material.looseDensity * soil::kGravity;
   const soil::EarthmovingFactors f =
-      soil::earthmovingFactors(kPi / 2.0, phi, delta, gamma * width * depth * depth, 0.0, q * width * depth);
+      soil::earthmovingFactors(kPi / 2.0, phi, delta, gamma * width * depth * depth, 0.0, q * width * depth,
+                               s.excavation.passiveFailure);
   const double p = width * (gamma * depth * depth * f.nGamma + q * depth * f.nQ);
-  if (delta == 0.0) {
+  if (delta == 0.0 || s.excavation.passiveFailure == PassiveFailure::Planar) {
     EXPECT_LE(rel(p, coulombPassive(s, depth, width) * (1.0 + 2.0 * q / (gamma * depth))), 1e-9);
   }
   return p;
 }
 }  // namespace
 
-// The berm adds tan(phi) M g to Coulomb's passive pressure.
+// The berm adds tan(phi) M g to the passive pressure, with either mechanism setting.
 TEST(Excavation, SteadyLoadMatchesPassiveEarthPressurePlusBermFriction) {
-  for (double deltaDeg : {0.0, 19.0}) {
-    SoilSettings s;
-    s.bekker.cohesion = 0.0;
-    s.excavation.toolFrictionAngleDeg = deltaDeg;
-    HeightGrid g = flatGrid(60, 30, 1.0, 0.0, s.material.looseDensity);
-    MassLedger ledger;
-    const double depth = 0.2, width = 1.0;
-    const PushRun r = push(g, ledger, s, depth, 0.5 * width, 60);
-    const double phi = s.bekker.frictionAngleDeg * kPi / 180.0, delta = deltaDeg * kPi / 180.0;
-    const double p = mechanismPassive(s, depth, width, 0.0);
-    const double berm = std::tan(phi) * r.last.bermMass * soil::kGravity;
-    EXPECT_LE(rel(-r.last.load.force.x(), p * std::cos(delta) + berm), 1e-6);
-    EXPECT_LE(std::fabs(r.last.load.force.z() - p * std::sin(delta)), 1e-6 * p);
-    EXPECT_NEAR(r.last.load.force.y(), 0.0, 1e-9 * p);
-    std::printf("[figures] delta %.0f deg: Fx %.2f N (cut %.2f + berm %.2f), Fz %.2f N vs %.2f\n", deltaDeg,
-                r.last.load.force.x(), -p * std::cos(delta), -berm, r.last.load.force.z(),
-                p * std::sin(delta));
-  }
+  for (PassiveFailure m : kMechanisms)
+    for (double deltaDeg : {0.0, 19.0}) {
+      SCOPED_TRACE(name(m));
+      SoilSettings s;
+      s.bekker.cohesion = 0.0;
+      s.excavation.toolFrictionAngleDeg = deltaDeg;
+      s.excavation.passiveFailure = m;
+      HeightGrid g = flatGrid(60, 30, 1.0, 0.0, s.material.looseDensity);
+      MassLedger ledger;
+      const double depth = 0.2, width = 1.0;
+      const PushRun r = push(g, ledger, s, depth, 0.5 * width, 60);
+      const double phi = s.bekker.frictionAngleDeg * kPi / 180.0, delta = deltaDeg * kPi / 180.0;
+      const double p = mechanismPassive(s, depth, width, 0.0);
+      const double berm = std::tan(phi) * r.last.bermMass * soil::kGravity;
+      EXPECT_LE(rel(-r.last.load.force.x(), p * std::cos(delta) + berm), 1e-6);
+      EXPECT_LE(std::fabs(r.last.load.force.z() - p * std::sin(delta)), 1e-6 * p);
+      EXPECT_NEAR(r.last.load.force.y(), 0.0, 1e-9 * p);
+      std::printf("[figures] %s, delta %.0f deg: Fx %.2f N (cut %.2f + berm %.2f), Fz %.2f N vs %.2f\n",
+                  name(m), deltaDeg, r.last.load.force.x(), -p * std::cos(delta), -berm,
+                  r.last.load.force.z(), p * std::sin(delta));
+    }
 }
 
 // Hybrid mode's share of the load: the bank-cutting term alone (the particles carry the berm's),
 // for the cut the tool is about to make. Same oracle as above, and no mass moves.
 TEST(Excavation, CuttingLoadIsThePassiveEarthPressureAloneAndMovesNoMass) {
-  for (double deltaDeg : {0.0, 19.0}) {
-    SoilSettings s;
-    s.bekker.cohesion = 0.0;
-    s.excavation.toolFrictionAngleDeg = deltaDeg;
-    HeightGrid g = flatGrid(60, 30, 1.0, 0.0, s.material.looseDensity);
-    const std::uint64_t before = g.hash();
-    GridExcavator ex(s);
-    const double depth = 0.2, width = 1.0;
-    const ToolShape tool = box(2.0, 1.5, 1.0 - depth, 0.1, 0.5 * width, 0.4, 1.0);
-    const soil::DeformationZone zone =
-        soil::findDeformationZone(tool, g, s.excavation.marginCells * g.dx(), kStep);
-    ASSERT_FALSE(zone.cells.empty());
-    const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone, soil::DemState{});
-    const double delta = deltaDeg * kPi / 180.0;
-    const double p = mechanismPassive(s, depth, width, 0.0);
-    EXPECT_LE(rel(-load.force.x(), p * std::cos(delta)), 1e-9);
-    EXPECT_LE(std::fabs(load.force.z() - p * std::sin(delta)), 1e-9 * p);
-    EXPECT_EQ(g.hash(), before);
-  }
+  for (PassiveFailure m : kMechanisms)
+    for (double deltaDeg : {0.0, 19.0}) {
+      SCOPED_TRACE(name(m));
+      SoilSettings s;
+      s.bekker.cohesion = 0.0;
+      s.excavation.toolFrictionAngleDeg = deltaDeg;
+      s.excavation.passiveFailure = m;
+      HeightGrid g = flatGrid(60, 30, 1.0, 0.0, s.material.looseDensity);
+      const std::uint64_t before = g.hash();
+      GridExcavator ex(s);
+      const double depth = 0.2, width = 1.0;
+      const ToolShape tool = box(2.0, 1.5, 1.0 - depth, 0.1, 0.5 * width, 0.4, 1.0);
+      const soil::DeformationZone zone =
+          soil::findDeformationZone(tool, g, s.excavation.marginCells * g.dx(), kStep);
+      ASSERT_FALSE(zone.cells.empty());
+      const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone, soil::DemState{});
+      const double delta = deltaDeg * kPi / 180.0;
+      const double p = mechanismPassive(s, depth, width, 0.0);
+      EXPECT_LE(rel(-load.force.x(), p * std::cos(delta)), 1e-9);
+      EXPECT_LE(std::fabs(load.force.z() - p * std::sin(delta)), 1e-9 * p);
+      EXPECT_EQ(g.hash(), before);
+    }
 }
 
 namespace {
@@ -374,42 +395,46 @@ soil::DemState sphereLayer(double x0, double xEnd, double r, double m) {
 
 // Hybrid mode's surcharge: the weight of what rests on the failure surface (Reece's q d N_q). For a
 // vertical wall in cohesionless soil under a uniform surcharge q, the load is
-// P = w (gamma d^2 N_gamma + q d N_q), inclined at delta to the face normal; at delta = 0 it is
-// Rankine's K_p (gamma d^2 / 2 + q d) w. Spheres beside the blade or behind its
-// face add nothing; no mass moves.
+// P = w (gamma d^2 N_gamma + q d N_q), inclined at delta to the face normal; with the planar wedge
+// (or at delta = 0) it is Coulomb's K_p (gamma d^2 / 2 + q d) w (the surcharge's and the weight's
+// wedge are the same, both proportional to cot b). Spheres beside the blade or behind its face add
+// nothing; no mass moves.
 TEST(Excavation, CuttingLoadAddsTheSurchargeOfWhatRestsOnTheWedge) {
-  for (double deltaDeg : {0.0, 19.0}) {
-    for (double depth : {0.15, 0.3}) {
-      SoilSettings s;
-      s.bekker.cohesion = 0.0;
-      s.excavation.toolFrictionAngleDeg = deltaDeg;
-      HeightGrid g = flatGrid(60, 30, 1.0, 0.0, s.material.looseDensity);
-      const std::uint64_t before = g.hash();
-      GridExcavator ex(s);
-      const double width = 1.0, r = 0.05, m = 1.8;
-      const ToolShape tool = box(2.0, 1.5, 1.0 - depth, 0.1, 0.5 * width, 0.4, 1.0);
-      const soil::DeformationZone zone =
-          soil::findDeformationZone(tool, g, s.excavation.marginCells * g.dx(), kStep);
-      soil::DemState ps = sphereLayer(2.1 + r, 5.0, r, m);  // from the face on
-      for (double y : {0.5, 2.5}) {                         // beside the blade, and behind its face
-        ps.position.emplace_back(2.5, y, 1.0 + r);
-        ps.position.emplace_back(1.5, 1.5, 1.2);
-        ps.radius.insert(ps.radius.end(), 2, r);
-        ps.mass.insert(ps.mass.end(), 2, 100.0 * m);
+  for (PassiveFailure mech : kMechanisms)
+    for (double deltaDeg : {0.0, 19.0}) {
+      for (double depth : {0.15, 0.3}) {
+        SCOPED_TRACE(name(mech));
+        SoilSettings s;
+        s.bekker.cohesion = 0.0;
+        s.excavation.toolFrictionAngleDeg = deltaDeg;
+        s.excavation.passiveFailure = mech;
+        HeightGrid g = flatGrid(60, 30, 1.0, 0.0, s.material.looseDensity);
+        const std::uint64_t before = g.hash();
+        GridExcavator ex(s);
+        const double width = 1.0, r = 0.05, m = 1.8;
+        const ToolShape tool = box(2.0, 1.5, 1.0 - depth, 0.1, 0.5 * width, 0.4, 1.0);
+        const soil::DeformationZone zone =
+            soil::findDeformationZone(tool, g, s.excavation.marginCells * g.dx(), kStep);
+        soil::DemState ps = sphereLayer(2.1 + r, 5.0, r, m);  // from the face on
+        for (double y : {0.5, 2.5}) {                         // beside the blade, and behind its face
+          ps.position.emplace_back(2.5, y, 1.0 + r);
+          ps.position.emplace_back(1.5, 1.5, 1.2);
+          ps.radius.insert(ps.radius.end(), 2, r);
+          ps.mass.insert(ps.mass.end(), 2, 100.0 * m);
+        }
+        const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone, ps);
+        const double q = m * soil::kGravity / (2.0 * r * 0.1);
+        const double p0 = mechanismPassive(s, depth, width, 0.0);
+        const double p = mechanismPassive(s, depth, width, q);
+        const double delta = deltaDeg * kPi / 180.0;
+        EXPECT_LE(rel(-load.force.x(), p * std::cos(delta)), 1e-9);
+        EXPECT_LE(std::fabs(load.force.z() - p * std::sin(delta)), 1e-9 * p);
+        EXPECT_NEAR(load.force.y(), 0.0, 1e-9 * p);
+        EXPECT_EQ(g.hash(), before);
+        std::printf("[figures] %s, delta %.0f deg, d %.2f m, q %.0f Pa: Fx %.1f N = %.2f x the bare cut\n",
+                    name(mech), deltaDeg, depth, q, load.force.x(), p / p0);
       }
-      const soil::ToolLoad load = ex.cuttingLoad(tool, g, zone, ps);
-      const double q = m * soil::kGravity / (2.0 * r * 0.1);
-      const double p0 = mechanismPassive(s, depth, width, 0.0);
-      const double p = mechanismPassive(s, depth, width, q);
-      const double delta = deltaDeg * kPi / 180.0;
-      EXPECT_LE(rel(-load.force.x(), p * std::cos(delta)), 1e-9);
-      EXPECT_LE(std::fabs(load.force.z() - p * std::sin(delta)), 1e-9 * p);
-      EXPECT_NEAR(load.force.y(), 0.0, 1e-9 * p);
-      EXPECT_EQ(g.hash(), before);
-      std::printf("[figures] delta %.0f deg, d %.2f m, q %.0f Pa: Fx %.1f N = %.2f x the bare cut\n",
-                  deltaDeg, depth, q, load.force.x(), p / p0);
     }
-  }
 }
 
 // The grid's loose soil above the bank on the wedge surcharges it as spheres of the same weight do.

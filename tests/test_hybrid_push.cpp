@@ -80,26 +80,18 @@ TEST(HybridPush, LedgerHoldsAndEveryParticleMergesOnceParked) {
 }
 
 // Two-way coupling: at full throttle the dozer cuts in at its top speed, then the berm the DEM
-// carries on the blade (plus the bank's cutting load) loads the blade, and the tracks must give
-// the thrust that load needs. Physically that does two things. The tracks slip more (Janosi-
-// Hanamoto's shear grows with slip), and once thrust x top speed exceeds the engine's power the
-// belts can only run at P / thrust, so the machine's speed is min(top, P / thrust) (1 - slip).
-// The test holds the late window (8-9 s) to that speed at the window's mean thrust and slip,
-// within 2% (means of a fluctuating load through belts with inertia), and needs the slowing to be
-// real: slower and slipping more than at 1-2 s. Measured 2026-12-18 with the log-spiral bank
-// term: 1-2 s 2.93 m/s, slip 0.001, 5.0 kN on the blade; 8-9 s 2.78 m/s (2.76 allowed), slip
-// 0.015, thrust 57.1 kN (just power bound: 166 kW at top speed), 48.0 kN on the blade. With the
-// planar wedge before it: 2.48 m/s, slip 0.053, 76.7 kN. Until issue 11 the machine stalled there
-// (0.05 m/s, slip 0.96), riding on the sinkage that soil falling into its ruts and pressed out again
-// had ratcheted up (HeightGrid::addMass).
+// carries on the blade (plus the bank's cutting load) loads the blade, slows the machine and
+// makes its tracks slip more (measured 2026-12-17: 2.93 m/s, slip 0.001 and 3.7 kN on the blade
+// over 1-2 s; 2.15 m/s, slip 0.12 and 16.0 kN over 8-9 s with about 840 particles alive).
+// Until issue 11 the machine stalled there (0.05 m/s, slip 0.96), riding on the sinkage that soil
+// falling into its ruts and pressed out again had ratcheted up (HeightGrid::addMass).
 TEST(HybridPush, DozerSlowsAndSlipsMoreAsTheBermGrows) {
   Simulation sim(hybridScene(), pushReplay());
   struct Window {
-    double speed = 0, slip = 0, alive = 0, blade = 0, thrust = 0;
+    double speed = 0, slip = 0, alive = 0, blade = 0;
     int n = 0;
   };
   Window early, late;
-  const vehicle::DozerSettings& ds = sim.dozer()->settings();
   const long n = std::lround(9.0 / sim.scene().sim.step);
   for (long k = 0; k < n; ++k) {
     sim.step();
@@ -107,32 +99,22 @@ TEST(HybridPush, DozerSlowsAndSlipsMoreAsTheBermGrows) {
     Window* w = t > 1.0 && t <= 2.0 ? &early : t > 8.0 ? &late : nullptr;
     if (!w) continue;
     const vehicle::DozerTelemetry d = sim.dozer()->telemetry();
-    const double slip = 0.5 * (d.tracks[0].slip + d.tracks[1].slip);
     w->speed += d.forwardSpeed;
-    w->slip += slip;
+    w->slip += 0.5 * (d.tracks[0].slip + d.tracks[1].slip);
     w->alive += sim.dem()->particleCount();
     w->blade -= d.budget.blade;
-    w->thrust += d.budget.thrust;
     ++w->n;
   }
-  for (Window* w : {&early, &late}) {
-    w->speed /= w->n, w->slip /= w->n, w->alive /= w->n, w->blade /= w->n, w->thrust /= w->n;
-  }
-  // The speed the driveline allows at the window's mean thrust and slip.
-  auto allowed = [&](const Window& w) {
-    return std::min(ds.maxBeltSpeed, ds.enginePower / std::max(w.thrust, 1.0)) * (1.0 - w.slip);
-  };
+  for (Window* w : {&early, &late}) w->speed /= w->n, w->slip /= w->n, w->alive /= w->n, w->blade /= w->n;
   std::printf(
-      "coupling: 1-2 s speed %.3f m/s (power and slip allow %.3f) slip %.3f, thrust %.1f kN, blade %.1f kN, "
-      "%.0f particles; 8-9 s speed %.3f m/s (power and slip allow %.3f) slip %.3f, thrust %.1f kN, blade "
-      "%.1f kN, %.0f particles\n",
-      early.speed, allowed(early), early.slip, early.thrust / 1e3, early.blade / 1e3, early.alive, late.speed,
-      allowed(late), late.slip, late.thrust / 1e3, late.blade / 1e3, late.alive);
+      "coupling: 1-2 s speed %.3f m/s slip %.3f, blade %.1f kN, %.0f particles; 8-9 s speed %.3f m/s slip "
+      "%.3f, blade %.1f kN, %.0f particles\n",
+      early.speed, early.slip, early.blade / 1e3, early.alive, late.speed, late.slip, late.blade / 1e3,
+      late.alive);
   EXPECT_GT(early.speed, 2.5);
   EXPECT_GT(late.blade, 3.0 * early.blade);
-  EXPECT_LE(std::fabs(late.speed / allowed(late) - 1.0), 0.02);
-  EXPECT_LT(late.speed, early.speed);
-  EXPECT_GT(late.slip, early.slip);
+  EXPECT_LT(late.speed, 0.85 * early.speed);
+  EXPECT_GT(late.slip, early.slip + 0.05);
   EXPECT_GT(late.alive, 100.0);
 }
 

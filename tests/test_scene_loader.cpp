@@ -358,6 +358,8 @@ TEST(SceneLoader, EveryKeyReachesItsField) {
        [](const SceneConfig& s) { return s.soil.excavation.marginCells == 1.0; }},
       {"soil.excavation.tool_friction_angle_deg", "22.0",
        [](const SceneConfig& s) { return s.soil.excavation.toolFrictionAngleDeg == 22.0; }},
+      {"soil.excavation.passive_failure", "\"least\"",
+       [](const SceneConfig& s) { return s.soil.excavation.passiveFailure == soil::PassiveFailure::Least; }},
       {"soil.excavation.push_speed_eps", "0.1",
        [](const SceneConfig& s) { return s.soil.excavation.pushSpeedEps == 0.1; }},
       {"particles.radius", "0.04",

@@ -106,8 +106,9 @@ TEST(SceneTools, LoaderRefusesBadTools) {
 namespace {
 
 // Pushes the plate 120 steps with the ledger exact and checks the last step's load against the
-// least passive load of the two mechanisms (tests/test_excavation.cpp checks those factors against
-// Caquot and Kerisel's table) plus the berm's tan(phi) M g. Returns K_p = 2 N_gamma.
+// passive load of the scene's mechanisms (tests/test_excavation.cpp checks those factors against
+// Coulomb's and Rankine's closed forms and Caquot and Kerisel's table) plus the berm's tan(phi) M g.
+// Returns K_p = 2 N_gamma.
 double plateKp(const SceneConfig& scene, double depth) {
   Simulation sim(scene, Replay{});
   for (int k = 0; k < 120; ++k) {
@@ -117,7 +118,8 @@ double plateKp(const SceneConfig& scene, double depth) {
   const soil::SoilSettings& s = scene.soil;
   const double phi = soil::degToRad(s.bekker.frictionAngleDeg);
   const double delta = soil::degToRad(s.excavation.toolFrictionAngleDeg);
-  const soil::EarthmovingFactors f = soil::earthmovingFactors(soil::kPi / 2.0, phi, delta, 1.0, 0.0, 0.0);
+  const soil::EarthmovingFactors f =
+      soil::earthmovingFactors(soil::kPi / 2.0, phi, delta, 1.0, 0.0, 0.0, s.excavation.passiveFailure);
   const double p = s.material.looseDensity * soil::kGravity * depth * depth * f.nGamma * 2.0;
   const double berm = std::tan(phi) * sim.lastStep().excavation.bermMass * soil::kGravity;
   const soil::ToolLoad& load = sim.lastStep().toolLoads.at(0);
@@ -128,28 +130,48 @@ double plateKp(const SceneConfig& scene, double depth) {
   return 2.0 * f.nGamma;
 }
 
+double coulombKp(double phi, double delta) {
+  const double root = std::sqrt(std::sin(phi + delta) * std::sin(phi) / std::cos(delta));
+  return std::cos(phi) * std::cos(phi) / (std::cos(delta) * (1.0 - root) * (1.0 - root));
+}
+
+const std::string kLeast = "[soil.excavation]\npassive_failure = \"least\"\n";
+
 }  // namespace
 
 // Oracle: an upright plate in cohesionless soil feels the passive earth pressure
 // P = 1/2 gamma d^2 K_p w, inclined at delta to the face normal, plus the berm's tan(phi) M g, through
-// the whole step, at both depths and speeds, moving no mass off the books. With wall friction K_p
-// is the log spiral's, bracketed by two closed forms for a vertical wall and level ground:
-// Lancellotta's (2002, Geotechnique 52(8)) lower-bound stress field,
-//   K_p = cos d / (1 - sin phi) (cos d + sqrt(sin^2 phi - sin^2 d)) exp(2 theta tan phi),
-//   2 theta = asin(sin d / sin phi) + d,
-// and Coulomb's planar wedge above it (an upper bound the spiral lowers); on a row of Caquot and
-// Kerisel's table (phi 30, delta 15 deg: 4.5, to two figures) it must match that.
+// the whole step, at both depths and speeds, moving no mass off the books. By default (the planar
+// wedge) K_p is Coulomb's (as tests/test_excavation.cpp checks for the excavator alone).
 TEST(SceneTools, PlateInABinFeelsPassivePressurePlusBermFriction) {
   for (const double depth : {0.15, 0.30})
     for (const double speed : {0.3, 1.0}) {
       SCOPED_TRACE("depth " + std::to_string(depth) + " speed " + std::to_string(speed));
       const SceneConfig scene = parseScene(binScene(depth, speed), "bin.toml");
+      ASSERT_EQ(scene.soil.excavation.passiveFailure, soil::PassiveFailure::Planar);
+      const double kp = coulombKp(soil::degToRad(scene.soil.bekker.frictionAngleDeg),
+                                  soil::degToRad(scene.soil.excavation.toolFrictionAngleDeg));
+      EXPECT_NEAR(plateKp(scene, depth), kp, 1e-6 * kp);
+    }
+}
+
+// The same with passive_failure = "least": with wall friction K_p is the log spiral's, bracketed by
+// two closed forms for a vertical wall and level ground:
+// Lancellotta's (2002, Geotechnique 52(8)) lower-bound stress field,
+//   K_p = cos d / (1 - sin phi) (cos d + sqrt(sin^2 phi - sin^2 d)) exp(2 theta tan phi),
+//   2 theta = asin(sin d / sin phi) + d,
+// and Coulomb's planar wedge above it (an upper bound the spiral lowers); on a row of Caquot and
+// Kerisel's table (phi 30, delta 15 deg: 4.5, to two figures) it must match that.
+TEST(SceneTools, PlateInABinFeelsTheLogSpiralsPassivePressureWithLeast) {
+  for (const double depth : {0.15, 0.30})
+    for (const double speed : {0.3, 1.0}) {
+      SCOPED_TRACE("depth " + std::to_string(depth) + " speed " + std::to_string(speed));
+      const SceneConfig scene = parseScene(binScene(depth, speed, kLeast), "bin.toml");
       const double kp = plateKp(scene, depth);
       const double phi = soil::degToRad(scene.soil.bekker.frictionAngleDeg);
       const double delta = soil::degToRad(scene.soil.excavation.toolFrictionAngleDeg);
       ASSERT_GT(delta, 0.0);
-      const double root = std::sqrt(std::sin(phi + delta) * std::sin(phi) / std::cos(delta));
-      const double coulomb = std::cos(phi) * std::cos(phi) / (std::cos(delta) * (1.0 - root) * (1.0 - root));
+      const double coulomb = coulombKp(phi, delta);
       const double twoTheta = std::asin(std::sin(delta) / std::sin(phi)) + delta;
       const double lancellotta =
           std::cos(delta) / (1.0 - std::sin(phi)) *
@@ -163,7 +185,10 @@ TEST(SceneTools, PlateInABinFeelsPassivePressurePlusBermFriction) {
     }
   const double depth = 0.30;
   const SceneConfig table = parseScene(
-      binScene(depth, 1.0, "friction_angle_deg = 30.0\n[soil.excavation]\ntool_friction_angle_deg = 15.0\n"),
+      binScene(
+          depth, 1.0,
+          "friction_angle_deg = 30.0\n[soil.excavation]\ntool_friction_angle_deg = 15.0\npassive_failure = "
+          "\"least\"\n"),
       "bin.toml");
   const double kp = plateKp(table, depth);
   EXPECT_LE(std::fabs(kp / 4.5 - 1.0), 0.10);

@@ -151,7 +151,7 @@ DeformationZone findDeformationZone(const ToolShape& tool, const HeightGrid& gri
 namespace {
 
 // Minimises p over x in (lo, hi): a coarse scan for the bracket, then golden-section refinement
-// inside it (the objectives here are smooth and unimodal on their physical range; the scan guards
+// inside it (the spiral's objective is smooth and unimodal on its physical range; the scan guards
 // against a start outside it). Returns x, or NaN where p is nowhere finite.
 template <class P>
 double minimise(double lo, double hi, int scan, const P& p) {
@@ -257,7 +257,7 @@ bool spiralFactors(double rake, double phi, double delta, double t, EarthmovingF
 }  // namespace
 
 EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, double weightTerm,
-                                      double cohesionTerm, double surchargeTerm) {
+                                      double cohesionTerm, double surchargeTerm, PassiveFailure mechanisms) {
   const bool weighted = weightTerm > 0.0 || cohesionTerm > 0.0 || surchargeTerm > 0.0;
   auto objective = [&](const EarthmovingFactors& f) {
     return weighted ? weightTerm * f.nGamma + cohesionTerm * f.nC + surchargeTerm * f.nQ : f.nGamma;
@@ -265,22 +265,46 @@ EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, dou
   constexpr double kInf = std::numeric_limits<double>::infinity();
   EarthmovingFactors best, f;
   double bestP = kInf;
-  auto consider = [&](bool ok) {
-    if (ok && objective(f) < bestP) {
+  // The planar wedge over its failure angle b (the spiral's limit as its centre goes to infinity).
+  // A coarse scan for the bracket, then golden-section refinement inside it: P(b) is smooth and
+  // unimodal on the physical range, the scan only guards against a start outside it. Its own loop,
+  // not minimise(), whose rounding differs: the default (planar) load, and the golden values pinned
+  // on it, stay bit for bit.
+  constexpr double kStep = degToRad(0.5);
+  double bestB = 0.0;
+  for (double b = kStep; b < degToRad(90.0); b += kStep) {
+    if (planarFactors(rake, phi, delta, b, f) && objective(f) < bestP) {
+      bestP = objective(f);
+      best = f;
+      bestB = b;
+    }
+  }
+  if (std::isfinite(bestP)) {
+    double lo = std::max(1e-6, bestB - kStep);
+    double hi = std::min(degToRad(90.0) - 1e-6, bestB + kStep);
+    const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+    for (int it = 0; it < 60; ++it) {
+      const double b1 = hi - g * (hi - lo), b2 = lo + g * (hi - lo);
+      const double p1 = planarFactors(rake, phi, delta, b1, f) ? objective(f) : kInf;
+      const double p2 = planarFactors(rake, phi, delta, b2, f) ? objective(f) : kInf;
+      if (p1 < p2) {
+        hi = b2;
+      } else {
+        lo = b1;
+      }
+    }
+    if (planarFactors(rake, phi, delta, 0.5 * (lo + hi), f) && objective(f) < bestP) {
       bestP = objective(f);
       best = f;
     }
-  };
-  // The planar wedge over its failure angle b (the spiral's limit as its centre goes to infinity).
-  const double b = minimise(0.0, degToRad(90.0), 180, [&](double x) {
-    return planarFactors(rake, phi, delta, x, f) ? objective(f) : kInf;
-  });
-  if (std::isfinite(b)) consider(planarFactors(rake, phi, delta, b, f));
+  }
+  if (mechanisms == PassiveFailure::Planar) return best;
   // The log spiral over its centre's distance t (per metre of depth, on a log scale: 1e-3 .. 1e3).
   const double lt = minimise(-3.0, 3.0, 120, [&](double x) {
     return spiralFactors(rake, phi, delta, std::pow(10.0, x), f) ? objective(f) : kInf;
   });
-  if (std::isfinite(lt)) consider(spiralFactors(rake, phi, delta, std::pow(10.0, lt), f));
+  if (std::isfinite(lt) && spiralFactors(rake, phi, delta, std::pow(10.0, lt), f) && objective(f) < bestP)
+    best = f;
   return best;
 }
 
@@ -511,6 +535,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
   const double lead = sigma > 0.0 ? frame.front : frame.back;
   const double phi = degToRad(settings_.bekker.frictionAngleDeg);
   const double delta = degToRad(settings_.excavation.toolFrictionAngleDeg);
+  const PassiveFailure mechanisms = settings_.excavation.passiveFailure;
   const double cohesion = settings_.bekker.cohesion;
   const double rhoLoose = settings_.material.looseDensity;
   const Eigen::Matrix3d& rot = tool.pose.linear();
@@ -589,7 +614,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
     }
   }
 
-  EarthmovingFactors nf = earthmovingFactors(rake, phi, delta, weightTerm, cohesionTerm, 0.0);
+  EarthmovingFactors nf = earthmovingFactors(rake, phi, delta, weightTerm, cohesionTerm, 0.0, mechanisms);
   if (particles != nullptr && std::fabs(tB - tA) > 1e-9 && nf.reach > 0.0) {
     // The surcharge (see the note in the header): what rests on each strip's failure surface, from
     // d cot(rake) behind its edge to d reach ahead, for the mechanism found without it.
@@ -653,7 +678,7 @@ ToolLoad GridExcavator::resistance(const ToolShape& tool, const HeightGrid& grid
       surchargeTerm += st.q * width * st.depth;
     }
     if (surchargeTerm > 0.0)
-      nf = earthmovingFactors(rake, phi, delta, weightTerm, cohesionTerm, surchargeTerm);
+      nf = earthmovingFactors(rake, phi, delta, weightTerm, cohesionTerm, surchargeTerm, mechanisms);
   }
   const double mu = std::tan(phi);
   const Eigen::Vector3d cutDir =

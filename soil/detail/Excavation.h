@@ -40,8 +40,11 @@
 //  - cutting the bank (undisturbed) soil at depth d: the fundamental earthmoving equation of
 //    Reece (1964, "The fundamental equation of earth-moving mechanics", Proc. IMechE 179),
 //      P = w (gamma d^2 N_gamma + c d N_c),
-//    the least load over two families of failure mechanism for a flat blade at rake a (face angle
-//    from the horizontal), soil-blade friction delta, soil friction phi and cohesion c:
+//    for a flat blade at rake a (face angle from the horizontal), soil-blade friction delta, soil
+//    friction phi and cohesion c, with the factors of a failure mechanism (ExcavationSettings::
+//    passiveFailure): the planar wedge alone (Planar, the default), or the least load of the
+//    planar wedge and the log spiral (Least; the default stays planar until the stalled dozer's
+//    back-out is robust with the lower load, issue 11):
 //    * the planar wedge (McKyes, "Soil Cutting and Tillage", Elsevier 1985), minimised over the
 //      angle b of the failure plane: N_gamma = (cot a + cot b) / (2 D), N_c = (1 + cot b cot(b +
 //      phi)) / D, D = cos(a + delta) + sin(a + delta) cot(b + phi). With delta = 0 on a vertical
@@ -58,8 +61,8 @@
 //      of the face (weight) or half (surcharge, cohesion). Minimised over t on a log scale. Against
 //      Caquot and Kerisel's coefficients within -2..+9% (tests/test_excavation.cpp); the wedge is
 //      the spiral's limit as t grows, so at delta = 0 the least load stays Rankine's.
-//    Each term's factor is taken from the one mechanism (and b or t) that minimises the load
-//    weighted by the scene's terms. The blade pushes the soil with P at delta from the face
+//    With Least, each term's factor is taken from the one mechanism (and b or t) that minimises
+//    the load weighted by the scene's terms. The blade pushes the soil with P at delta from the face
 //    normal; it feels P sin(a + delta) horizontally against the push and P cos(a + delta)
 //    downwards (upwards when a + delta > 90 deg, the soil dragging up the face). In grid mode the
 //    surcharge term q d N_q is left out: the second term carries the berm. In hybrid mode
@@ -155,8 +158,8 @@ struct ZoneCut {
 ZoneCut cutZone(const ToolShape& tool, const DeformationZone& zone, HeightGrid& grid);
 
 /// Bearing-capacity style factors of the earthmoving equation for the failure mechanism (planar
-/// wedge or log spiral) that minimises P = weightTerm * N_gamma + cohesionTerm * N_c +
-/// surchargeTerm * N_q (see the note at the top).
+/// wedge, or with PassiveFailure::Least also the log spiral) that minimises P = weightTerm *
+/// N_gamma + cohesionTerm * N_c + surchargeTerm * N_q (see the note at the top).
 struct EarthmovingFactors {
   double nGamma = 0.0;  ///< -, N_gamma
   double nC = 0.0;      ///< -, N_c
@@ -168,9 +171,9 @@ struct EarthmovingFactors {
 
 /// rake, phi, delta in rad; weightTerm = sum gamma w d^2 (N/m), cohesionTerm = sum c w d (N) and
 /// surchargeTerm = sum q w d (N/m) weigh the three factors when choosing the mechanism; with all
-/// zero, it minimises N_gamma.
+/// zero, it minimises N_gamma. mechanisms: the planar wedge alone, or the least of both.
 EarthmovingFactors earthmovingFactors(double rake, double phi, double delta, double weightTerm,
-                                      double cohesionTerm, double surchargeTerm);
+                                      double cohesionTerm, double surchargeTerm, PassiveFailure mechanisms);
 
 /// What one excavation step did.
 struct ExcavationStep {

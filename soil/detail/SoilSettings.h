@@ -32,6 +32,10 @@ struct BekkerParams {
   double damping = 3e4;            ///< Pa s/m, normal damping per unit area
 };
 
+/// Failure mechanisms of the bank-cutting term (soil/detail/Excavation.h): Coulomb's planar wedge
+/// alone, or the least load of the planar wedge and Terzaghi's log spiral plus Rankine zone.
+enum class PassiveFailure { Planar, Least };
+
 /// Grid-mode excavation by a tool (soil/detail/Excavation.h).
 struct ExcavationSettings {
   /// cells (multiples of the cell size), footprint margin along the push direction: half a cell
@@ -40,6 +44,9 @@ struct ExcavationSettings {
   /// deg, soil-blade friction angle delta: 2/3 of the dry sand's phi = 28 deg, the usual design
   /// value; Potyondy (1961, Geotechnique 11(4)) measured delta/phi = 0.54-0.76 for sand on steel.
   double toolFrictionAngleDeg = 19.0;
+  /// The bank term's mechanisms. Planar by default: the log spiral's lower load leaves the default
+  /// push's stalled dozer unable to back out (docs/physics.md), until issue 11 makes that robust.
+  PassiveFailure passiveFailure = PassiveFailure::Planar;
   /// m/s, push speed under which the soil's load on the tool is scaled down linearly to zero, so it
   /// never chatters at rest: well under dozing speeds (0.5-1.5 m/s), above a resting body's jitter.
   double pushSpeedEps = 0.05;
