@@ -93,6 +93,7 @@ void SoilWorld::stepParticles(const ToolSet& tools, double h) {
   if (!dem_) return;
   dem_->setTools(flatten(tools));
   report_.dem = dem_->step(h, &grid_);
+  if (!hybrid_) removeParticlesOffTheSite();  // hybrid mode removes its strays as it settles
   // Each tool feels the particles on top of the grid's load (the berm or the bank term).
   std::size_t k = 0;
   auto add = [this, &k](ToolLoad& load) {
@@ -103,6 +104,23 @@ void SoilWorld::stepParticles(const ToolSet& tools, double h) {
   if (tools.blade) add(loads_.blade);
   for (ToolLoad& l : loads_.hull) add(l);
   for (ToolLoad& l : loads_.scene) add(l);
+}
+
+void SoilWorld::removeParticlesOffTheSite() {
+  // A particle whose centre has left the grid's extent has left the site: its mass goes to the
+  // ledger's leftDomain. Kept, it would meet the surface's edge from beyond it, where the surface
+  // extends flat and a particle fallen below the edge counts as under the ground: thrown back up.
+  const DemState& s = dem_->state();
+  std::vector<int> gone;
+  for (std::size_t i = 0; i < s.position.size(); ++i) {
+    const Eigen::Vector3d& p = s.position[i];
+    int ci = 0, cj = 0;
+    if (p.allFinite() && !grid_.cellAt(p.x(), p.y(), ci, cj)) gone.push_back(static_cast<int>(i));
+  }
+  if (gone.empty()) return;
+  const double mass = dem_->removeParticles(std::move(gone));
+  ledger_.leftDomain += mass;
+  ledger_.particleMass -= mass;
 }
 
 void SoilWorld::settle(const ToolSet& tools, double h) {

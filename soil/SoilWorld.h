@@ -5,7 +5,8 @@
 //
 // Design note. A step of the soil is the list of DESIGN's step, each stage one call:
 //   excavate(tools)      the tools cut the grid: a berm (grid fidelity) or particles (hybrid);
-//   stepParticles(tools) the DEM step with the tools kinematic, and the particles' loads on them;
+//   stepParticles(tools) the DEM step with the tools kinematic, and the particles' loads on them
+//                        (particles that left the grid's extent leave the model, to the ledger);
 //   settle(tools)        particles at rest merge back into the grid (hybrid);
 //   relax()              the avalanche;
 //   checkLedger()        grid + particles + left-the-domain against the initial mass;
@@ -133,6 +134,8 @@ class SoilWorld {
   static std::vector<ToolShape> flatten(const ToolSet& tools);
   // Sorts per-tool loads (same order as flatten) back into roles.
   static ToolLoads byRole(const ToolSet& tools, const std::vector<ToolLoad>& flat);
+  // Particles fidelity: the particles whose centre left the grid's extent leave the model.
+  void removeParticlesOffTheSite();
 
   SoilWorldSettings settings_;
   HeightGrid grid_;

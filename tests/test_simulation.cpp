@@ -164,6 +164,38 @@ TEST(Simulation, UnusedStagesCostNothingInTheSummary) {
   EXPECT_GT(b["ledger"].get<double>(), 0.0);
 }
 
+// Particles that leave the site leave the model. A column of spheres stands in the corner of a
+// 1.2 x 1.2 m site and collapses over its edges. Oracles: the mass ledger (what crosses the grid's
+// extent is booked as having left the domain, so the drift stays at rounding level), and energy:
+// no sphere moves faster than the free fall from the column's top, sqrt(2 g 1.0) = 4.43 m/s, with
+// a margin for the collapse's own push. (Kept beyond the edge, a sphere that fell below the edge's
+// height counted as below the surface there and was thrown back up: 17.9 m/s in this column.)
+TEST(Simulation, ParticlesThatLeaveTheSiteLeaveTheModel) {
+  Simulation sim(parseScene("[vehicle]\nenabled = false\n[terrain]\nsize_x = 1.2\nsize_y = 1.2\norigin_x = 0.0\norigin_y = 0.0\n"
+                            "soil_depth = 0.5\n[particles]\nradius = 0.025\n"
+                            "[[particles.block]]\nlower = [0.0, 0.0, 0.0]\nupper = [0.3, 0.3, 1.0]\n",
+                            "corner.toml"),
+                 Replay{});
+  const double initial = sim.dem()->totalMass();
+  double fastest = 0.0;
+  const long n = std::lround(2.0 / sim.scene().sim.step);
+  for (long k = 0; k < n; ++k) {
+    sim.step();
+    ASSERT_LE(std::fabs(sim.lastStep().massDrift), 1e-9) << "step " << k;
+    const soil::DemState& p = sim.dem()->state();
+    for (std::size_t i = 0; i < p.position.size(); ++i) {
+      int ci = 0, cj = 0;
+      ASSERT_TRUE(sim.grid().cellAt(p.position[i].x(), p.position[i].y(), ci, cj)) << "step " << k;
+      fastest = std::max(fastest, p.velocity[i].norm());
+    }
+  }
+  std::printf("corner column: %.1f kg of %.1f left the site, %zu spheres stay; fastest %.2f m/s\n",
+              sim.ledger().leftDomain, initial, sim.dem()->state().position.size(), fastest);
+  EXPECT_GT(sim.ledger().leftDomain, 0.0);
+  EXPECT_NEAR(sim.ledger().leftDomain + sim.dem()->totalMass(), initial, 1e-9 * initial);
+  EXPECT_LT(fastest, 6.0);
+}
+
 // Oracle: locality. The dozer's work reads and writes only the cells around it, so the same push
 // on a site three times as wide (same lower corner, so the same cell coordinates to the bit)
 // leaves the dozer in the same state, bit for bit, and moves the same soil: nothing in a step
